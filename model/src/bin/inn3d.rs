@@ -1,0 +1,263 @@
+//! `inn3d`: the command line of the 3D-INN model core.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use inn3d_model::baseline::BaselineConfig;
+use inn3d_model::skeleton::{Skeleton, cad_cars, keypointnet, validation};
+use inn3d_model::synth::{Generator, SynthConfig, SynthTensors, write_safetensors};
+use inn3d_model::{draw, eval};
+use rayon::prelude::*;
+
+#[derive(Parser)]
+#[command(name = "inn3d", version, about = "3D Interpreter Networks: skeletons, synthetic data, baseline and evaluation")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Draw a category's mean shape and each base's deformation from three viewpoints.
+    Skeleton {
+        #[arg(long)]
+        category: String,
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the skeleton in the canonical JSON form.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Generate synthetic 3D objects with keypoint heatmaps into a safetensors file.
+    Synth {
+        #[arg(long)]
+        category: String,
+        #[arg(long, default_value_t = 1000)]
+        count: usize,
+        /// Salt-and-pepper noise level on the heatmaps.
+        #[arg(long, default_value_t = 0.0)]
+        noise: f64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        synth: SynthArgs,
+    },
+    /// Evaluations.
+    #[command(subcommand)]
+    Eval(EvalCommand),
+    /// Build or check the skeleton assets.
+    #[command(subcommand)]
+    Assets(AssetsCommand),
+}
+
+#[derive(Subcommand)]
+enum EvalCommand {
+    /// Zhou-perp on synthetic heatmaps at several noise levels: 3D RMSE, azimuth error, ms per sample.
+    Baseline {
+        #[arg(long)]
+        category: String,
+        #[arg(long, default_value_t = 1000)]
+        count: usize,
+        /// Comma-separated salt-and-pepper levels.
+        #[arg(long, value_delimiter = ',', default_value = "0,0.05,0.1,0.2")]
+        noise: Vec<f64>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        json: Option<PathBuf>,
+        #[command(flatten)]
+        synth: SynthArgs,
+        /// Stop at the weak-perspective solution (no perspective refinement).
+        #[arg(long)]
+        no_refine: bool,
+        /// Weight of the ridge prior on the shape coefficients (0 = none; default 0.1 for heatmaps).
+        #[arg(long)]
+        shape_prior: Option<f64>,
+        /// Deviation in cells of the matched filter before argmax (0 = the paper's plain argmax).
+        #[arg(long)]
+        matched_filter: Option<f64>,
+    },
+}
+
+#[derive(Subcommand)]
+enum AssetsCommand {
+    /// Learn the chair basis by PCA from KeypointNet's four-legged chairs and compare it with the paper's.
+    KeypointnetPca {
+        /// KeypointNet `annotations/chair.json` (default: the reduced copy shipped in model/assets).
+        #[arg(long)]
+        annotations: Option<PathBuf>,
+        #[arg(long, default_value_t = 4)]
+        deformations: usize,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Report how well the car bases reconstruct the Occlusion-Net CAD cars (least squares, per keypoint).
+    CheckCar {
+        /// Path to Occlusion-Net's `pca_3d_cad.npy` (research use only; not shipped).
+        #[arg(long)]
+        cad: PathBuf,
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+#[derive(Args, Clone)]
+struct SynthArgs {
+    /// Parallel projection (1/f = 0) instead of the category's focal range.
+    #[arg(long)]
+    weak: bool,
+    /// Heatmap size WxH in cells (default: input size / 8).
+    #[arg(long, value_parser = parse_size)]
+    heatmap: Option<[usize; 2]>,
+    /// Standard deviation of the 3D perturbation as a fraction of the diagonal.
+    #[arg(long, default_value_t = 0.01)]
+    perturbation: f64,
+    /// Elevation range in degrees, LO,HI (default: the category's).
+    #[arg(long, value_parser = parse_range_deg)]
+    elevation: Option<[f64; 2]>,
+    /// In-plane rotation range in degrees, LO,HI (default: the category's).
+    #[arg(long, value_parser = parse_range_deg)]
+    roll: Option<[f64; 2]>,
+}
+
+impl SynthArgs {
+    fn config(&self, noise: f64) -> SynthConfig {
+        SynthConfig {
+            heatmap_size: self.heatmap,
+            perturbation: self.perturbation,
+            salt_pepper: noise,
+            perspective: !self.weak,
+            elevation: self.elevation,
+            roll: self.roll,
+            ..SynthConfig::default()
+        }
+    }
+}
+
+fn parse_size(s: &str) -> std::result::Result<[usize; 2], String> {
+    let (w, h) = s.split_once('x').ok_or("expected WxH, e.g. 40x30")?;
+    Ok([w.parse().map_err(|e| format!("{e}"))?, h.parse().map_err(|e| format!("{e}"))?])
+}
+
+fn parse_range_deg(s: &str) -> std::result::Result<[f64; 2], String> {
+    let (a, b) = s.split_once(',').ok_or("expected LO,HI in degrees")?;
+    let p = |v: &str| v.trim().parse::<f64>().map(f64::to_radians).map_err(|e| format!("{v:?}: {e}"));
+    Ok([p(a)?, p(b)?])
+}
+
+fn progress(len: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} ({per_sec}, ETA {eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Skeleton { category, out, json } => {
+            let s = Skeleton::builtin(&category)?;
+            draw::base_shape_figure(&s, &out)?;
+            println!("{}: {} keypoints, {} bases -> {}", s.category, s.num_keypoints(), s.num_bases(), out.display());
+            if let Some(j) = json {
+                std::fs::write(&j, s.to_file().to_json()).with_context(|| format!("writing {}", j.display()))?;
+            }
+        }
+        Command::Synth { category, count, noise, seed, out, synth } => {
+            let s = Skeleton::builtin(&category)?;
+            let config = synth.config(noise);
+            let generator = Generator::new(s, config.clone(), seed)?;
+            let bar = progress(count as u64, "synth");
+            let samples = (0..count as u64)
+                .into_par_iter()
+                .map(|i| {
+                    let r = generator.sample(i);
+                    bar.inc(1);
+                    r
+                })
+                .collect::<inn3d_model::Result<Vec<_>>>()?;
+            bar.finish();
+            let g = generator.geometry();
+            let tensors = SynthTensors::from_samples(&category, seed, &config, [g.width, g.height], &samples);
+            write_safetensors(&tensors, &out)?;
+            println!("wrote {count} {category} samples ({}x{} heatmaps) to {}", g.width, g.height, out.display());
+        }
+        Command::Eval(EvalCommand::Baseline { category, count, noise, seed, json, synth, no_refine, shape_prior, matched_filter }) => {
+            let s = Skeleton::builtin(&category)?;
+            let mut cfg = BaselineConfig::for_heatmaps();
+            if let Some(v) = shape_prior {
+                cfg.shape_prior = v;
+            }
+            if let Some(v) = matched_filter {
+                cfg.matched_filter_sigma = v;
+            }
+            if no_refine {
+                cfg.lm_iterations = 0;
+            }
+            let bar = progress((count * noise.len()) as u64, "baseline");
+            let rows = eval::baseline_table(&s, &synth.config(0.0), &cfg, seed, count, &noise, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            print!("{}", eval::format_baseline_table(&category, &rows));
+            if let Some(j) = json {
+                let report = serde_json::json!({
+                    "category": category, "seed": seed, "count": count,
+                    "synth": synth.config(0.0), "baseline": cfg, "rows": rows,
+                    "rmse_thresholds": "0..0.5 of the diagonal, 101 points",
+                });
+                std::fs::write(&j, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", j.display()))?;
+            }
+        }
+        Command::Assets(AssetsCommand::KeypointnetPca { annotations, deformations, out }) => {
+            let text = match &annotations {
+                Some(p) => std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+                None => keypointnet::CHAIRS_JSON.to_string(),
+            };
+            let (chairs, rejected) = keypointnet::read_chairs(&text)?;
+            let splits = keypointnet::splits()?;
+            let in_split = |ids: &[String]| -> Vec<keypointnet::AnnotatedChair> {
+                chairs.iter().filter(|c| ids.contains(&c.model_id)).cloned().collect()
+            };
+            let (train, test) = (in_split(&splits.train), in_split(&splits.test));
+            if train.is_empty() {
+                bail!("no KeypointNet training chairs found");
+            }
+            let paper = Skeleton::builtin("chair")?;
+            let learned = keypointnet::pca_chair(&train, deformations, &paper)?;
+            std::fs::write(&out, learned.to_file().to_json()).with_context(|| format!("writing {}", out.display()))?;
+            println!("{} chairs named ({} left out as ambiguous); PCA on {} train chairs -> {}", chairs.len(), rejected.len(), train.len(), out.display());
+            let test_shapes: Vec<_> = test.iter().map(|c| c.keypoints.clone()).collect();
+            println!("reconstruction of the {} KeypointNet test chairs (least squares, / diagonal):", test_shapes.len());
+            for s in [validation::mean_only(&paper), paper.clone(), learned] {
+                print_report(&validation::reconstruction_report(&s, &test_shapes)?);
+            }
+        }
+        Command::Assets(AssetsCommand::CheckCar { cad, json }) => {
+            let car = Skeleton::builtin("car")?;
+            let (cars, rejected) = cad_cars::read_occlusion_net(&cad, &car)?;
+            println!("{} CAD cars named ({} left out as ambiguous)", cars.len(), rejected);
+            let reports = [validation::mean_only(&car), car.clone()]
+                .iter()
+                .map(|s| validation::reconstruction_report(s, &cars))
+                .collect::<inn3d_model::Result<Vec<_>>>()?;
+            reports.iter().for_each(print_report);
+            if let Some(j) = json {
+                std::fs::write(&j, serde_json::to_string_pretty(&reports)?)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn print_report(r: &validation::ReconstructionReport) {
+    println!("  {:<28} mean RMSE {:.4}  median {:.4}  p95 {:.4}", r.skeleton, r.mean_rmse, r.median_rmse, r.p95_rmse);
+    let per: Vec<String> = r.per_keypoint.iter().map(|(n, v)| format!("{n} {v:.3}")).collect();
+    println!("    per keypoint: {}", per.join(", "));
+}

@@ -1,0 +1,64 @@
+//! Typed errors at the edge of the model library.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in `inn3d-model`. Each variant names the offending object or value.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("unknown category {name:?}; known: {known}")]
+    UnknownCategory { name: String, known: String },
+
+    #[error("asset {asset}: {reason}")]
+    MalformedAsset { asset: String, reason: String },
+
+    #[error("asset {asset}: not valid JSON: {source}")]
+    AssetJson {
+        asset: String,
+        #[source]
+        source: serde_json::Error,
+    },
+
+    #[error("{name} is not finite: {value}")]
+    NonFinite { name: String, value: f64 },
+
+    #[error("{what}: expected {expected}, got {got}")]
+    ShapeMismatch {
+        what: String,
+        expected: usize,
+        got: usize,
+    },
+
+    #[error("invalid configuration: {0}")]
+    InvalidConfig(String),
+
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    #[error("safetensors {path}: {reason}")]
+    Tensor { path: PathBuf, reason: String },
+}
+
+pub type Result<T> = std::result::Result<T, ModelError>;
+
+/// Returns `NonFinite` naming `name` unless `value` is finite.
+pub fn ensure_finite(name: &str, value: f64) -> Result<f64> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(ModelError::NonFinite {
+            name: name.to_string(),
+            value,
+        })
+    }
+}
+
+pub(crate) fn malformed(asset: &str, reason: impl Into<String>) -> ModelError {
+    ModelError::MalformedAsset {
+        asset: asset.to_string(),
+        reason: reason.into(),
+    }
+}

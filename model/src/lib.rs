@@ -1,0 +1,28 @@
+//! # inn3d-model
+//!
+//! The ML core of inn3d, after "3D Interpreter Networks for Viewer-Centered Wireframe Modeling"
+//! (Wu et al., IJCV): category skeletons with base shapes (`Y = Σ alpha_k B_k`), the paper's
+//! camera model and projection layer, synthetic 3D data with keypoint heatmaps, the optimisation
+//! baseline the paper compares with, and the evaluation metrics. No ROS in here.
+//!
+//! ```
+//! use inn3d_model::{camera, skeleton::Skeleton, synth::{Generator, SynthConfig}};
+//!
+//! let chair = Skeleton::builtin("chair").unwrap();
+//! let generator = Generator::new(chair.clone(), SynthConfig::default(), 7).unwrap();
+//! let sample = generator.sample(0).unwrap();
+//! // The projection layer maps the generating parameters to the 2D keypoints (Eq. 2).
+//! let x = camera::project(&chair, &sample.params).unwrap();
+//! assert_eq!(x.ncols(), chair.num_keypoints());
+//! ```
+
+pub mod baseline;
+pub mod camera;
+pub mod draw;
+pub mod error;
+pub mod eval;
+pub mod metrics;
+pub mod skeleton;
+pub mod synth;
+
+pub use error::{ModelError, Result};
