@@ -141,7 +141,7 @@ mod tests {
 
     #[test]
     fn aligned_rmse_ignores_similarity_transforms() {
-        let gt = Matrix3xX::from_column_slice(4, &[0., 0., 0., 1., 0., 0., 0., 2., 0., 0., 0., 3.]);
+        let gt = Matrix3xX::from_column_slice(&[0., 0., 0., 1., 0., 0., 0., 2., 0., 0., 0., 3.]);
         let r = nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.1);
         let mut pred = (r.matrix() * &gt) * 2.5;
         for mut c in pred.column_iter_mut() {
@@ -156,8 +156,8 @@ mod tests {
         let errs = [0.05, 0.1, 0.3, 0.6];
         assert_eq!(recall_curve(&errs, &[0.0, 0.1, 0.5, 1.0]), vec![0.0, 0.5, 0.75, 1.0]);
         assert!((average_recall(&errs, &[0.1, 1.0]) - 75.0).abs() < 1e-12);
-        let gt = Matrix2xX::from_column_slice(3, &[0., 0., 10., 0., 20., 0.]);
-        let pred = Matrix2xX::from_column_slice(3, &[1., 0., 10., 5., 20., f64::NAN]);
+        let gt = Matrix2xX::from_column_slice(&[0., 0., 10., 0., 20., 0.]);
+        let pred = Matrix2xX::from_column_slice(&[1., 0., 10., 5., 20., f64::NAN]);
         // limit 0.1 * 40 = 4 px: first within, second 5 px off, third NaN.
         assert!((pck(&pred, &gt, &[true; 3], [40.0, 20.0], 0.1) - 1.0 / 3.0).abs() < 1e-12);
         assert!((pck(&pred, &gt, &[true, false, false], [40.0, 20.0], 0.1) - 1.0).abs() < 1e-12);

@@ -20,6 +20,11 @@ pub fn reprojection_rmse(skeleton: &Skeleton, x: &Matrix2xX<f64>, params: &Skele
     })
 }
 
+/// The refinement's objective: squared reprojection error plus the shape prior.
+pub fn objective(skeleton: &Skeleton, x: &Matrix2xX<f64>, p: &SkeletonParams, shape_prior: f64) -> f64 {
+    cost(skeleton, x, p, &ShapePrior::new(skeleton, shape_prior))
+}
+
 /// Which entries of the angle-layout vector move: all but the z translation.
 fn free_columns(num_bases: usize) -> Vec<usize> {
     let tz = num_bases + 5;

@@ -24,6 +24,8 @@ use crate::synth::{HeatmapGeometry, heatmap};
 pub struct BaselineConfig {
     /// Starting azimuths of the weak-perspective alternation, evenly spread over the circle.
     pub restarts: usize,
+    /// Starting elevations, evenly spread over the category's elevation range (each with every azimuth).
+    pub elevation_starts: usize,
     /// Alternation steps per start.
     pub alternations: usize,
     /// Weak-perspective solutions (distinct rotations) refined under perspective.
@@ -42,7 +44,7 @@ pub struct BaselineConfig {
 
 impl Default for BaselineConfig {
     fn default() -> Self {
-        BaselineConfig { restarts: 8, alternations: 30, candidates: 3, lm_iterations: 50, shape_prior: 1e-6, matched_filter_sigma: 1.0 }
+        BaselineConfig { restarts: 8, elevation_starts: 1, alternations: 10, candidates: 16, lm_iterations: 50, shape_prior: 1e-6, matched_filter_sigma: 1.0 }
     }
 }
 
@@ -79,18 +81,39 @@ pub fn fit_keypoints(skeleton: &Skeleton, x: &Matrix2xX<f64>, config: &BaselineC
     }
     let elevation_hint = (skeleton.ranges.elevation[0] + skeleton.ranges.elevation[1]) / 2.0;
     let starts = weak_perspective::solve(skeleton, x, config, elevation_hint)?;
-    let mut best: Option<Fit> = None;
+    // Rank: a negative scale alpha_0 (a mirrored object) only as a last resort; then views from
+    // inside the category's elevation range (with free per-axis scales, as in bed, sofa and table,
+    // weak perspective has exact mirror-like solutions seen from below); then the objective,
+    // reprojection error plus shape prior, which also rules out solutions that turn the object
+    // around by flipping an axis through a coefficient far outside its range.
+    let mut best: Option<((bool, bool, f64), SkeletonParams)> = None;
     for start in starts.into_iter().take(config.candidates) {
         let params = if config.lm_iterations > 0 { lm::refine(skeleton, x, start, config.lm_iterations, config.shape_prior)? } else { start };
-        let rmse = lm::reprojection_rmse(skeleton, x, &params)?;
-        // A negative scale alpha_0 is a mirrored object: only a last resort.
-        let rank = |p: &SkeletonParams, e: f64| (p.alpha[0] <= 0.0, e);
-        if best.as_ref().is_none_or(|b| rank(&params, rmse) < rank(&b.params, b.reprojection_rmse)) {
-            let keypoints_3d = skeleton.shape(params.alpha.as_slice())?;
-            best = Some(Fit { params, keypoints_3d, reprojection_rmse: rmse });
+        params.check_finite()?;
+        let key = (params.alpha[0] <= 0.0, !elevation_in_range(skeleton, params.angles.elevation), lm::objective(skeleton, x, &params, config.shape_prior));
+        if best.as_ref().is_none_or(|(k, _)| key < *k) {
+            best = Some((key, params));
         }
     }
-    best.ok_or_else(|| ModelError::InvalidConfig("baseline found no candidate".into()))
+    let (_, mut params) = best.ok_or_else(|| ModelError::InvalidConfig("baseline found no candidate".into()))?;
+    // The prior chose the branch; its weight should reflect how noisy the keypoints are. Refit
+    // with λ scaled by the fit's own mean squared residual (px², capped at 1), so exact keypoints
+    // are fitted exactly and noisy ones keep the full prior.
+    let mse = lm::reprojection_rmse(skeleton, x, &params)?.powi(2);
+    if config.lm_iterations > 0 && mse < 1.0 {
+        params = lm::refine(skeleton, x, params, config.lm_iterations, config.shape_prior * mse)?;
+    }
+    let keypoints_3d = skeleton.shape(params.alpha.as_slice())?;
+    let reprojection_rmse = lm::reprojection_rmse(skeleton, x, &params)?;
+    Ok(Fit { params, keypoints_3d, reprojection_rmse })
+}
+
+/// Whether `elevation` lies in the category's range, with 5° of slack (on the circle).
+fn elevation_in_range(skeleton: &Skeleton, elevation: f64) -> bool {
+    let [lo, hi] = skeleton.ranges.elevation;
+    let slack = 5f64.to_radians();
+    let centre = (lo + hi) / 2.0;
+    crate::camera::angle_distance(elevation, centre) <= (hi - lo) / 2.0 + slack
 }
 
 /// Zhou-perp on heatmaps: argmax keypoints (after the optional matched filter) (input pixels, origin top left) and then

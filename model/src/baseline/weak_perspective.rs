@@ -78,8 +78,9 @@ fn residual(bases: &[Matrix3xX<f64>], sol_r: &Matrix3<f64>, alpha: &DVector<f64>
     (sol_r.fixed_rows::<2>(0) * y - xc).norm_squared()
 }
 
-/// Weak-perspective solutions from every start, best first, with near-duplicate rotations (within
-/// 10°) removed and solutions with a negative scale `alpha_0` after the others.
+/// Weak-perspective candidates from every start (the start itself and, with alternations, where
+/// the alternation ends), best first, with near-duplicate rotations (within 10°) removed and
+/// solutions with a negative scale `alpha_0` after the others.
 pub(super) fn solve(skeleton: &Skeleton, x: &Matrix2xX<f64>, config: &BaselineConfig, elevation_hint: f64) -> Result<Vec<SkeletonParams>> {
     let mean_x: Vector2<f64> = x.column_mean();
     let mut xc = x.clone();
@@ -89,20 +90,30 @@ pub(super) fn solve(skeleton: &Skeleton, x: &Matrix2xX<f64>, config: &BaselineCo
     let bases: Vec<Matrix3xX<f64>> = skeleton.base_shapes.iter().map(centred).collect();
     let prior = ShapePrior::new(skeleton, config.shape_prior);
     let mut solutions: Vec<Solution> = Vec::new();
-    for s in 0..config.restarts {
-        let azimuth = std::f64::consts::TAU * s as f64 / config.restarts as f64;
-        let mut r = rotation(&Angles { elevation: elevation_hint, azimuth, roll: 0.0 });
+    let [el_lo, el_hi] = skeleton.ranges.elevation;
+    let elevations: Vec<f64> = match config.elevation_starts {
+        0 | 1 => vec![elevation_hint],
+        m => (0..m).map(|i| el_lo + (el_hi - el_lo) * (i as f64 + 0.5) / m as f64).collect(),
+    };
+    let starts = elevations.iter().flat_map(|&el| (0..config.restarts).map(move |s| (el, std::f64::consts::TAU * s as f64 / config.restarts as f64)));
+    for (elevation, azimuth) in starts {
+        let mut r = rotation(&Angles { elevation, azimuth, roll: 0.0 });
         let mut alpha = solve_alpha(&bases, &r, &xc, &prior);
-        for _ in 0..config.alternations {
-            let mut y = Matrix3xX::zeros(xc.ncols());
-            for (b, &a) in bases.iter().zip(alpha.iter()) {
-                y += b * a;
+        // Both the start itself (alpha fitted to the start rotation) and, if asked, where the
+        // alternation converges from it are candidates: the alternation can settle in a
+        // weak-perspective branch that the perspective refinement cannot leave.
+        solutions.push(Solution { residual: residual(&bases, &r, &alpha, &xc), rotation: r, alpha: alpha.clone() });
+        if config.alternations > 0 {
+            for _ in 0..config.alternations {
+                let mut y = Matrix3xX::zeros(xc.ncols());
+                for (b, &a) in bases.iter().zip(alpha.iter()) {
+                    y += b * a;
+                }
+                r = solve_rotation(&xc, &y);
+                alpha = solve_alpha(&bases, &r, &xc, &prior);
             }
-            r = solve_rotation(&xc, &y);
-            alpha = solve_alpha(&bases, &r, &xc, &prior);
+            solutions.push(Solution { residual: residual(&bases, &r, &alpha, &xc), rotation: r, alpha });
         }
-        let res = residual(&bases, &r, &alpha, &xc);
-        solutions.push(Solution { rotation: r, alpha, residual: res });
     }
     solutions.sort_by(|a, b| (a.alpha[0] <= 0.0, a.residual).partial_cmp(&(b.alpha[0] <= 0.0, b.residual)).unwrap_or(std::cmp::Ordering::Equal));
     let mut distinct: Vec<Solution> = Vec::new();

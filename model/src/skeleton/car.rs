@@ -39,12 +39,13 @@ struct Deformation {
 #[derive(Deserialize, Clone, Copy)]
 #[serde(rename_all = "snake_case")]
 enum Rule {
-    /// Every point's x (y, z) coordinate: stretches the shape along that axis.
+    /// Every point's x coordinate: stretches the shape sideways.
     ScaleX,
-    ScaleZ,
-    /// Every point's height above the lowest keypoints (the wheel centres).
-    ScaleYAboveWheels,
-    /// Unit motion along z of the listed points.
+    /// Unit motion of the listed points along z, away from the centre (front +z, back −z).
+    MoveZOutward,
+    /// Unit motion of the listed points up (+y).
+    MoveY,
+    /// Unit motion of the listed points forward (+z).
     MoveZ,
 }
 
@@ -62,27 +63,20 @@ fn from_json(text: &str) -> Result<Skeleton> {
         return Err(malformed(ASSET, format!("mean shape has {} points for {n} names", file.mean_shape.len())));
     }
     let mean = Matrix3xX::from_iterator(n, file.mean_shape.iter().flatten().copied());
-    let floor = mean.row(1).min();
     let mut base_shapes = vec![mean.clone()];
     let mut base_names = vec!["mean".to_string()];
     for d in &file.deformations {
         let mut b = Matrix3xX::zeros(n);
+        for &i in &d.points {
+            if i >= n {
+                return Err(malformed(ASSET, format!("deformation {} moves point {i} of {n}", d.name)));
+            }
+        }
         match d.rule {
             Rule::ScaleX => b.row_mut(0).copy_from(&mean.row(0)),
-            Rule::ScaleZ => b.row_mut(2).copy_from(&mean.row(2)),
-            Rule::ScaleYAboveWheels => {
-                for i in 0..n {
-                    b[(1, i)] = mean[(1, i)] - floor;
-                }
-            }
-            Rule::MoveZ => {
-                for &i in &d.points {
-                    if i >= n {
-                        return Err(malformed(ASSET, format!("deformation {} moves point {i} of {n}", d.name)));
-                    }
-                    b[(2, i)] = 1.0;
-                }
-            }
+            Rule::MoveZOutward => d.points.iter().for_each(|&i| b[(2, i)] = mean[(2, i)].signum()),
+            Rule::MoveY => d.points.iter().for_each(|&i| b[(1, i)] = 1.0),
+            Rule::MoveZ => d.points.iter().for_each(|&i| b[(2, i)] = 1.0),
         }
         base_shapes.push(b);
         base_names.push(d.name.clone());
