@@ -71,11 +71,7 @@ impl SkeletonParams {
     pub fn from_vector(num_bases: usize, v: &[f64]) -> Result<SkeletonParams> {
         let expected = num_params(num_bases);
         if v.len() != expected {
-            return Err(ModelError::ShapeMismatch {
-                what: "skeleton parameter vector".into(),
-                expected,
-                got: v.len(),
-            });
+            return Err(ModelError::ShapeMismatch { what: "skeleton parameter vector".into(), expected, got: v.len() });
         }
         for (i, &x) in v.iter().enumerate() {
             ensure_finite(&param_name(num_bases, i), x)?;
@@ -84,11 +80,7 @@ impl SkeletonParams {
         let t = &v[num_bases + ROTATION_PARAMS..];
         Ok(SkeletonParams {
             alpha: DVector::from_column_slice(&v[..num_bases]),
-            angles: Angles {
-                elevation: r[0].atan2(r[1]),
-                azimuth: r[2].atan2(r[3]),
-                roll: r[4].atan2(r[5]),
-            },
+            angles: Angles { elevation: r[0].atan2(r[1]), azimuth: r[2].atan2(r[3]), roll: r[4].atan2(r[5]) },
             translation: Vector3::new(t[0], t[1], t[2]),
             inv_focal: t[3],
         })
@@ -118,11 +110,7 @@ impl SkeletonParams {
         let k = num_bases;
         SkeletonParams {
             alpha: DVector::from_column_slice(&v[..k]),
-            angles: Angles {
-                elevation: v[k],
-                azimuth: v[k + 1],
-                roll: v[k + 2],
-            },
+            angles: Angles { elevation: v[k], azimuth: v[k + 1], roll: v[k + 2] },
             translation: Vector3::new(v[k + 3], v[k + 4], v[k + 5]),
             inv_focal: v[k + 6],
         }
@@ -183,11 +171,7 @@ pub fn rotation(a: &Angles) -> Matrix3<f64> {
 /// `∂R/∂(elevation, azimuth, roll)`.
 fn rotation_derivatives(a: &Angles) -> [Matrix3<f64>; 3] {
     let (rz, rx, ry) = (rot_z(a.roll), rot_x(a.elevation), rot_y(a.azimuth));
-    [
-        rz * d_rot_x(a.elevation) * ry,
-        rz * rx * d_rot_y(a.azimuth),
-        d_rot_z(a.roll) * rx * ry,
-    ]
+    [rz * d_rot_x(a.elevation) * ry, rz * rx * d_rot_y(a.azimuth), d_rot_z(a.roll) * rx * ry]
 }
 
 /// The two Euler decompositions of a rotation; returns the one whose elevation is nearest
@@ -207,11 +191,7 @@ pub fn angles_from_rotation(r: &Matrix3<f64>, elevation_hint: f64) -> Angles {
         Angles { elevation, azimuth, roll }
     };
     let (a, b) = (branch(horizontal), branch(-horizontal));
-    if angle_distance(a.elevation, elevation_hint) <= angle_distance(b.elevation, elevation_hint) {
-        a
-    } else {
-        b
-    }
+    if angle_distance(a.elevation, elevation_hint) <= angle_distance(b.elevation, elevation_hint) { a } else { b }
 }
 
 /// Absolute difference of two angles on the circle, in `[0, π]`.

@@ -36,7 +36,14 @@ fn paint(c: Rgba) -> Paint<'static> {
 }
 
 /// Draws a 2D skeleton (`x` in pixmap pixels) with its edges and keypoints.
-pub fn draw_skeleton_2d(pixmap: &mut Pixmap, x: &Matrix2xX<f64>, edges: &[[usize; 2]], edge_colour: Rgba, point_colour: Rgba, width: f32) {
+pub fn draw_skeleton_2d(
+    pixmap: &mut Pixmap,
+    x: &Matrix2xX<f64>,
+    edges: &[[usize; 2]],
+    edge_colour: Rgba,
+    point_colour: Rgba,
+    width: f32,
+) {
     let mut pb = PathBuilder::new();
     for &[a, b] in edges {
         pb.move_to(x[(0, a)] as f32, x[(1, a)] as f32);
@@ -66,7 +73,8 @@ fn view(y: &Matrix3xX<f64>, angles: Angles, scale: f64, centre: [f64; 2]) -> Mat
 /// mean deformed by basis k at the low (orange) and high (blue) end of its range; three viewpoints.
 pub fn base_shape_figure(skeleton: &Skeleton, path: &Path) -> Result<()> {
     let rows = skeleton.num_bases() as u32;
-    let mut pixmap = Pixmap::new(3 * PANEL, rows * PANEL).ok_or_else(|| ModelError::InvalidConfig("empty figure".into()))?;
+    let mut pixmap =
+        Pixmap::new(3 * PANEL, rows * PANEL).ok_or_else(|| ModelError::InvalidConfig("empty figure".into()))?;
     pixmap.fill(Color::WHITE);
     let mean = skeleton.base_shapes[0].clone();
     let deformed = |k: usize, a: f64| &mean + &skeleton.base_shapes[k] * a;
@@ -76,13 +84,25 @@ pub fn base_shape_figure(skeleton: &Skeleton, path: &Path) -> Result<()> {
         shapes_per_row.push(vec![(mean.clone(), GREY), (deformed(k, lo), ORANGE), (deformed(k, hi), BLUE)]);
     }
     // One scale for the whole figure so rows compare: fit the largest extent into a panel.
-    let extent = shapes_per_row.iter().flatten().map(|(y, _)| y.column_iter().map(|c| c.norm()).fold(0.0, f64::max)).fold(0.0, f64::max);
+    let extent = shapes_per_row
+        .iter()
+        .flatten()
+        .map(|(y, _)| y.column_iter().map(|c| c.norm()).fold(0.0, f64::max))
+        .fold(0.0, f64::max);
     let scale = 0.42 * PANEL as f64 / extent.max(1e-9);
     let frame = {
         let mut pb = PathBuilder::new();
         for r in 0..rows {
             for c in 0..3 {
-                pb.push_rect(tiny_skia::Rect::from_xywh((c * PANEL) as f32 + 0.5, (r * PANEL) as f32 + 0.5, PANEL as f32 - 1.0, PANEL as f32 - 1.0).expect("positive rect"));
+                pb.push_rect(
+                    tiny_skia::Rect::from_xywh(
+                        (c * PANEL) as f32 + 0.5,
+                        (r * PANEL) as f32 + 0.5,
+                        PANEL as f32 - 1.0,
+                        PANEL as f32 - 1.0,
+                    )
+                    .expect("positive rect"),
+                );
             }
         }
         pb.finish()

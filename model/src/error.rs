@@ -22,11 +22,7 @@ pub enum ModelError {
     NonFinite { name: String, value: f64 },
 
     #[error("{what}: expected {expected}, got {got}")]
-    ShapeMismatch {
-        what: String,
-        expected: usize,
-        got: usize,
-    },
+    ShapeMismatch { what: String, expected: usize, got: usize },
 
     #[error("invalid configuration: {0}")]
     InvalidConfig(String),
@@ -46,19 +42,9 @@ pub type Result<T> = std::result::Result<T, ModelError>;
 
 /// Returns `NonFinite` naming `name` unless `value` is finite.
 pub fn ensure_finite(name: &str, value: f64) -> Result<f64> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(ModelError::NonFinite {
-            name: name.to_string(),
-            value,
-        })
-    }
+    if value.is_finite() { Ok(value) } else { Err(ModelError::NonFinite { name: name.to_string(), value }) }
 }
 
 pub(crate) fn malformed(asset: &str, reason: impl Into<String>) -> ModelError {
-    ModelError::MalformedAsset {
-        asset: asset.to_string(),
-        reason: reason.into(),
-    }
+    ModelError::MalformedAsset { asset: asset.to_string(), reason: reason.into() }
 }

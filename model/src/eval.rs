@@ -78,7 +78,8 @@ pub fn baseline_table(
             let ok: Vec<One> = results.into_iter().flatten().collect();
             let col = |f: fn(&One) -> f64| ok.iter().map(f).collect::<Vec<f64>>();
             let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-            let (rmse, aligned, az, ms) = (col(|o| o.rmse), col(|o| o.rmse_aligned), col(|o| o.azimuth_deg), col(|o| o.ms));
+            let (rmse, aligned, az, ms) =
+                (col(|o| o.rmse), col(|o| o.rmse_aligned), col(|o| o.azimuth_deg), col(|o| o.ms));
             Ok(BaselineRow {
                 noise,
                 samples: count,
@@ -106,8 +107,17 @@ pub fn format_baseline_table(category: &str, rows: &[BaselineRow]) -> String {
     for r in rows {
         s += &format!(
             "| {:.2} | {} | {} | {:.4} | {:.4} | {:.4} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} |\n",
-            r.noise, r.samples, r.failures, r.rmse_3d_mean, r.rmse_3d_median, r.rmse_3d_aligned_mean, r.rmse_3d_average_recall,
-            r.azimuth_error_mean_deg, r.azimuth_error_median_deg, r.azimuth_accuracy_30, r.ms_per_sample
+            r.noise,
+            r.samples,
+            r.failures,
+            r.rmse_3d_mean,
+            r.rmse_3d_median,
+            r.rmse_3d_aligned_mean,
+            r.rmse_3d_average_recall,
+            r.azimuth_error_mean_deg,
+            r.azimuth_error_median_deg,
+            r.azimuth_accuracy_30,
+            r.ms_per_sample
         );
     }
     s

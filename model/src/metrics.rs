@@ -54,10 +54,7 @@ pub fn azimuth_error_deg(pred: f64, gt: f64) -> f64 {
 /// Recall at each threshold: the fraction of `errors` at or below it (the RMSE–recall curve).
 pub fn recall_curve(errors: &[f64], thresholds: &[f64]) -> Vec<f64> {
     let n = errors.len().max(1) as f64;
-    thresholds
-        .iter()
-        .map(|&t| errors.iter().filter(|&&e| e <= t).count() as f64 / n)
-        .collect()
+    thresholds.iter().map(|&t| errors.iter().filter(|&&e| e <= t).count() as f64 / n).collect()
 }
 
 /// Mean recall over `thresholds`, in percent (the paper's "average recall").
@@ -87,7 +84,11 @@ pub fn azimuth_thresholds() -> Vec<f64> {
 }
 
 /// Distances between predicted and true 2D keypoints, only where `visible`.
-fn visible_distances<'a>(pred: &'a Matrix2xX<f64>, gt: &'a Matrix2xX<f64>, visible: &'a [bool]) -> impl Iterator<Item = (usize, f64)> + 'a {
+fn visible_distances<'a>(
+    pred: &'a Matrix2xX<f64>,
+    gt: &'a Matrix2xX<f64>,
+    visible: &'a [bool],
+) -> impl Iterator<Item = (usize, f64)> + 'a {
     (0..gt.ncols())
         .filter(|&i| visible.get(i).copied().unwrap_or(true))
         .map(move |i| (i, (pred.column(i) - gt.column(i)).norm()))

@@ -22,7 +22,15 @@ const CORNERS: [&str; 4] = ["front_left", "front_right", "back_left", "back_righ
 
 #[test]
 fn categories_have_the_papers_keypoint_and_basis_counts() {
-    for (name, n, k) in [("chair", 10, 5), ("swivelchair", 13, 7), ("bed", 10, 5), ("sofa", 14, 7), ("table", 8, 6), ("car", 12, 6), ("chair_keypointnet", 10, 5)] {
+    for (name, n, k) in [
+        ("chair", 10, 5),
+        ("swivelchair", 13, 7),
+        ("bed", 10, 5),
+        ("sofa", 14, 7),
+        ("table", 8, 6),
+        ("car", 12, 6),
+        ("chair_keypointnet", 10, 5),
+    ] {
         let s = Skeleton::builtin(name).unwrap();
         assert_eq!((s.num_keypoints(), s.num_bases()), (n, k), "{name}");
         assert_eq!(s.ranges.shape.len(), k - 1, "{name}");
@@ -37,7 +45,15 @@ fn chair_leg_feet_connect_to_seat_corners_and_back_posts_to_the_top() {
         assert_edges(&s, &[(&format!("leg_{c}") as &str, &format!("seat_{c}") as &str)]);
     }
     assert_edges(&s, &[("seat_back_left", "top_left"), ("seat_back_right", "top_right"), ("top_left", "top_right")]);
-    assert_edges(&s, &[("seat_front_left", "seat_front_right"), ("seat_front_left", "seat_back_left"), ("seat_back_left", "seat_back_right"), ("seat_front_right", "seat_back_right")]);
+    assert_edges(
+        &s,
+        &[
+            ("seat_front_left", "seat_front_right"),
+            ("seat_front_left", "seat_back_left"),
+            ("seat_back_left", "seat_back_right"),
+            ("seat_front_right", "seat_back_right"),
+        ],
+    );
     assert_eq!(s.edges.len(), 11);
     // Geometry agrees with the names: legs below the seat, top above, front at +z, left at +x.
     let y = &s.base_shapes[0];
@@ -59,7 +75,15 @@ fn swivel_chair_wheels_meet_at_the_base_and_the_column_carries_the_seat() {
     for w in ["wheel_front_left", "wheel_front_right", "wheel_back_right", "wheel_back_left", "wheel_left"] {
         assert_edges(&s, &[(w, "base_center")]);
     }
-    assert_edges(&s, &[("base_center", "seat_center"), ("seat_back_left", "top_left"), ("seat_back_right", "top_right"), ("top_left", "top_right")]);
+    assert_edges(
+        &s,
+        &[
+            ("base_center", "seat_center"),
+            ("seat_back_left", "top_left"),
+            ("seat_back_right", "top_right"),
+            ("top_left", "top_right"),
+        ],
+    );
     assert_edges(&s, &[("seat_front_left", "seat_front_right"), ("seat_back_left", "seat_back_right")]);
 }
 
@@ -69,7 +93,15 @@ fn table_legs_hang_from_the_top_corners() {
     for c in CORNERS {
         assert_edges(&s, &[(&format!("leg_{c}") as &str, &format!("top_{c}") as &str)]);
     }
-    assert_edges(&s, &[("top_front_left", "top_front_right"), ("top_back_left", "top_back_right"), ("top_front_left", "top_back_left"), ("top_front_right", "top_back_right")]);
+    assert_edges(
+        &s,
+        &[
+            ("top_front_left", "top_front_right"),
+            ("top_back_left", "top_back_right"),
+            ("top_front_left", "top_back_left"),
+            ("top_front_right", "top_back_right"),
+        ],
+    );
 }
 
 #[test]
@@ -80,8 +112,22 @@ fn bed_legs_hold_the_frame_and_the_headboard_rises_at_the_back() {
     for c in CORNERS {
         assert_edges(&s, &[(&format!("leg_{c}") as &str, &format!("frame_{c}") as &str)]);
     }
-    assert_edges(&s, &[("frame_back_left", "headboard_top_left"), ("frame_back_right", "headboard_top_right"), ("headboard_top_left", "headboard_top_right")]);
-    assert_edges(&s, &[("frame_front_left", "frame_front_right"), ("frame_front_left", "frame_back_left"), ("frame_back_left", "frame_back_right")]);
+    assert_edges(
+        &s,
+        &[
+            ("frame_back_left", "headboard_top_left"),
+            ("frame_back_right", "headboard_top_right"),
+            ("headboard_top_left", "headboard_top_right"),
+        ],
+    );
+    assert_edges(
+        &s,
+        &[
+            ("frame_front_left", "frame_front_right"),
+            ("frame_front_left", "frame_back_left"),
+            ("frame_back_left", "frame_back_right"),
+        ],
+    );
     let y = &s.base_shapes[0];
     let p = |n: &str| y.column(s.keypoint_index(n).unwrap()).into_owned();
     assert!(p("headboard_top_left").y > p("frame_back_left").y && p("frame_back_left").y > p("leg_back_left").y);
@@ -95,11 +141,14 @@ fn sofa_legs_hold_the_seat_and_the_arms_rest_on_its_front() {
         assert_edges(&s, &[(&format!("leg_{c}") as &str, &format!("seat_{c}") as &str)]);
     }
     for side in ["left", "right"] {
-        assert_edges(&s, &[
-            (&format!("arm_back_{side}") as &str, &format!("arm_front_{side}") as &str),
-            (&format!("arm_front_{side}"), &format!("seat_front_{side}")),
-            (&format!("seat_back_{side}"), &format!("top_{side}")),
-        ]);
+        assert_edges(
+            &s,
+            &[
+                (&format!("arm_back_{side}") as &str, &format!("arm_front_{side}") as &str),
+                (&format!("arm_front_{side}"), &format!("seat_front_{side}")),
+                (&format!("seat_back_{side}"), &format!("top_{side}")),
+            ],
+        );
     }
     assert_edges(&s, &[("top_left", "top_right"), ("seat_front_left", "seat_front_right")]);
 }
@@ -107,13 +156,21 @@ fn sofa_legs_hold_the_seat_and_the_arms_rest_on_its_front() {
 #[test]
 fn car_wheels_lights_and_roof_are_joined_like_a_car() {
     let s = Skeleton::builtin("car").unwrap();
-    assert_edges(&s, &[
-        ("left_front_wheel", "left_back_wheel"), ("right_front_wheel", "right_back_wheel"),
-        ("left_front_wheel", "left_front_light"), ("left_back_wheel", "left_back_trunk"),
-        ("left_front_light", "right_front_light"), ("left_front_light", "upper_left_windshield"),
-        ("upper_left_windshield", "upper_right_windshield"), ("upper_left_windshield", "upper_left_rearwindow"),
-        ("upper_left_rearwindow", "left_back_trunk"), ("upper_left_rearwindow", "upper_right_rearwindow"),
-    ]);
+    assert_edges(
+        &s,
+        &[
+            ("left_front_wheel", "left_back_wheel"),
+            ("right_front_wheel", "right_back_wheel"),
+            ("left_front_wheel", "left_front_light"),
+            ("left_back_wheel", "left_back_trunk"),
+            ("left_front_light", "right_front_light"),
+            ("left_front_light", "upper_left_windshield"),
+            ("upper_left_windshield", "upper_right_windshield"),
+            ("upper_left_windshield", "upper_left_rearwindow"),
+            ("upper_left_rearwindow", "left_back_trunk"),
+            ("upper_left_rearwindow", "upper_right_rearwindow"),
+        ],
+    );
     assert_eq!(s.base_names, ["mean", "length", "width", "height", "hood", "trunk"]);
 }
 
@@ -173,7 +230,10 @@ fn shipped_keypointnet_basis_is_what_the_pca_of_the_shipped_chairs_gives() {
     let learned = keypointnet::pca_chair(&train, 4, &Skeleton::builtin("chair").unwrap()).unwrap();
     let shipped = Skeleton::builtin("chair_keypointnet").unwrap();
     for (a, b) in learned.base_shapes.iter().zip(&shipped.base_shapes) {
-        assert!((a - b).abs().max() < 1e-9, "regenerate with `inn3d assets keypointnet-pca --out model/assets/chair_keypointnet_pca.json`");
+        assert!(
+            (a - b).abs().max() < 1e-9,
+            "regenerate with `inn3d assets keypointnet-pca --out model/assets/chair_keypointnet_pca.json`"
+        );
     }
     assert_eq!(learned.ranges, shipped.ranges);
 }
@@ -182,12 +242,14 @@ fn shipped_keypointnet_basis_is_what_the_pca_of_the_shipped_chairs_gives() {
 fn learned_chair_basis_reconstructs_held_out_chairs_better_than_the_mean() {
     let (chairs, _) = keypointnet::read_chairs(keypointnet::CHAIRS_JSON).unwrap();
     let splits = keypointnet::splits().unwrap();
-    let test: Vec<_> = chairs.iter().filter(|c| splits.test.contains(&c.model_id)).map(|c| c.keypoints.clone()).collect();
+    let test: Vec<_> =
+        chairs.iter().filter(|c| splits.test.contains(&c.model_id)).map(|c| c.keypoints.clone()).collect();
     assert!(test.len() > 150);
     let paper = Skeleton::builtin("chair").unwrap();
     let mean = validation::reconstruction_report(&validation::mean_only(&paper), &test).unwrap().mean_rmse;
     let hand = validation::reconstruction_report(&paper, &test).unwrap().mean_rmse;
-    let pca = validation::reconstruction_report(&Skeleton::builtin("chair_keypointnet").unwrap(), &test).unwrap().mean_rmse;
+    let pca =
+        validation::reconstruction_report(&Skeleton::builtin("chair_keypointnet").unwrap(), &test).unwrap().mean_rmse;
     assert!(hand < 0.6 * mean && pca < hand, "mean {mean:.4}, paper bases {hand:.4}, PCA {pca:.4}");
 }
 
@@ -200,9 +262,14 @@ fn hand_designed_car_bases_reconstruct_real_cad_cars() {
     assert!(rejected < 20, "{rejected} cars could not be named");
     let mean = validation::reconstruction_report(&validation::mean_only(&car), &cars).unwrap();
     let full = validation::reconstruction_report(&car, &cars).unwrap();
-    // Measured: mean only 0.051, with the five bases 0.031 of the diagonal.
-    assert!(full.mean_rmse < 0.04 && full.mean_rmse < 0.7 * mean.mean_rmse, "mean {:.4} vs bases {:.4}", mean.mean_rmse, full.mean_rmse);
+    // Measured: mean only 0.051, with the five bases 0.022 of the diagonal.
+    assert!(
+        full.mean_rmse < 0.03 && full.mean_rmse < 0.6 * mean.mean_rmse,
+        "mean {:.4} vs bases {:.4}",
+        mean.mean_rmse,
+        full.mean_rmse
+    );
     for (name, e) in &full.per_keypoint {
-        assert!(*e < 0.05, "{name}: {e:.4} of the diagonal");
+        assert!(*e < 0.035, "{name}: {e:.4} of the diagonal");
     }
 }

@@ -3,7 +3,9 @@
 
 use inn3d_model::camera;
 use inn3d_model::skeleton::{BUILTIN, Skeleton};
-use inn3d_model::synth::{Generator, HeatmapGeometry, SynthConfig, SynthTensors, heatmap, read_safetensors, write_safetensors};
+use inn3d_model::synth::{
+    Generator, HeatmapGeometry, SynthConfig, SynthTensors, heatmap, read_safetensors, write_safetensors,
+};
 use nalgebra::Matrix2xX;
 use proptest::prelude::*;
 
@@ -55,7 +57,10 @@ fn every_keypoint_lies_inside_the_frame() {
         let [w, h] = g.skeleton.image_size;
         for i in 0..200 {
             let s = g.sample(i).unwrap();
-            assert!(s.keypoints_2d.column_iter().all(|p| p[0] >= 0.0 && p[0] < w as f64 && p[1] >= 0.0 && p[1] < h as f64), "{cat} sample {i}");
+            assert!(
+                s.keypoints_2d.column_iter().all(|p| p[0] >= 0.0 && p[0] < w as f64 && p[1] >= 0.0 && p[1] < h as f64),
+                "{cat} sample {i}"
+            );
         }
     }
 }
@@ -79,7 +84,8 @@ fn perturbation_has_the_configured_deviation() {
 
 #[test]
 fn parallel_projection_and_the_heatmap_size_are_parameters() {
-    let g = generator("table", SynthConfig { perspective: false, heatmap_size: Some([40, 30]), ..Default::default() }, 2);
+    let g =
+        generator("table", SynthConfig { perspective: false, heatmap_size: Some([40, 30]), ..Default::default() }, 2);
     let s = g.sample(0).unwrap();
     assert_eq!(s.params.inv_focal, 0.0);
     assert_eq!(s.heatmaps.len(), 8 * 40 * 30);

@@ -6,9 +6,9 @@
 
 use nalgebra::{DMatrix, DVector, Matrix2xX};
 
+use super::weak_perspective::ShapePrior;
 use crate::camera::{SkeletonParams, num_angle_params, project, projection_jacobian_angles};
 use crate::error::Result;
-use super::weak_perspective::ShapePrior;
 use crate::skeleton::Skeleton;
 
 /// RMS distance between `project(params)` and `x`, in pixels; infinite if it cannot project.
@@ -34,7 +34,10 @@ fn free_columns(num_bases: usize) -> Vec<usize> {
 /// Residuals of the ridge prior, `√λ·(alpha_k − alpha_0·m_k)` for k ≥ 1.
 fn prior_residuals(prior: &ShapePrior, p: &SkeletonParams) -> DVector<f64> {
     let w = prior.weight.sqrt();
-    DVector::from_iterator(prior.centre.len(), prior.centre.iter().enumerate().map(|(j, m)| w * (p.alpha[j + 1] - p.alpha[0] * m)))
+    DVector::from_iterator(
+        prior.centre.len(),
+        prior.centre.iter().enumerate().map(|(j, m)| w * (p.alpha[j + 1] - p.alpha[0] * m)),
+    )
 }
 
 fn cost(skeleton: &Skeleton, x: &Matrix2xX<f64>, p: &SkeletonParams, prior: &ShapePrior) -> f64 {
@@ -45,7 +48,13 @@ fn cost(skeleton: &Skeleton, x: &Matrix2xX<f64>, p: &SkeletonParams, prior: &Sha
 }
 
 /// Refines `start` for at most `iterations` LM steps; never returns a worse fit than `start`.
-pub fn refine(skeleton: &Skeleton, x: &Matrix2xX<f64>, start: SkeletonParams, iterations: usize, shape_prior: f64) -> Result<SkeletonParams> {
+pub fn refine(
+    skeleton: &Skeleton,
+    x: &Matrix2xX<f64>,
+    start: SkeletonParams,
+    iterations: usize,
+    shape_prior: f64,
+) -> Result<SkeletonParams> {
     let k = skeleton.num_bases();
     let prior = ShapePrior::new(skeleton, shape_prior);
     let n2 = 2 * skeleton.num_keypoints();

@@ -44,7 +44,15 @@ pub struct BaselineConfig {
 
 impl Default for BaselineConfig {
     fn default() -> Self {
-        BaselineConfig { restarts: 8, elevation_starts: 1, alternations: 10, candidates: 16, lm_iterations: 50, shape_prior: 1e-6, matched_filter_sigma: 1.0 }
+        BaselineConfig {
+            restarts: 8,
+            elevation_starts: 1,
+            alternations: 10,
+            candidates: 16,
+            lm_iterations: 50,
+            shape_prior: 1e-6,
+            matched_filter_sigma: 1.0,
+        }
     }
 }
 
@@ -71,10 +79,17 @@ pub struct Fit {
 pub fn fit_keypoints(skeleton: &Skeleton, x: &Matrix2xX<f64>, config: &BaselineConfig) -> Result<Fit> {
     let n = skeleton.num_keypoints();
     if x.ncols() != n {
-        return Err(ModelError::ShapeMismatch { what: format!("2D keypoints for {}", skeleton.category), expected: n, got: x.ncols() });
+        return Err(ModelError::ShapeMismatch {
+            what: format!("2D keypoints for {}", skeleton.category),
+            expected: n,
+            got: x.ncols(),
+        });
     }
     if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(ModelError::NonFinite { name: format!("2D keypoint {} ({})", i / 2, skeleton.keypoint_names[i / 2]), value: *v });
+        return Err(ModelError::NonFinite {
+            name: format!("2D keypoint {} ({})", i / 2, skeleton.keypoint_names[i / 2]),
+            value: *v,
+        });
     }
     if config.restarts == 0 || config.candidates == 0 {
         return Err(ModelError::InvalidConfig("baseline needs at least one restart and one candidate".into()));
@@ -88,9 +103,17 @@ pub fn fit_keypoints(skeleton: &Skeleton, x: &Matrix2xX<f64>, config: &BaselineC
     // around by flipping an axis through a coefficient far outside its range.
     let mut best: Option<((bool, bool, f64), SkeletonParams)> = None;
     for start in starts.into_iter().take(config.candidates) {
-        let params = if config.lm_iterations > 0 { lm::refine(skeleton, x, start, config.lm_iterations, config.shape_prior)? } else { start };
+        let params = if config.lm_iterations > 0 {
+            lm::refine(skeleton, x, start, config.lm_iterations, config.shape_prior)?
+        } else {
+            start
+        };
         params.check_finite()?;
-        let key = (params.alpha[0] <= 0.0, !elevation_in_range(skeleton, params.angles.elevation), lm::objective(skeleton, x, &params, config.shape_prior));
+        let key = (
+            params.alpha[0] <= 0.0,
+            !elevation_in_range(skeleton, params.angles.elevation),
+            lm::objective(skeleton, x, &params, config.shape_prior),
+        );
         if best.as_ref().is_none_or(|(k, _)| key < *k) {
             best = Some((key, params));
         }
@@ -118,10 +141,19 @@ fn elevation_in_range(skeleton: &Skeleton, elevation: f64) -> bool {
 
 /// Zhou-perp on heatmaps: argmax keypoints (after the optional matched filter) (input pixels, origin top left) and then
 /// [`fit_keypoints`] about the input's centre.
-pub fn fit_heatmaps(skeleton: &Skeleton, heatmaps: &[f32], geometry: &HeatmapGeometry, config: &BaselineConfig) -> Result<Fit> {
+pub fn fit_heatmaps(
+    skeleton: &Skeleton,
+    heatmaps: &[f32],
+    geometry: &HeatmapGeometry,
+    config: &BaselineConfig,
+) -> Result<Fit> {
     let n = skeleton.num_keypoints();
     if heatmaps.len() != n * geometry.cells() {
-        return Err(ModelError::ShapeMismatch { what: "heatmap values".into(), expected: n * geometry.cells(), got: heatmaps.len() });
+        return Err(ModelError::ShapeMismatch {
+            what: "heatmap values".into(),
+            expected: n * geometry.cells(),
+            got: heatmaps.len(),
+        });
     }
     let filtered = heatmap::smooth(heatmaps, n, geometry, config.matched_filter_sigma);
     let (mut x, _scores) = heatmap::argmax(&filtered, n, geometry);

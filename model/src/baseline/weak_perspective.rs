@@ -81,7 +81,12 @@ fn residual(bases: &[Matrix3xX<f64>], sol_r: &Matrix3<f64>, alpha: &DVector<f64>
 /// Weak-perspective candidates from every start (the start itself and, with alternations, where
 /// the alternation ends), best first, with near-duplicate rotations (within 10°) removed and
 /// solutions with a negative scale `alpha_0` after the others.
-pub(super) fn solve(skeleton: &Skeleton, x: &Matrix2xX<f64>, config: &BaselineConfig, elevation_hint: f64) -> Result<Vec<SkeletonParams>> {
+pub(super) fn solve(
+    skeleton: &Skeleton,
+    x: &Matrix2xX<f64>,
+    config: &BaselineConfig,
+    elevation_hint: f64,
+) -> Result<Vec<SkeletonParams>> {
     let mean_x: Vector2<f64> = x.column_mean();
     let mut xc = x.clone();
     for mut c in xc.column_iter_mut() {
@@ -95,7 +100,9 @@ pub(super) fn solve(skeleton: &Skeleton, x: &Matrix2xX<f64>, config: &BaselineCo
         0 | 1 => vec![elevation_hint],
         m => (0..m).map(|i| el_lo + (el_hi - el_lo) * (i as f64 + 0.5) / m as f64).collect(),
     };
-    let starts = elevations.iter().flat_map(|&el| (0..config.restarts).map(move |s| (el, std::f64::consts::TAU * s as f64 / config.restarts as f64)));
+    let starts = elevations.iter().flat_map(|&el| {
+        (0..config.restarts).map(move |s| (el, std::f64::consts::TAU * s as f64 / config.restarts as f64))
+    });
     for (elevation, azimuth) in starts {
         let mut r = rotation(&Angles { elevation, azimuth, roll: 0.0 });
         let mut alpha = solve_alpha(&bases, &r, &xc, &prior);
@@ -115,7 +122,11 @@ pub(super) fn solve(skeleton: &Skeleton, x: &Matrix2xX<f64>, config: &BaselineCo
             solutions.push(Solution { residual: residual(&bases, &r, &alpha, &xc), rotation: r, alpha });
         }
     }
-    solutions.sort_by(|a, b| (a.alpha[0] <= 0.0, a.residual).partial_cmp(&(b.alpha[0] <= 0.0, b.residual)).unwrap_or(std::cmp::Ordering::Equal));
+    solutions.sort_by(|a, b| {
+        (a.alpha[0] <= 0.0, a.residual)
+            .partial_cmp(&(b.alpha[0] <= 0.0, b.residual))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
     let mut distinct: Vec<Solution> = Vec::new();
     for s in solutions {
         let close = distinct.iter().any(|d| {

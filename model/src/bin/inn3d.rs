@@ -12,7 +12,11 @@ use inn3d_model::{draw, eval};
 use rayon::prelude::*;
 
 #[derive(Parser)]
-#[command(name = "inn3d", version, about = "3D Interpreter Networks: skeletons, synthetic data, baseline and evaluation")]
+#[command(
+    name = "inn3d",
+    version,
+    about = "3D Interpreter Networks: skeletons, synthetic data, baseline and evaluation"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -190,7 +194,17 @@ fn main() -> Result<()> {
             write_safetensors(&tensors, &out)?;
             println!("wrote {count} {category} samples ({}x{} heatmaps) to {}", g.width, g.height, out.display());
         }
-        Command::Eval(EvalCommand::Baseline { category, count, noise, seed, json, synth, no_refine, shape_prior, matched_filter }) => {
+        Command::Eval(EvalCommand::Baseline {
+            category,
+            count,
+            noise,
+            seed,
+            json,
+            synth,
+            no_refine,
+            shape_prior,
+            matched_filter,
+        }) => {
             let s = Skeleton::builtin(&category)?;
             let mut cfg = BaselineConfig::for_heatmaps();
             if let Some(v) = shape_prior {
@@ -212,7 +226,8 @@ fn main() -> Result<()> {
                     "synth": synth.config(0.0), "baseline": cfg, "rows": rows,
                     "rmse_thresholds": "0..0.5 of the diagonal, 101 points",
                 });
-                std::fs::write(&j, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", j.display()))?;
+                std::fs::write(&j, serde_json::to_string_pretty(&report)?)
+                    .with_context(|| format!("writing {}", j.display()))?;
             }
         }
         Command::Assets(AssetsCommand::KeypointnetPca { annotations, deformations, out }) => {
@@ -232,9 +247,18 @@ fn main() -> Result<()> {
             let paper = Skeleton::builtin("chair")?;
             let learned = keypointnet::pca_chair(&train, deformations, &paper)?;
             std::fs::write(&out, learned.to_file().to_json()).with_context(|| format!("writing {}", out.display()))?;
-            println!("{} chairs named ({} left out as ambiguous); PCA on {} train chairs -> {}", chairs.len(), rejected.len(), train.len(), out.display());
+            println!(
+                "{} chairs named ({} left out as ambiguous); PCA on {} train chairs -> {}",
+                chairs.len(),
+                rejected.len(),
+                train.len(),
+                out.display()
+            );
             let test_shapes: Vec<_> = test.iter().map(|c| c.keypoints.clone()).collect();
-            println!("reconstruction of the {} KeypointNet test chairs (least squares, / diagonal):", test_shapes.len());
+            println!(
+                "reconstruction of the {} KeypointNet test chairs (least squares, / diagonal):",
+                test_shapes.len()
+            );
             for s in [validation::mean_only(&paper), paper.clone(), learned] {
                 print_report(&validation::reconstruction_report(&s, &test_shapes)?);
             }

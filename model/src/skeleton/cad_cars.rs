@@ -36,7 +36,8 @@ pub fn read_occlusion_net(path: &Path, car: &Skeleton) -> Result<(Vec<Matrix3xX<
         ["upper_left_windshield", "upper_right_windshield", "upper_left_rearwindow", "upper_right_rearwindow"],
     ]
     .map(|g| g.map(name));
-    let slots: Vec<Vec<usize>> = slots.into_iter().map(|g| g.into_iter().collect::<Result<Vec<_>>>()).collect::<Result<_>>()?;
+    let slots: Vec<Vec<usize>> =
+        slots.into_iter().map(|g| g.into_iter().collect::<Result<Vec<_>>>()).collect::<Result<_>>()?;
     let mut cars = Vec::new();
     let mut rejected = 0;
     for c in 0..shape[0] {

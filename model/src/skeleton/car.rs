@@ -54,10 +54,8 @@ pub(super) fn load() -> Result<Skeleton> {
 }
 
 fn from_json(text: &str) -> Result<Skeleton> {
-    let file: CarFile = serde_json::from_str(text).map_err(|source| ModelError::AssetJson {
-        asset: ASSET.to_string(),
-        source,
-    })?;
+    let file: CarFile =
+        serde_json::from_str(text).map_err(|source| ModelError::AssetJson { asset: ASSET.to_string(), source })?;
     let n = file.keypoint_names.len();
     if file.mean_shape.len() != n {
         return Err(malformed(ASSET, format!("mean shape has {} points for {n} names", file.mean_shape.len())));

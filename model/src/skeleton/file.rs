@@ -21,10 +21,7 @@ pub struct SkeletonFile {
 
 impl SkeletonFile {
     pub fn from_json(asset: &str, text: &str) -> Result<SkeletonFile> {
-        serde_json::from_str(text).map_err(|source| ModelError::AssetJson {
-            asset: asset.to_string(),
-            source,
-        })
+        serde_json::from_str(text).map_err(|source| ModelError::AssetJson { asset: asset.to_string(), source })
     }
 
     pub fn from_skeleton(s: &Skeleton) -> SkeletonFile {
@@ -34,11 +31,7 @@ impl SkeletonFile {
             keypoint_names: s.keypoint_names.clone(),
             edges: s.edges.clone(),
             base_names: s.base_names.clone(),
-            base_shapes: s
-                .base_shapes
-                .iter()
-                .map(|b| b.column_iter().map(|c| [c[0], c[1], c[2]]).collect())
-                .collect(),
+            base_shapes: s.base_shapes.iter().map(|b| b.column_iter().map(|c| [c[0], c[1], c[2]]).collect()).collect(),
             ranges: s.ranges.clone(),
             image_size: s.image_size,
         }

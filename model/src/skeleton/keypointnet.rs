@@ -49,20 +49,16 @@ pub struct Splits {
 }
 
 pub fn splits() -> Result<Splits> {
-    serde_json::from_str(SPLITS_JSON).map_err(|source| ModelError::AssetJson {
-        asset: "keypointnet/chair_splits.json".into(),
-        source,
-    })
+    serde_json::from_str(SPLITS_JSON)
+        .map_err(|source| ModelError::AssetJson { asset: "keypointnet/chair_splits.json".into(), source })
 }
 
 /// Reads KeypointNet chair annotations (original or reduced file) and names the points of every
 /// chair that has the full four-legged set. Chairs whose geometry does not give a unique naming
 /// (e.g. two seat corners on the same side) are left out; their ids are returned second.
 pub fn read_chairs(json: &str) -> Result<(Vec<AnnotatedChair>, Vec<String>)> {
-    let anns: Vec<Annotation> = serde_json::from_str(json).map_err(|source| ModelError::AssetJson {
-        asset: "KeypointNet chair annotations".into(),
-        source,
-    })?;
+    let anns: Vec<Annotation> = serde_json::from_str(json)
+        .map_err(|source| ModelError::AssetJson { asset: "KeypointNet chair annotations".into(), source })?;
     let mut chairs = Vec::new();
     let mut rejected = Vec::new();
     for a in anns {
@@ -115,9 +111,12 @@ fn name_points(top: &[Vector3<f64>], seat: &[Vector3<f64>], legs: &[Vector3<f64>
     Some(Matrix3xX::from_columns(&cols))
 }
 
-
 /// The chair basis learned from `chairs` (see [`super::pca::pca_skeleton`]).
-pub fn pca_chair(chairs: &[AnnotatedChair], deformations: usize, paper_chair: &super::Skeleton) -> Result<super::Skeleton> {
+pub fn pca_chair(
+    chairs: &[AnnotatedChair],
+    deformations: usize,
+    paper_chair: &super::Skeleton,
+) -> Result<super::Skeleton> {
     let shapes: Vec<Matrix3xX<f64>> = chairs.iter().map(|c| c.keypoints.clone()).collect();
     let attribution = format!(
         "PCA of {} four-legged chairs of KeypointNet (qq456cvb/KeypointNet @ d8c97eb8, MIT, Copyright (c) 2021 Yang You), \

@@ -27,15 +27,7 @@ use crate::error::{ModelError, Result, ensure_finite};
 pub type Range = [f64; 2];
 
 /// The names `Skeleton::builtin` accepts.
-pub const BUILTIN: [&str; 7] = [
-    "chair",
-    "chair_keypointnet",
-    "swivelchair",
-    "bed",
-    "sofa",
-    "table",
-    "car",
-];
+pub const BUILTIN: [&str; 7] = ["chair", "chair_keypointnet", "swivelchair", "bed", "sofa", "table", "car"];
 
 /// Sampling ranges of every parameter in `S = {alpha, R, T, 1/f}` for one category.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -85,19 +77,14 @@ impl Skeleton {
                 include_str!("../../assets/chair_keypointnet_pca.json"),
             )?
             .into_skeleton(),
-            _ => Err(ModelError::UnknownCategory {
-                name: name.to_string(),
-                known: BUILTIN.join(", "),
-            }),
+            _ => Err(ModelError::UnknownCategory { name: name.to_string(), known: BUILTIN.join(", ") }),
         }
     }
 
     /// Reads a skeleton in the canonical file format (what `SkeletonFile` writes).
     pub fn from_file(path: &std::path::Path) -> Result<Skeleton> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_path_buf(), source })?;
         SkeletonFile::from_json(&path.display().to_string(), &text)?.into_skeleton()
     }
 
@@ -172,19 +159,12 @@ impl Skeleton {
         if self.base_names.len() != self.base_shapes.len() {
             return Err(malformed(
                 asset,
-                format!(
-                    "{} base names for {} base shapes",
-                    self.base_names.len(),
-                    self.base_shapes.len()
-                ),
+                format!("{} base names for {} base shapes", self.base_names.len(), self.base_shapes.len()),
             ));
         }
         for (k, b) in self.base_shapes.iter().enumerate() {
             if b.ncols() != n {
-                return Err(malformed(
-                    asset,
-                    format!("base shape {k} has {} points, expected {n}", b.ncols()),
-                ));
+                return Err(malformed(asset, format!("base shape {k} has {} points, expected {n}", b.ncols())));
             }
             if let Some(v) = b.iter().find(|v| !v.is_finite()) {
                 return Err(malformed(asset, format!("base shape {k} holds {v}")));
@@ -192,10 +172,7 @@ impl Skeleton {
         }
         for e in &self.edges {
             if e[0] >= n || e[1] >= n || e[0] == e[1] {
-                return Err(malformed(
-                    asset,
-                    format!("edge {e:?} does not join two of the {n} keypoints"),
-                ));
+                return Err(malformed(asset, format!("edge {e:?} does not join two of the {n} keypoints")));
             }
         }
         if self.ranges.shape.len() + 1 != self.base_shapes.len() {

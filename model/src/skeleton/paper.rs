@@ -47,20 +47,14 @@ pub(super) fn load(category: &str) -> Result<Skeleton> {
 }
 
 fn parse<'a, T: Deserialize<'a>>(asset: &str, text: &'a str) -> Result<T> {
-    serde_json::from_str(text).map_err(|source| ModelError::AssetJson {
-        asset: asset.to_string(),
-        source,
-    })
+    serde_json::from_str(text).map_err(|source| ModelError::AssetJson { asset: asset.to_string(), source })
 }
 
 /// Builds `category` from the paper's asset text and the keypoint-name asset text.
 pub(super) fn from_json(category: &str, paper_json: &str, names_json: &str) -> Result<Skeleton> {
     let file: PaperFile = parse(ASSET, paper_json)?;
     let names: BTreeMap<String, serde_json::Value> = parse(NAMES_ASSET, names_json)?;
-    let class = file
-        .classes
-        .get(category)
-        .ok_or_else(|| malformed(ASSET, format!("no class {category:?}")))?;
+    let class = file.classes.get(category).ok_or_else(|| malformed(ASSET, format!("no class {category:?}")))?;
     let asset = format!("{ASSET} [{category}]");
     let n = class.num_keypoints;
 
@@ -69,10 +63,7 @@ pub(super) fn from_json(category: &str, paper_json: &str, names_json: &str) -> R
         .and_then(|v| serde_json::from_value(v.clone()).ok())
         .ok_or_else(|| malformed(NAMES_ASSET, format!("no name list for {category:?}")))?;
     if keypoint_names.len() != n {
-        return Err(malformed(
-            NAMES_ASSET,
-            format!("{} names for {n} keypoints of {category}", keypoint_names.len()),
-        ));
+        return Err(malformed(NAMES_ASSET, format!("{} names for {n} keypoints of {category}", keypoint_names.len())));
     }
 
     let new_position = permutation(&asset, &class.indices_1based, n)?;
@@ -101,9 +92,7 @@ pub(super) fn from_json(category: &str, paper_json: &str, names_json: &str) -> R
         .collect::<Result<Vec<_>>>()?;
 
     let one = |what: &str, v: &[Range]| -> Result<Range> {
-        v.first()
-            .copied()
-            .ok_or_else(|| malformed(&asset, format!("empty {what}")))
+        v.first().copied().ok_or_else(|| malformed(&asset, format!("empty {what}")))
     };
     if class.theta_range.len() != 3 || class.tran_range.len() != 2 {
         return Err(malformed(&asset, "theta_range needs 3 rows and tran_range 2"));
@@ -128,10 +117,7 @@ pub(super) fn from_json(category: &str, paper_json: &str, names_json: &str) -> R
         base_names,
         ranges,
         image_size: [class.input_w, class.input_h],
-        attribution: format!(
-            "{}; keypoint names: inn3d (model/assets/keypoint_names.json)",
-            file.source
-        ),
+        attribution: format!("{}; keypoint names: inn3d (model/assets/keypoint_names.json)", file.source),
     }
     .validated(&asset)
 }

@@ -20,7 +20,13 @@ fn normalised(y: &Matrix3xX<f64>) -> Matrix3xX<f64> {
 /// object frame). The mean is scaled to the template mean's diagonal so its scale and viewpoint
 /// ranges carry over; each basis is one
 /// standard deviation of its component, and its range the 2nd–98th percentile of the coefficients.
-pub fn pca_skeleton(template: &Skeleton, category: &str, shapes: &[Matrix3xX<f64>], deformations: usize, attribution: String) -> Result<Skeleton> {
+pub fn pca_skeleton(
+    template: &Skeleton,
+    category: &str,
+    shapes: &[Matrix3xX<f64>],
+    deformations: usize,
+    attribution: String,
+) -> Result<Skeleton> {
     let n = template.num_keypoints();
     if shapes.len() <= deformations {
         return Err(ModelError::InvalidConfig(format!(
@@ -76,4 +82,3 @@ pub fn pca_skeleton(template: &Skeleton, category: &str, shapes: &[Matrix3xX<f64
     }
     .validated(category)
 }
-

@@ -23,9 +23,7 @@ pub fn residuals(skeleton: &Skeleton, y: &Matrix3xX<f64>) -> Vec<f64> {
     let target = nalgebra::DVector::from_column_slice(y.as_slice());
     let x = a.clone().svd(true, true).solve(&target, 1e-12).expect("SVD with U and V always solves");
     let fit = a * x;
-    (0..n)
-        .map(|i| (fit.rows(3 * i, 3) - target.rows(3 * i, 3)).norm())
-        .collect()
+    (0..n).map(|i| (fit.rows(3 * i, 3) - target.rows(3 * i, 3)).norm()).collect()
 }
 
 /// Reconstruction error of a set of shapes, relative to each shape's own box diagonal.
@@ -47,7 +45,11 @@ pub fn reconstruction_report(skeleton: &Skeleton, shapes: &[Matrix3xX<f64>]) -> 
     let mut rmses = Vec::with_capacity(shapes.len());
     for y in shapes {
         if y.ncols() != n {
-            return Err(ModelError::ShapeMismatch { what: format!("shape for {}", skeleton.category), expected: n, got: y.ncols() });
+            return Err(ModelError::ShapeMismatch {
+                what: format!("shape for {}", skeleton.category),
+                expected: n,
+                got: y.ncols(),
+            });
         }
         let d = Skeleton::diagonal(y);
         let r = residuals(skeleton, y);

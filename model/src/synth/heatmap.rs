@@ -14,10 +14,7 @@ pub struct HeatmapGeometry {
 
 impl HeatmapGeometry {
     pub fn cell_size(&self) -> [f64; 2] {
-        [
-            self.input_size[0] as f64 / self.width as f64,
-            self.input_size[1] as f64 / self.height as f64,
-        ]
+        [self.input_size[0] as f64 / self.width as f64, self.input_size[1] as f64 / self.height as f64]
     }
 
     pub fn cells(&self) -> usize {
@@ -25,7 +22,7 @@ impl HeatmapGeometry {
     }
 
     /// Continuous heatmap coordinates of an input pixel position (cell centres are integers).
-    fn to_cells(&self, x: f64, y: f64) -> [f64; 2] {
+    fn cell_coordinates(&self, x: f64, y: f64) -> [f64; 2] {
         let [sx, sy] = self.cell_size();
         [x / sx - 0.5, y / sy - 0.5]
     }
@@ -44,7 +41,7 @@ pub fn render(keypoints: &Matrix2xX<f64>, geometry: &HeatmapGeometry, sigma: f64
     let mut out = vec![0f32; keypoints.ncols() * cells];
     let inv2s2 = 1.0 / (2.0 * sigma * sigma);
     for (k, p) in keypoints.column_iter().enumerate() {
-        let [cx, cy] = geometry.to_cells(p[0], p[1]);
+        let [cx, cy] = geometry.cell_coordinates(p[0], p[1]);
         let map = &mut out[k * cells..(k + 1) * cells];
         for row in 0..geometry.height {
             let dy = row as f64 - cy;
@@ -78,14 +75,14 @@ pub fn argmax(heatmaps: &[f32], num_keypoints: usize, geometry: &HeatmapGeometry
     let mut scores = vec![0f32; num_keypoints];
     for k in 0..num_keypoints {
         let map = &heatmaps[k * cells..(k + 1) * cells];
-        let best = map
-            .iter()
-            .enumerate()
-            .filter(|(_, v)| v.is_finite())
-            .fold(None::<(usize, f32)>, |acc, (i, &v)| match acc {
-                Some((_, bv)) if bv >= v => acc,
-                _ => Some((i, v)),
-            });
+        let best =
+            map.iter().enumerate().filter(|(_, v)| v.is_finite()).fold(
+                None::<(usize, f32)>,
+                |acc, (i, &v)| match acc {
+                    Some((_, bv)) if bv >= v => acc,
+                    _ => Some((i, v)),
+                },
+            );
         if let Some((i, v)) = best {
             let [x, y] = geometry.cell_centre(i % geometry.width, i / geometry.width);
             points[(0, k)] = x;

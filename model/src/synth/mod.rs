@@ -143,7 +143,10 @@ impl Generator {
     /// Draws shape, viewpoint, 1/f and translation; `None` when `keep_in_frame` is set and no
     /// translation in range keeps every keypoint inside the input plane (the caller redraws).
     #[allow(clippy::type_complexity)]
-    fn draw_object(&self, rng: &mut ChaCha8Rng) -> Result<Option<(SkeletonParams, Vec<f64>, Matrix3xX<f64>, Matrix2xX<f64>)>> {
+    fn draw_object(
+        &self,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Option<(SkeletonParams, Vec<f64>, Matrix3xX<f64>, Matrix2xX<f64>)>> {
         let s = &self.skeleton;
         let r = &s.ranges;
         let c = &self.config;

@@ -35,7 +35,13 @@ pub struct SynthTensors {
 }
 
 impl SynthTensors {
-    pub fn from_samples(category: &str, seed: u64, config: &SynthConfig, heatmap_size: [usize; 2], samples: &[Sample]) -> SynthTensors {
+    pub fn from_samples(
+        category: &str,
+        seed: u64,
+        config: &SynthConfig,
+        heatmap_size: [usize; 2],
+        samples: &[Sample],
+    ) -> SynthTensors {
         let f = |v: f64| v as f32;
         SynthTensors {
             category: category.to_string(),
