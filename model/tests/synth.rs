@@ -173,3 +173,17 @@ fn argmax_of_a_nan_heatmap_gives_nan_with_zero_score() {
     let (p, s) = heatmap::argmax(&[f32::NAN; 12], 1, &geometry);
     assert!(p[(0, 0)].is_nan() && s[0] == 0.0);
 }
+
+#[test]
+fn matched_filter_keeps_a_gaussian_peak_and_outvotes_isolated_salt() {
+    let geometry = HeatmapGeometry { width: 30, height: 40, input_size: [240, 320] };
+    let kp = Matrix2xX::from_column_slice(&[100.0, 200.0]);
+    let mut maps = heatmap::render(&kp, &geometry, 1.0);
+    // Three isolated salt cells at full value, far from the peak.
+    for i in [5usize, 310, 1111] {
+        maps[i] = 1.0;
+    }
+    let (found, _) = heatmap::argmax(&heatmap::smooth(&maps, 1, &geometry, 1.0), 1, &geometry);
+    assert!((found[(0, 0)] - 100.0).abs() <= 4.0 && (found[(1, 0)] - 200.0).abs() <= 4.0, "{found}");
+    assert_eq!(heatmap::smooth(&maps, 1, &geometry, 0.0), maps);
+}

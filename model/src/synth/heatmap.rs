@@ -101,37 +101,32 @@ pub fn smooth(heatmaps: &[f32], num_keypoints: usize, geometry: &HeatmapGeometry
     }
     let radius = (3.0 * sigma).ceil() as isize;
     let kernel: Vec<f32> = (-radius..=radius).map(|d| (-(d * d) as f64 / (2.0 * sigma * sigma)).exp() as f32).collect();
-    let (w, h) = (geometry.width as isize, geometry.height as isize);
     let cells = geometry.cells();
     let mut out = vec![0f32; heatmaps.len()];
     let mut tmp = vec![0f32; cells];
     for k in 0..num_keypoints {
-        let src = &heatmaps[k * cells..(k + 1) * cells];
-        for row in 0..h {
-            for col in 0..w {
-                let mut acc = 0f32;
-                for (j, kv) in kernel.iter().enumerate() {
-                    let c = col + j as isize - radius;
-                    if (0..w).contains(&c) {
-                        acc += kv * src[(row * w + c) as usize];
-                    }
-                }
-                tmp[(row * w + col) as usize] = acc;
-            }
-        }
-        let dst = &mut out[k * cells..(k + 1) * cells];
-        for row in 0..h {
-            for col in 0..w {
-                let mut acc = 0f32;
-                for (j, kv) in kernel.iter().enumerate() {
-                    let r = row + j as isize - radius;
-                    if (0..h).contains(&r) {
-                        acc += kv * tmp[(r * w + col) as usize];
-                    }
-                }
-                dst[(row * w + col) as usize] = acc;
-            }
-        }
+        let range = k * cells..(k + 1) * cells;
+        convolve_1d(&heatmaps[range.clone()], &mut tmp, &kernel, geometry, [1, 0]);
+        convolve_1d(&tmp, &mut out[range], &kernel, geometry, [0, 1]);
     }
     out
+}
+
+/// One pass of a separable filter along `step` ([1, 0]: along rows, [0, 1]: along columns).
+fn convolve_1d(src: &[f32], dst: &mut [f32], kernel: &[f32], geometry: &HeatmapGeometry, step: [isize; 2]) {
+    let (w, h) = (geometry.width as isize, geometry.height as isize);
+    let radius = (kernel.len() / 2) as isize;
+    for row in 0..h {
+        for col in 0..w {
+            let mut acc = 0f32;
+            for (j, kv) in kernel.iter().enumerate() {
+                let d = j as isize - radius;
+                let (c, r) = (col + d * step[0], row + d * step[1]);
+                if (0..w).contains(&c) && (0..h).contains(&r) {
+                    acc += kv * src[(r * w + c) as usize];
+                }
+            }
+            dst[(row * w + col) as usize] = acc;
+        }
+    }
 }
