@@ -36,6 +36,18 @@ pub enum ModelError {
 
     #[error("safetensors {path}: {reason}")]
     Tensor { path: PathBuf, reason: String },
+
+    #[error("checkpoint {path}: {reason}")]
+    Checkpoint { path: PathBuf, reason: String },
+
+    #[error("ONNX {what}: {reason}")]
+    Onnx { what: String, reason: String },
+
+    #[error("inference backend {backend}: {reason}")]
+    Inference { backend: String, reason: String },
+
+    #[error("plot {path}: {reason}")]
+    Plot { path: PathBuf, reason: String },
 }
 
 pub type Result<T> = std::result::Result<T, ModelError>;
@@ -43,6 +55,12 @@ pub type Result<T> = std::result::Result<T, ModelError>;
 /// Returns `NonFinite` naming `name` unless `value` is finite.
 pub fn ensure_finite(name: &str, value: f64) -> Result<f64> {
     if value.is_finite() { Ok(value) } else { Err(ModelError::NonFinite { name: name.to_string(), value }) }
+}
+
+/// An I/O error on `path`.
+pub fn io_error(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> ModelError {
+    let path = path.into();
+    move |source| ModelError::Io { path, source }
 }
 
 pub(crate) fn malformed(asset: &str, reason: impl Into<String>) -> ModelError {

@@ -21,8 +21,13 @@ pub mod camera;
 pub mod draw;
 pub mod error;
 pub mod eval;
+pub mod export;
+pub mod infer;
 pub mod metrics;
+pub mod nn;
+pub mod plot;
 pub mod skeleton;
 pub mod synth;
+pub mod train;
 
 pub use error::{ModelError, Result};

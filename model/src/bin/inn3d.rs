@@ -6,8 +6,13 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use inn3d_model::baseline::BaselineConfig;
+use inn3d_model::eval::synthetic::{self, Comparison};
+use inn3d_model::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
+use inn3d_model::infer::{self, Backend};
+use inn3d_model::nn::NetworkConfig;
 use inn3d_model::skeleton::{Skeleton, cad_cars, keypointnet, validation};
 use inn3d_model::synth::{Generator, SynthConfig, SynthTensors, write_safetensors};
+use inn3d_model::train::{self, Overrides, Preset};
 use inn3d_model::{draw, eval};
 use rayon::prelude::*;
 
@@ -56,6 +61,52 @@ enum Command {
     /// Build or check the skeleton assets.
     #[command(subcommand)]
     Assets(AssetsCommand),
+    /// Train a network (resumes from OUT/checkpoint when it exists) and export it to OUT/model.
+    Train {
+        #[arg(long)]
+        category: String,
+        /// Which stage: `interpreter` (stage 2, synthetic heatmaps).
+        #[arg(long, default_value = "interpreter")]
+        stage: String,
+        /// `smoke` (seconds, for CI) or `full` (the README's numbers).
+        #[arg(long, default_value = "full")]
+        preset: Preset,
+        /// Run directory (default: runs/<category>-<stage>-<preset>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        overrides: TrainArgs,
+    },
+}
+
+#[derive(Args, Clone)]
+struct TrainArgs {
+    /// Optimisation steps (default: the preset's).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Distinct synthetic training objects (default: the preset's).
+    #[arg(long)]
+    train: Option<u64>,
+    #[arg(long)]
+    seed: Option<u64>,
+    #[arg(long)]
+    checkpoint_every: Option<u64>,
+    /// Network and training config TOML (default: model/configs/<category>.toml, built in).
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+impl TrainArgs {
+    fn overrides(&self) -> Result<Overrides> {
+        let network = self.config.as_deref().map(NetworkConfig::from_file).transpose()?;
+        Ok(Overrides {
+            steps: self.steps,
+            train_set: self.train,
+            seed: self.seed,
+            checkpoint_every: self.checkpoint_every,
+            network,
+        })
+    }
 }
 
 #[derive(Subcommand)]
@@ -84,6 +135,43 @@ enum EvalCommand {
         /// Deviation in cells of the matched filter before argmax (0 = the paper's plain argmax).
         #[arg(long)]
         matched_filter: Option<f64>,
+    },
+    /// The paper's comparison: the 3D interpreter (trained here, or loaded with --model) against
+    /// Zhou-perp on the same noisy perspective heatmaps.
+    Synthetic {
+        #[arg(long)]
+        category: String,
+        /// Distinct synthetic objects to train the interpreter on (when it is trained here).
+        #[arg(long, default_value_t = 30_000)]
+        train: u64,
+        /// Test samples per noise level.
+        #[arg(long, default_value_t = 1000)]
+        test: usize,
+        #[arg(long, value_delimiter = ',', default_value = "0,0.05,0.1,0.2,0.3")]
+        noise: Vec<f64>,
+        /// An exported model directory to evaluate instead of training one.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Training preset when training here.
+        #[arg(long, default_value = "full")]
+        preset: Preset,
+        /// Training steps (default: the preset's).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Inference backend: ort, tract or auto.
+        #[arg(long, default_value = "auto")]
+        backend: Backend,
+        /// Interpreter batch size at test time.
+        #[arg(long, default_value_t = 64)]
+        batch: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Run directory for training (default: runs/synthetic-<category>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write the comparison as JSON, and PLOT_rmse.png / PLOT_azimuth.png next to it.
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
 }
 
@@ -164,9 +252,99 @@ fn progress(len: u64, what: &str) -> ProgressBar {
     bar
 }
 
+fn command_line() -> String {
+    std::env::args().collect::<Vec<_>>().join(" ")
+}
+
 fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
     let cli = Cli::parse();
     match cli.command {
+        Command::Train { category, stage, preset, out, overrides } => {
+            if stage != "interpreter" {
+                bail!(
+                    "stage {stage:?}: this build trains `interpreter` (stage 2); keypoints and end-to-end come with rendered images"
+                );
+            }
+            let spec = train::interpreter_spec(&category, preset, &overrides.overrides()?)?;
+            let preset_name = format!("{preset:?}").to_lowercase();
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{category}-{stage}-{preset_name}")));
+            let (_, report, _) = train::train_interpreter_and_export(spec, &out, &command_line(), true)?;
+            println!(
+                "trained {category} interpreter: {} steps in {:.0} s, train loss {:.4}, validation loss {:.4}; model in {}",
+                report.steps_done,
+                report.wall_time_s,
+                report.final_train_loss,
+                report.final_validation_loss,
+                out.join("model").display()
+            );
+        }
+        Command::Eval(EvalCommand::Synthetic {
+            category,
+            train: train_set,
+            test,
+            noise,
+            model,
+            preset,
+            steps,
+            backend,
+            batch,
+            seed,
+            out,
+            json,
+        }) => {
+            let s = Skeleton::builtin(&category)?;
+            let model_dir = match model {
+                Some(dir) => dir,
+                None => {
+                    let o = Overrides { steps, train_set: Some(train_set), ..Overrides::default() };
+                    let spec = train::interpreter_spec(&category, preset, &o)?;
+                    let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/synthetic-{category}")));
+                    train::train_interpreter_and_export(spec, &out, &command_line(), true)?;
+                    out.join("model")
+                }
+            };
+            let contract = ModelJson::read(&model_dir.join(MODEL_JSON))?;
+            if contract.category != category {
+                bail!("{} is a {} model, not {category}", model_dir.display(), contract.category);
+            }
+            let mut graph = infer::load(&model_dir.join(INTERPRETER_FILE), backend, 0)?;
+            let synth_config = SynthConfig::default();
+            let baseline_cfg = BaselineConfig::for_heatmaps();
+            let bar = progress((test * noise.len() * 2) as u64, "interpreter + baseline");
+            let mut comparison = Comparison {
+                category: category.clone(),
+                test_seed: seed,
+                interpreter_backend: graph.backend().to_string(),
+                interpreter_batch: batch,
+                interpreter: Vec::new(),
+                baseline: Vec::new(),
+            };
+            for &level in &noise {
+                let samples = synthetic::test_samples(&s, &synth_config, seed, test, level)?;
+                comparison.interpreter.push(synthetic::interpreter_row(&s, graph.as_mut(), &samples, level, batch)?);
+                bar.inc(test as u64);
+                let rows =
+                    eval::baseline_table(&s, &synth_config, &baseline_cfg, seed, test, &[level], &|| bar.inc(1))?;
+                comparison.baseline.extend(rows);
+            }
+            bar.finish_and_clear();
+            print!("{}", synthetic::format_comparison(&comparison));
+            if let Some(j) = json {
+                let report = serde_json::json!({
+                    "command": command_line(), "model": model_dir, "training": contract.training,
+                    "synth": synth_config, "baseline": baseline_cfg, "comparison": comparison,
+                });
+                std::fs::write(&j, serde_json::to_string_pretty(&report)?)
+                    .with_context(|| format!("writing {}", j.display()))?;
+                let stem = j.with_extension("");
+                let png = |suffix: &str| PathBuf::from(format!("{}_{suffix}.png", stem.display()));
+                synthetic::write_comparison_plots(&comparison, &png("rmse"), &png("azimuth"))?;
+            }
+        }
         Command::Skeleton { category, out, json } => {
             let s = Skeleton::builtin(&category)?;
             draw::base_shape_figure(&s, &out)?;

@@ -9,7 +9,9 @@ use crate::baseline::{self, BaselineConfig};
 use crate::error::Result;
 use crate::metrics;
 use crate::skeleton::Skeleton;
-use crate::synth::{Generator, SynthConfig};
+use crate::synth::{Generator, Sample, SynthConfig};
+
+pub mod synthetic;
 
 /// One row of `inn3d eval baseline`: Zhou-perp on `samples` synthetic heatmaps at one noise level.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -33,11 +35,45 @@ pub struct BaselineRow {
     pub ms_per_sample: f64,
 }
 
-struct One {
-    rmse: f64,
-    rmse_aligned: f64,
-    azimuth_deg: f64,
-    ms: f64,
+/// One sample's errors.
+#[derive(Debug, Clone, Copy)]
+pub struct SampleError {
+    pub rmse: f64,
+    pub rmse_aligned: f64,
+    pub azimuth_deg: f64,
+    pub ms: f64,
+}
+
+impl SampleError {
+    /// Errors of a prediction (3D keypoints in the object frame, azimuth) against a sample.
+    pub fn of(pred_3d: &nalgebra::Matrix3xX<f64>, azimuth: f64, sample: &Sample, ms: f64) -> SampleError {
+        SampleError {
+            rmse: metrics::keypoint_rmse(pred_3d, &sample.keypoints_3d),
+            rmse_aligned: metrics::keypoint_rmse_aligned(pred_3d, &sample.keypoints_3d),
+            azimuth_deg: metrics::azimuth_error_deg(azimuth, sample.params.angles.azimuth),
+            ms,
+        }
+    }
+}
+
+/// Summarises `count` attempts of which `ok` succeeded.
+pub fn summarise(noise: f64, count: usize, ok: &[SampleError]) -> BaselineRow {
+    let col = |f: fn(&SampleError) -> f64| ok.iter().map(f).collect::<Vec<f64>>();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let (rmse, aligned, az, ms) = (col(|o| o.rmse), col(|o| o.rmse_aligned), col(|o| o.azimuth_deg), col(|o| o.ms));
+    BaselineRow {
+        noise,
+        samples: count,
+        failures: count - ok.len(),
+        rmse_3d_mean: mean(&rmse),
+        rmse_3d_median: metrics::median(&rmse),
+        rmse_3d_aligned_mean: mean(&aligned),
+        rmse_3d_average_recall: metrics::average_recall(&rmse, &metrics::rmse_thresholds()),
+        azimuth_error_mean_deg: mean(&az),
+        azimuth_error_median_deg: metrics::median(&az),
+        azimuth_accuracy_30: 100.0 * az.iter().filter(|&&a| a <= 30.0).count() as f64 / az.len().max(1) as f64,
+        ms_per_sample: mean(&ms),
+    }
 }
 
 /// Runs the baseline on the same `count` samples (seed `seed`) at every salt-and-pepper level.
@@ -57,42 +93,21 @@ pub fn baseline_table(
             let cfg = SynthConfig { salt_pepper: noise, ..synth.clone() };
             let generator = Generator::new(skeleton.clone(), cfg, seed)?;
             let geometry = generator.geometry();
-            let results: Vec<Option<One>> = (0..count as u64)
+            let results: Vec<Option<SampleError>> = (0..count as u64)
                 .into_par_iter()
                 .map(|i| {
                     let out = generator.sample(i).ok().and_then(|s| {
                         let t = Instant::now();
                         let fit = baseline::fit_heatmaps(skeleton, &s.heatmaps, &geometry, baseline).ok()?;
                         let ms = t.elapsed().as_secs_f64() * 1e3;
-                        Some(One {
-                            rmse: metrics::keypoint_rmse(&fit.keypoints_3d, &s.keypoints_3d),
-                            rmse_aligned: metrics::keypoint_rmse_aligned(&fit.keypoints_3d, &s.keypoints_3d),
-                            azimuth_deg: metrics::azimuth_error_deg(fit.params.angles.azimuth, s.params.angles.azimuth),
-                            ms,
-                        })
+                        Some(SampleError::of(&fit.keypoints_3d, fit.params.angles.azimuth, &s, ms))
                     });
                     progress();
                     out
                 })
                 .collect();
-            let ok: Vec<One> = results.into_iter().flatten().collect();
-            let col = |f: fn(&One) -> f64| ok.iter().map(f).collect::<Vec<f64>>();
-            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-            let (rmse, aligned, az, ms) =
-                (col(|o| o.rmse), col(|o| o.rmse_aligned), col(|o| o.azimuth_deg), col(|o| o.ms));
-            Ok(BaselineRow {
-                noise,
-                samples: count,
-                failures: count - ok.len(),
-                rmse_3d_mean: mean(&rmse),
-                rmse_3d_median: metrics::median(&rmse),
-                rmse_3d_aligned_mean: mean(&aligned),
-                rmse_3d_average_recall: metrics::average_recall(&rmse, &metrics::rmse_thresholds()),
-                azimuth_error_mean_deg: mean(&az),
-                azimuth_error_median_deg: metrics::median(&az),
-                azimuth_accuracy_30: 100.0 * az.iter().filter(|&&a| a <= 30.0).count() as f64 / az.len().max(1) as f64,
-                ms_per_sample: mean(&ms),
-            })
+            let ok: Vec<SampleError> = results.into_iter().flatten().collect();
+            Ok(summarise(noise, count, &ok))
         })
         .collect()
 }

@@ -1,0 +1,78 @@
+//! burn layers written as ONNX nodes, from their trained weights.
+
+use burn::nn::conv::Conv2d;
+use burn::nn::{BatchNorm, Linear};
+use burn::prelude::*;
+
+use super::graph::{Attr, GraphBuilder};
+use crate::nn::tensor_values;
+
+fn values<const D: usize>(t: Tensor<D>) -> (Vec<usize>, Vec<f32>) {
+    let dims = t.dims().to_vec();
+    (dims, tensor_values(t))
+}
+
+/// `Gemm(x, W, b)`: burn stores `W` as `[in, out]`, which is Gemm's `B` without transposition.
+pub fn linear(g: &mut GraphBuilder, x: &str, layer: &Linear, name: &str) -> String {
+    let (wd, w) = values(layer.weight.val());
+    let w = g.constant_f32(&format!("{name}.weight"), &wd, w);
+    let mut inputs = vec![x.to_string(), w];
+    if let Some(bias) = &layer.bias {
+        let (bd, b) = values(bias.val());
+        inputs.push(g.constant_f32(&format!("{name}.bias"), &bd, b));
+    }
+    let refs: Vec<&str> = inputs.iter().map(String::as_str).collect();
+    g.node("Gemm", &refs, name, &[])
+}
+
+/// `Conv` with symmetric zero padding `pad` (burn's `Same` for odd kernels) and stride 1.
+pub fn conv(g: &mut GraphBuilder, x: &str, layer: &Conv2d, pad: usize, name: &str) -> String {
+    let (wd, w) = values(layer.weight.val());
+    let kernel = [wd[2] as i64, wd[3] as i64];
+    let w = g.constant_f32(&format!("{name}.weight"), &wd, w);
+    let mut inputs = vec![x.to_string(), w];
+    if let Some(bias) = &layer.bias {
+        let (bd, b) = values(bias.val());
+        inputs.push(g.constant_f32(&format!("{name}.bias"), &bd, b));
+    }
+    let refs: Vec<&str> = inputs.iter().map(String::as_str).collect();
+    let p = pad as i64;
+    g.node(
+        "Conv",
+        &refs,
+        name,
+        &[
+            ("kernel_shape", Attr::Ints(kernel.to_vec())),
+            ("pads", Attr::Ints(vec![p, p, p, p])),
+            ("strides", Attr::Ints(vec![1, 1])),
+        ],
+    )
+}
+
+/// Inference-mode batch norm from the running statistics.
+pub fn batch_norm(g: &mut GraphBuilder, x: &str, layer: &BatchNorm, name: &str) -> String {
+    let mut inputs = vec![x.to_string()];
+    for (part, t) in [
+        ("gamma", layer.gamma.val()),
+        ("beta", layer.beta.val()),
+        ("mean", layer.running_mean.value()),
+        ("var", layer.running_var.value()),
+    ] {
+        let (d, v) = values(t);
+        inputs.push(g.constant_f32(&format!("{name}.{part}"), &d, v));
+    }
+    let refs: Vec<&str> = inputs.iter().map(String::as_str).collect();
+    g.node("BatchNormalization", &refs, name, &[("epsilon", Attr::Float(layer.epsilon as f32))])
+}
+
+pub fn relu(g: &mut GraphBuilder, x: &str) -> String {
+    g.node("Relu", &[x], "relu", &[])
+}
+
+/// `Slice(x, [start], [end], axes = [1])`.
+pub fn slice_columns(g: &mut GraphBuilder, x: &str, start: usize, end: usize, name: &str) -> String {
+    let s = g.constant_i64("start", vec![start as i64]);
+    let e = g.constant_i64("end", vec![end as i64]);
+    let a = g.constant_i64("axes", vec![1]);
+    g.node("Slice", &[x, &s, &e, &a], name, &[])
+}

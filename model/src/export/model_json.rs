@@ -1,0 +1,172 @@
+//! `model.json`: the model contract of DESIGN.md. With it and onnxruntime a user can run an
+//! exported model: what goes in, what comes out, and how to turn the output into a 3D skeleton.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::camera::{num_params, param_name};
+use crate::error::{ModelError, Result, io_error};
+use crate::nn::{NetworkConfig, ParamCodec};
+use crate::skeleton::{ParamRanges, Skeleton};
+
+pub const FORMAT: &str = "inn3d-model";
+pub const FORMAT_VERSION: u32 = 1;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelJson {
+    pub format: String,
+    pub format_version: u32,
+    pub category: String,
+    pub keypoint_names: Vec<String>,
+    pub edges: Vec<[usize; 2]>,
+    /// `B_k` as `[k][axis x/y/z][keypoint]`; `Y = Σ_k alpha_k B_k` in the object frame
+    /// (y up, z to the object's front, x to its own left).
+    pub base_shapes: Vec<[Vec<f64>; 3]>,
+    pub base_names: Vec<String>,
+    pub parameters: Parameters,
+    pub input: Input,
+    pub heatmap: Heatmap,
+    pub crop: Crop,
+    pub camera: Camera,
+    pub graphs: Graphs,
+    /// How the weights were made: command, seed, data, steps, wall time.
+    pub training: serde_json::Value,
+    /// Metrics measured on the exported model.
+    pub metrics: serde_json::Value,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Parameters {
+    /// Names of the `params` output entries: `[alpha | sin/cos(elevation, azimuth, roll) | T | 1/f]`.
+    pub layout: Vec<String>,
+    /// The sampling ranges the interpreter was trained on.
+    pub ranges: ParamRanges,
+    /// `params_normalized = (v - offset) / scale` (with `a_k = alpha_k / alpha_0` for k ≥ 1).
+    pub normalization: ParamCodec,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Input {
+    pub width: usize,
+    pub height: usize,
+    pub channels: String,
+    pub layout: String,
+    pub value_range: [f32; 2],
+    pub normalization: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Heatmap {
+    pub width: usize,
+    pub height: usize,
+    /// Gaussian deviation of a peak in heatmap cells (the training targets).
+    pub sigma: f64,
+    /// Cell `(col, row)` covers input pixels `[col·w/W, (col+1)·w/W)`; its centre is the point.
+    pub cell_convention: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Crop {
+    pub convention: String,
+    /// Principal point of the crop in input pixels (its centre).
+    pub principal_point: [f64; 2],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    pub projection: String,
+    pub rotation: String,
+    pub translation_units: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Graphs {
+    /// `keypoints.onnx` (image → heatmaps), when a trained keypoint estimator exists.
+    pub keypoints: Option<GraphIo>,
+    /// `interpreter.onnx` (heatmaps → parameters).
+    pub interpreter: GraphIo,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraphIo {
+    pub file: String,
+    pub inputs: Vec<String>,
+    pub outputs: Vec<String>,
+}
+
+impl ModelJson {
+    pub fn new(skeleton: &Skeleton, network: &NetworkConfig, heatmap_sigma: f64, graphs: Graphs) -> ModelJson {
+        let k = skeleton.num_bases();
+        let [iw, ih] = network.keypoints.input_size;
+        let [hw, hh] = network.keypoints.heatmap_size();
+        ModelJson {
+            format: FORMAT.into(),
+            format_version: FORMAT_VERSION,
+            category: skeleton.category.clone(),
+            keypoint_names: skeleton.keypoint_names.clone(),
+            edges: skeleton.edges.clone(),
+            base_shapes: skeleton
+                .base_shapes
+                .iter()
+                .map(|b| std::array::from_fn(|row| b.row(row).iter().copied().collect()))
+                .collect(),
+            base_names: skeleton.base_names.clone(),
+            parameters: Parameters {
+                layout: (0..num_params(k)).map(|i| param_name(k, i)).collect(),
+                ranges: skeleton.ranges.clone(),
+                normalization: ParamCodec::new(skeleton),
+            },
+            input: Input {
+                width: iw,
+                height: ih,
+                channels: "RGB".into(),
+                layout: "NCHW float32".into(),
+                value_range: [0.0, 1.0],
+                normalization: "inside the graph: per image and channel to zero mean, unit variance".into(),
+            },
+            heatmap: Heatmap {
+                width: hw,
+                height: hh,
+                sigma: heatmap_sigma,
+                cell_convention: "cell (col,row) centre = ((col+0.5)*input_w/W, (row+0.5)*input_h/H) input pixels"
+                    .into(),
+            },
+            crop: Crop {
+                convention: "the detection box grown to the input's aspect ratio about its centre (padding with \
+                             zeros outside the image), scaled to input width x height; 2D points are input pixels, \
+                             origin top-left"
+                    .into(),
+                principal_point: [iw as f64 / 2.0, ih as f64 / 2.0],
+            },
+            camera: Camera {
+                projection: "camera at (0,0,f) looking down z: x = f*q_x/(q_z+f), y = f*q_y/(q_z+f), relative to \
+                             the principal point, q = R*Y + T (paper Eq. 3); the network predicts 1/f"
+                    .into(),
+                rotation: "R = Rz(roll) * Rx(elevation) * Ry(azimuth), angle = atan2(sin, cos) of each pair".into(),
+                translation_units: "input pixels".into(),
+            },
+            graphs,
+            training: serde_json::Value::Null,
+            metrics: serde_json::Value::Null,
+        }
+    }
+
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let text = serde_json::to_string_pretty(self).expect("model.json serialises");
+        std::fs::write(path, text).map_err(io_error(path))
+    }
+
+    pub fn read(path: &Path) -> Result<ModelJson> {
+        let text = std::fs::read_to_string(path).map_err(io_error(path))?;
+        let m: ModelJson = serde_json::from_str(&text)
+            .map_err(|e| ModelError::MalformedAsset { asset: path.display().to_string(), reason: e.to_string() })?;
+        if m.format != FORMAT || m.format_version != FORMAT_VERSION {
+            return Err(ModelError::MalformedAsset {
+                asset: path.display().to_string(),
+                reason: format!("format {} v{}, expected {FORMAT} v{FORMAT_VERSION}", m.format, m.format_version),
+            });
+        }
+        Ok(m)
+    }
+}

@@ -1,0 +1,80 @@
+//! Running exported graphs: one trait, two backends. `ort` (ONNX Runtime, loaded at run time
+//! from the PyPI `onnxruntime` wheel, see [`ort_backend::find_onnxruntime`]) is the fast default;
+//! `tract` is pure Rust, needs nothing installed, and is the fallback.
+//!
+//! A [`Graph`] has one float input with a symbolic batch dimension and float outputs; `run` takes
+//! a batch of inputs (row-major) and fills preallocated output buffers, reused across calls.
+
+pub mod ort_backend;
+pub mod tract_backend;
+
+pub use ort_backend::{OrtGraph, find_onnxruntime};
+pub use tract_backend::TractGraph;
+
+use std::path::Path;
+
+use crate::error::{ModelError, Result};
+
+/// An exported graph ready to run.
+pub trait Graph: Send {
+    /// `ort` or `tract`.
+    fn backend(&self) -> &'static str;
+    /// Values of one sample of the input (the product of its non-batch dimensions).
+    fn input_values(&self) -> usize;
+    /// Output names, in the order `run` fills them.
+    fn output_names(&self) -> &[String];
+    /// Values of one sample of each output.
+    fn output_values(&self) -> &[usize];
+    /// Runs `batch` samples. `input.len() == batch · input_values()`; `outputs[i]` is resized to
+    /// `batch · output_values()[i]` and overwritten.
+    fn run(&mut self, input: &[f32], batch: usize, outputs: &mut [Vec<f32>]) -> Result<()>;
+}
+
+/// Which backend to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    Ort,
+    Tract,
+    /// ort when ONNX Runtime can be found, else tract.
+    Auto,
+}
+
+impl std::str::FromStr for Backend {
+    type Err = ModelError;
+    fn from_str(s: &str) -> Result<Backend> {
+        match s {
+            "ort" => Ok(Backend::Ort),
+            "tract" => Ok(Backend::Tract),
+            "auto" => Ok(Backend::Auto),
+            other => Err(ModelError::InvalidConfig(format!("backend {other:?}: expected ort, tract or auto"))),
+        }
+    }
+}
+
+/// Loads `path` with `backend`. With `Auto`, a missing ONNX Runtime falls back to tract (the
+/// returned graph says which it is).
+pub fn load(path: &Path, backend: Backend, threads: usize) -> Result<Box<dyn Graph>> {
+    match backend {
+        Backend::Ort => Ok(Box::new(OrtGraph::load(path, threads)?)),
+        Backend::Tract => Ok(Box::new(TractGraph::load(path)?)),
+        Backend::Auto => match OrtGraph::load(path, threads) {
+            Ok(g) => Ok(Box::new(g)),
+            Err(ModelError::Inference { backend, reason }) if backend == "ort" && reason.contains("onnxruntime") => {
+                tracing::warn!(%reason, "ONNX Runtime unavailable; using tract");
+                Ok(Box::new(TractGraph::load(path)?))
+            }
+            Err(e) => Err(e),
+        },
+    }
+}
+
+/// Checks `input` against the graph's sample size and returns the batch's value count.
+pub(crate) fn check_input(backend: &str, input: &[f32], batch: usize, per_sample: usize) -> Result<()> {
+    if batch == 0 || input.len() != batch * per_sample {
+        return Err(ModelError::Inference {
+            backend: backend.into(),
+            reason: format!("input has {} values, expected batch {batch} × {per_sample}", input.len()),
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,137 @@
+//! ONNX Runtime through `ort` with `load-dynamic`: no download at build time; the shared library
+//! is found at run time (`ORT_DYLIB_PATH`, else the PyPI `onnxruntime` wheel of a Python on the
+//! machine, else the system's library path).
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use ort::session::Session;
+use ort::session::builder::GraphOptimizationLevel;
+use ort::value::TensorRef;
+
+use super::{Graph, check_input};
+use crate::error::{ModelError, Result};
+
+fn ort_error(reason: impl std::fmt::Display) -> ModelError {
+    ModelError::Inference { backend: "ort".into(), reason: reason.to_string() }
+}
+
+/// The process-wide ONNX Runtime environment (ort allows one), or why it could not be made.
+static ENVIRONMENT: OnceLock<std::result::Result<ort::environment::Environment, String>> = OnceLock::new();
+
+/// Where `libonnxruntime.so` is: `ORT_DYLIB_PATH`; then the `onnxruntime` package of the
+/// project's `.venv`, `$VIRTUAL_ENV` or `python3`; `None` if none has it.
+pub fn find_onnxruntime() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("ORT_DYLIB_PATH").map(PathBuf::from).filter(|p| p.exists()) {
+        return Some(p);
+    }
+    let mut pythons: Vec<PathBuf> = Vec::new();
+    if let Some(v) = std::env::var_os("VIRTUAL_ENV") {
+        pythons.push(PathBuf::from(v).join("bin/python3"));
+    }
+    // The venv `.ci/run` and the README create at the workspace root.
+    let mut dir = std::env::current_dir().ok();
+    while let Some(d) = dir {
+        pythons.push(d.join(".venv/bin/python3"));
+        dir = d.parent().map(Path::to_path_buf);
+    }
+    pythons.push(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python3"));
+    pythons.push(PathBuf::from("python3"));
+    pythons.into_iter().filter(|p| p.is_absolute() && p.exists() || !p.is_absolute()).find_map(|py| wheel_library(&py))
+}
+
+/// `onnxruntime/capi/libonnxruntime.so*` of the package that `python` imports.
+fn wheel_library(python: &Path) -> Option<PathBuf> {
+    let out = std::process::Command::new(python)
+        .args(["-c", "import onnxruntime, os; print(os.path.dirname(onnxruntime.__file__))"])
+        .stderr(std::process::Stdio::null())
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        return None;
+    }
+    let capi = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()).join("capi");
+    let mut libs: Vec<PathBuf> = std::fs::read_dir(&capi)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("libonnxruntime.so")))
+        .collect();
+    libs.sort();
+    libs.pop()
+}
+
+fn environment() -> Result<()> {
+    let env = ENVIRONMENT.get_or_init(|| {
+        let lib = find_onnxruntime().ok_or_else(|| {
+            "no onnxruntime library found (set ORT_DYLIB_PATH, or `pip install onnxruntime`)".to_string()
+        })?;
+        let builder = ort::init_from(&lib).map_err(|e| format!("loading onnxruntime from {}: {e}", lib.display()))?;
+        builder.with_name("inn3d").build().map_err(|e| format!("onnxruntime environment: {e}"))
+    });
+    env.as_ref().map(|_| ()).map_err(ort_error)
+}
+
+/// A graph in an ONNX Runtime session.
+pub struct OrtGraph {
+    session: Session,
+    input_name: String,
+    input_dims: Vec<usize>,
+    output_names: Vec<String>,
+    output_values: Vec<usize>,
+}
+
+impl OrtGraph {
+    /// Loads `path`, running ops on `threads` intra-op threads (0: ONNX Runtime's default).
+    pub fn load(path: &Path, threads: usize) -> Result<OrtGraph> {
+        environment()?;
+        let bytes = std::fs::read(path).map_err(crate::error::io_error(path))?;
+        let env = ENVIRONMENT.get().and_then(|e| e.as_ref().ok()).expect("environment initialised");
+        // Builder errors carry the builder and are not Send + Sync: map them to text here.
+        let mut builder = Session::builder(env)
+            .map_err(ort_error)?
+            .with_optimization_level(GraphOptimizationLevel::Level3)
+            .map_err(|e| ort_error(e.to_string()))?;
+        if threads > 0 {
+            builder = builder.with_intra_threads(threads).map_err(|e| ort_error(e.to_string()))?;
+        }
+        let session = builder.commit_from_memory(&bytes).map_err(|e| ort_error(format!("{}: {e}", path.display())))?;
+        let super::tract_backend::GraphIo { input_name, input_dims, output_names, output_values } =
+            super::tract_backend::graph_io(&bytes)?;
+        Ok(OrtGraph { session, input_name, input_dims, output_names, output_values })
+    }
+}
+
+impl Graph for OrtGraph {
+    fn backend(&self) -> &'static str {
+        "ort"
+    }
+
+    fn input_values(&self) -> usize {
+        self.input_dims.iter().product()
+    }
+
+    fn output_names(&self) -> &[String] {
+        &self.output_names
+    }
+
+    fn output_values(&self) -> &[usize] {
+        &self.output_values
+    }
+
+    fn run(&mut self, input: &[f32], batch: usize, outputs: &mut [Vec<f32>]) -> Result<()> {
+        check_input("ort", input, batch, self.input_values())?;
+        let mut shape = vec![batch];
+        shape.extend(&self.input_dims);
+        let tensor = TensorRef::from_array_view((shape, input)).map_err(ort_error)?;
+        let result = self.session.run(ort::inputs![self.input_name.as_str() => tensor]).map_err(ort_error)?;
+        for ((name, &per), out) in self.output_names.iter().zip(&self.output_values).zip(outputs.iter_mut()) {
+            let (_, values) = result[name.as_str()].try_extract_tensor::<f32>().map_err(ort_error)?;
+            if values.len() != batch * per {
+                return Err(ort_error(format!("output {name} has {} values, expected {}", values.len(), batch * per)));
+            }
+            out.clear();
+            out.extend_from_slice(values);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,118 @@
+//! Network and training configuration, one TOML file per category in `model/configs/`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ModelError, Result};
+use crate::skeleton::BUILTIN;
+
+/// `model/configs/<category>.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkConfig {
+    /// Skeleton name (`Skeleton::builtin`).
+    pub category: String,
+    pub keypoints: KeypointNetConfig,
+    pub interpreter: InterpreterConfig,
+    pub training: TrainingConfig,
+}
+
+/// The keypoint estimator (paper Fig. 2a, b).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeypointNetConfig {
+    /// Input (width, height) in pixels at the finest scale; heatmaps are 1/8 of it.
+    pub input_size: [usize; 2],
+    /// Number of scales (1, 1/2, 1/4, ...); the paper uses three.
+    pub scales: usize,
+    /// Channels of the three 5×5 convolutions of every scale.
+    pub conv_channels: [usize; 3],
+    /// Channels of the 9×9 convolution that ends every scale.
+    pub wide_channels: usize,
+    /// Channels of the first two 1×1 convolutions after the batch norm (the third gives K).
+    pub head_channels: [usize; 2],
+    /// Widths of the fully connected refinement (paper: 8192-4096-8192); empty: no refinement.
+    pub refinement: Vec<usize>,
+}
+
+/// The 3D interpreter (paper Fig. 2c): fully connected layers over the K heatmaps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InterpreterConfig {
+    /// Features per keypoint of a first layer shared by all K heatmaps (`H·W → F`, ReLU), before
+    /// the fully connected layers; 0 = none, the paper's plain fully connected net. Sharing makes
+    /// the first layer K times cheaper and learns one position decoder from every keypoint.
+    #[serde(default)]
+    pub keypoint_features: usize,
+    /// Hidden widths of the fully connected layers (paper: 2048-512-128).
+    pub hidden: Vec<usize>,
+}
+
+/// Stage-2 training (the interpreter on synthetic heatmaps).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainingConfig {
+    pub batch_size: usize,
+    /// Peak learning rate of Adam (cosine decay to 1 % of it).
+    pub learning_rate: f64,
+    /// Salt-and-pepper level of every training sample is drawn uniformly from `[0, max]`.
+    pub salt_pepper_max: f64,
+    /// Weight of the 3D keypoint loss (object frame, in units of the skeleton diagonal).
+    pub keypoint_3d_weight: f64,
+}
+
+impl NetworkConfig {
+    pub fn from_toml(text: &str) -> Result<NetworkConfig> {
+        let config: NetworkConfig = toml::from_str(text).map_err(|e| ModelError::InvalidConfig(e.to_string()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    pub fn from_file(path: &std::path::Path) -> Result<NetworkConfig> {
+        let text = std::fs::read_to_string(path).map_err(crate::error::io_error(path))?;
+        NetworkConfig::from_toml(&text).map_err(|e| ModelError::InvalidConfig(format!("{}: {e}", path.display())))
+    }
+
+    /// The config checked into `model/configs/` for a builtin category.
+    pub fn builtin(category: &str) -> Result<NetworkConfig> {
+        let text = match category {
+            "chair" => include_str!("../../configs/chair.toml"),
+            "chair_keypointnet" => include_str!("../../configs/chair_keypointnet.toml"),
+            "swivelchair" => include_str!("../../configs/swivelchair.toml"),
+            "bed" => include_str!("../../configs/bed.toml"),
+            "sofa" => include_str!("../../configs/sofa.toml"),
+            "table" => include_str!("../../configs/table.toml"),
+            "car" => include_str!("../../configs/car.toml"),
+            other => {
+                return Err(ModelError::UnknownCategory { name: other.to_string(), known: BUILTIN.join(", ") });
+            }
+        };
+        NetworkConfig::from_toml(text)
+    }
+
+    fn validate(&self) -> Result<()> {
+        let k = &self.keypoints;
+        let bad = |what: &str| Err(ModelError::InvalidConfig(what.to_string()));
+        if k.scales == 0 || k.input_size.iter().any(|&s| s % (8 << (k.scales - 1)) != 0) {
+            return bad("keypoints.input_size must be divisible by 8 · 2^(scales-1) and scales ≥ 1");
+        }
+        if self.interpreter.hidden.contains(&0) || k.refinement.contains(&0) {
+            return bad("layer widths must be positive");
+        }
+        let t = &self.training;
+        if t.batch_size == 0
+            || t.learning_rate.is_nan()
+            || t.learning_rate <= 0.0
+            || !(0.0..=1.0).contains(&t.salt_pepper_max)
+        {
+            return bad("training: batch_size > 0, learning_rate > 0, salt_pepper_max in [0, 1]");
+        }
+        Ok(())
+    }
+}
+
+impl KeypointNetConfig {
+    /// Heatmap (width, height): the input through three 2×2 poolings.
+    pub fn heatmap_size(&self) -> [usize; 2] {
+        [self.input_size[0] / 8, self.input_size[1] / 8]
+    }
+}

@@ -1,0 +1,108 @@
+//! Named training recipes (`inn3d train --preset`), and a stage-2 run that ends in an exported
+//! model directory.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer};
+use crate::error::{ModelError, Result};
+use crate::export::{ModelExport, ModelJson};
+use crate::nn::{Interpreter, NetworkConfig, cpu_training_device};
+use crate::skeleton::Skeleton;
+use crate::synth::SynthConfig;
+
+/// `smoke`: a couple of minutes on a laptop, for CI; `full`: what the README's numbers come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    Smoke,
+    Full,
+}
+
+impl std::str::FromStr for Preset {
+    type Err = ModelError;
+    fn from_str(s: &str) -> Result<Preset> {
+        match s {
+            "smoke" => Ok(Preset::Smoke),
+            "full" => Ok(Preset::Full),
+            other => Err(ModelError::InvalidConfig(format!("preset {other:?}: expected smoke or full"))),
+        }
+    }
+}
+
+/// Overrides of a preset from the command line.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    pub steps: Option<u64>,
+    pub train_set: Option<u64>,
+    pub seed: Option<u64>,
+    pub checkpoint_every: Option<u64>,
+    /// A network/training config instead of `model/configs/<category>.toml`.
+    pub network: Option<NetworkConfig>,
+}
+
+/// Stage-2 spec of a preset for a category (network from `model/configs/<category>.toml`).
+pub fn interpreter_spec(category: &str, preset: Preset, o: &Overrides) -> Result<InterpreterSpec> {
+    let mut network = match &o.network {
+        Some(n) if n.category != category => {
+            return Err(ModelError::InvalidConfig(format!("config is for {}, not {category}", n.category)));
+        }
+        Some(n) => n.clone(),
+        None => NetworkConfig::builtin(category)?,
+    };
+    let (steps, train_set, checkpoint_every, validation_samples) = match preset {
+        Preset::Smoke => (40, 2_000, 20, 64),
+        Preset::Full => (12_000, 30_000, 500, 512),
+    };
+    if preset == Preset::Smoke {
+        network.training.batch_size = network.training.batch_size.min(32);
+    }
+    Ok(InterpreterSpec {
+        network,
+        synth: SynthConfig::default(),
+        steps: o.steps.unwrap_or(steps),
+        train_set: Some(o.train_set.unwrap_or(train_set)),
+        seed: o.seed.unwrap_or(7),
+        checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
+        validation_samples,
+    })
+}
+
+/// Trains (or resumes) into `run_dir` and exports the model into `run_dir/model`.
+pub fn train_interpreter_and_export(
+    spec: InterpreterSpec,
+    run_dir: &Path,
+    command: &str,
+    show_progress: bool,
+) -> Result<(Interpreter, InterpreterReport, ModelJson)> {
+    let skeleton = Skeleton::builtin(&spec.network.category)?;
+    let mut trainer = InterpreterTrainer::new(spec, skeleton.clone(), run_dir)?;
+    trainer.show_progress = show_progress;
+    let (model, report) = trainer.run(&cpu_training_device())?;
+    let training = serde_json::json!({
+        "stage": "interpreter (stage 2: synthetic heatmaps)",
+        "command": command,
+        "seed": report.spec.seed,
+        "steps": report.steps_done,
+        "batch_size": report.spec.network.training.batch_size,
+        "train_set": report.spec.train_set,
+        "data": "model::synth, perspective, 1% keypoint perturbation, salt-and-pepper U[0, salt_pepper_max]",
+        "network": report.spec.network,
+        "wall_time_s": report.wall_time_s,
+        "final_train_loss": report.final_train_loss,
+        "final_validation_loss": report.final_validation_loss,
+        "parameters": report.parameters,
+    });
+    let export = ModelExport {
+        skeleton: &skeleton,
+        network: &report.spec.network,
+        interpreter: &model,
+        keypoint_net: None,
+        heatmap_sigma: report.spec.synth.heatmap_sigma,
+        training,
+        metrics: serde_json::Value::Null,
+    };
+    let json = export.write(&run_dir.join("model"))?;
+    Ok((model, report, json))
+}

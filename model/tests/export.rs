@@ -1,0 +1,229 @@
+//! ONNX export round trips: the hand-built graphs pass `onnx.checker` (Python, from the `.venv`
+//! that scripts/test-all makes) and their outputs match the burn forward pass through ONNX
+//! Runtime and through tract; the two backends agree with each other at batch 1, 4 and 16.
+
+use std::path::{Path, PathBuf};
+
+use burn::prelude::*;
+use inn3d_model::export::{INTERPRETER_FILE, KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson};
+use inn3d_model::infer::{self, Backend, Graph};
+use inn3d_model::nn::{
+    Interpreter, KeypointNet, NetworkConfig, ParamCodec, ParamDecoder, cpu_device, cpu_training_device, tensor_from,
+    tensor_values,
+};
+use inn3d_model::skeleton::Skeleton;
+
+fn python() -> PathBuf {
+    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python3");
+    assert!(
+        py.exists(),
+        "{} is missing: scripts/test-all creates it (python3 -m venv .venv; pip install -r requirements-dev.txt)",
+        py.display()
+    );
+    py
+}
+
+fn onnx_check(path: &Path) {
+    let out = std::process::Command::new(python())
+        .args([
+            "-c",
+            "import onnx, sys; m = onnx.load(sys.argv[1]); onnx.checker.check_model(m, full_check=True); print('ok')",
+        ])
+        .arg(path)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "onnx.checker rejected {}: {}", path.display(), String::from_utf8_lossy(&out.stderr));
+}
+
+fn small_config() -> NetworkConfig {
+    let mut c = NetworkConfig::builtin("chair").unwrap();
+    c.keypoints.input_size = [64, 48];
+    c.keypoints.conv_channels = [4, 6, 8];
+    c.keypoints.wide_channels = 8;
+    c.keypoints.head_channels = [8, 6];
+    c.keypoints.refinement = vec![32, 16, 32];
+    c.interpreter.hidden = vec![64, 32, 16];
+    c.interpreter.keypoint_features = 8;
+    c
+}
+
+/// Deterministic pseudo-random values in [0, 1).
+fn values(n: usize, seed: u32) -> Vec<f32> {
+    (0..n)
+        .map(|i| {
+            ((i as u32).wrapping_mul(2_654_435_761).wrapping_add(seed.wrapping_mul(40_503)) >> 8) as f32
+                / (1u32 << 24) as f32
+        })
+        .collect()
+}
+
+fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+}
+
+/// A keypoint net whose batch-norm running statistics are not the identity (a few training
+/// forward passes), moved to the inference device.
+fn trained_looking_keypoint_net(config: &NetworkConfig, k: usize) -> KeypointNet {
+    let device = cpu_training_device();
+    device.seed(5);
+    let net = KeypointNet::new(&config.keypoints, k, &device);
+    let [w, h] = config.keypoints.input_size;
+    for seed in 0..3 {
+        let _ = net.forward(tensor_from(values(2 * 3 * h * w, seed), [2, 3, h, w], &device));
+    }
+    net.valid()
+}
+
+fn export_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(name).tempdir().unwrap()
+}
+
+fn run(graph: &mut dyn Graph, input: &[f32], batch: usize) -> Vec<Vec<f32>> {
+    let mut out = vec![Vec::new(); graph.output_names().len()];
+    graph.run(input, batch, &mut out).unwrap();
+    out
+}
+
+#[test]
+fn interpreter_export_passes_the_checker_and_matches_burn_through_ort_and_tract() {
+    let skeleton = Skeleton::builtin("chair").unwrap();
+    let config = small_config();
+    let device = cpu_device();
+    device.seed(1);
+    let codec = ParamCodec::new(&skeleton);
+    let [w, h] = config.keypoints.heatmap_size();
+    let k = skeleton.num_keypoints();
+    let model = Interpreter::new(&config.interpreter, k, w * h, codec.len(), &device);
+    let dir = export_dir("inn3d-interp");
+    let export = ModelExport {
+        skeleton: &skeleton,
+        network: &config,
+        interpreter: &model,
+        keypoint_net: None,
+        heatmap_sigma: 1.0,
+        training: serde_json::Value::Null,
+        metrics: serde_json::Value::Null,
+    };
+    export.write(dir.path()).unwrap();
+    onnx_check(&dir.path().join(INTERPRETER_FILE));
+    let contract = ModelJson::read(&dir.path().join(MODEL_JSON)).unwrap();
+    assert_eq!(contract.keypoint_names, skeleton.keypoint_names);
+    assert_eq!(contract.parameters.layout.len(), codec.len());
+    assert!(contract.graphs.keypoints.is_none());
+
+    let batch = 3;
+    let input = values(batch * k * h * w, 9);
+    let normalised = model.forward(tensor_from(input.clone(), [batch, k, h, w], &device));
+    let physical = tensor_values(ParamDecoder::new(&codec, &device).forward(normalised.clone()));
+    let normalised = tensor_values(normalised);
+    for backend in [Backend::Ort, Backend::Tract] {
+        let mut graph = infer::load(&dir.path().join(INTERPRETER_FILE), backend, 1).unwrap();
+        assert_eq!(graph.output_names(), ["params", "params_normalized"]);
+        let out = run(graph.as_mut(), &input, batch);
+        let scale = physical.iter().fold(1f32, |m, v| m.max(v.abs()));
+        assert!(
+            max_abs_diff(&out[1], &normalised) < 1e-4,
+            "{}: normalised {}",
+            graph.backend(),
+            max_abs_diff(&out[1], &normalised)
+        );
+        assert!(
+            max_abs_diff(&out[0], &physical) < 1e-4 * scale,
+            "{}: physical {}",
+            graph.backend(),
+            max_abs_diff(&out[0], &physical)
+        );
+    }
+}
+
+#[test]
+fn keypoint_net_export_passes_the_checker_and_matches_burn_through_ort_and_tract() {
+    let skeleton = Skeleton::builtin("chair").unwrap();
+    let config = small_config();
+    let k = skeleton.num_keypoints();
+    let net = trained_looking_keypoint_net(&config, k);
+    let device = cpu_device();
+    let codec = ParamCodec::new(&skeleton);
+    let [hw, hh] = config.keypoints.heatmap_size();
+    let interpreter = Interpreter::new(&config.interpreter, k, hw * hh, codec.len(), &device);
+    let dir = export_dir("inn3d-kp");
+    let export = ModelExport {
+        skeleton: &skeleton,
+        network: &config,
+        interpreter: &interpreter,
+        keypoint_net: Some(&net),
+        heatmap_sigma: 1.0,
+        training: serde_json::Value::Null,
+        metrics: serde_json::Value::Null,
+    };
+    export.write(dir.path()).unwrap();
+    let path = dir.path().join(KEYPOINTS_FILE);
+    onnx_check(&path);
+    let [w, h] = config.keypoints.input_size;
+    let batch = 2;
+    let image = values(batch * 3 * h * w, 4);
+    let out = net.forward(tensor_from(image.clone(), [batch, 3, h, w], &device));
+    let (refined, initial) = (tensor_values(out.refined), tensor_values(out.initial));
+    for backend in [Backend::Ort, Backend::Tract] {
+        let mut graph = infer::load(&path, backend, 1).unwrap();
+        assert_eq!(graph.output_names(), ["heatmaps", "heatmaps_initial"]);
+        let got = run(graph.as_mut(), &image, batch);
+        assert!(
+            max_abs_diff(&got[0], &refined) < 1e-4,
+            "{} refined: {}",
+            graph.backend(),
+            max_abs_diff(&got[0], &refined)
+        );
+        assert!(
+            max_abs_diff(&got[1], &initial) < 1e-4,
+            "{} initial: {}",
+            graph.backend(),
+            max_abs_diff(&got[1], &initial)
+        );
+    }
+}
+
+#[test]
+fn ort_and_tract_agree_at_batch_1_4_and_16_and_reject_bad_input() {
+    let skeleton = Skeleton::builtin("car").unwrap();
+    let mut config = small_config();
+    config.category = "car".into();
+    let device = cpu_device();
+    device.seed(2);
+    let codec = ParamCodec::new(&skeleton);
+    let [w, h] = config.keypoints.heatmap_size();
+    let k = skeleton.num_keypoints();
+    let model = Interpreter::new(&config.interpreter, k, w * h, codec.len(), &device);
+    let dir = export_dir("inn3d-agree");
+    let export = ModelExport {
+        skeleton: &skeleton,
+        network: &config,
+        interpreter: &model,
+        keypoint_net: None,
+        heatmap_sigma: 1.0,
+        training: serde_json::Value::Null,
+        metrics: serde_json::Value::Null,
+    };
+    export.write(dir.path()).unwrap();
+    let path = dir.path().join(INTERPRETER_FILE);
+    let mut ort = infer::load(&path, Backend::Ort, 1).unwrap();
+    let mut tract = infer::load(&path, Backend::Tract, 1).unwrap();
+    assert_eq!((ort.backend(), tract.backend()), ("ort", "tract"));
+    for batch in [1, 4, 16] {
+        let input = values(batch * k * h * w, batch as u32);
+        let (a, b) = (run(ort.as_mut(), &input, batch), run(tract.as_mut(), &input, batch));
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.len(), batch * codec.len());
+            let scale = x.iter().fold(1f32, |m, v| m.max(v.abs()));
+            assert!(max_abs_diff(x, y) < 1e-5 * scale, "batch {batch}: {}", max_abs_diff(x, y));
+        }
+    }
+    let mut out = vec![Vec::new(); 2];
+    for graph in [&mut ort, &mut tract] {
+        let err = graph.run(&[0.0; 5], 1, &mut out).unwrap_err();
+        assert!(err.to_string().contains("expected batch 1"), "{err}");
+    }
+    let missing = infer::load(&dir.path().join("missing.onnx"), Backend::Tract, 1);
+    assert!(missing.is_err());
+}

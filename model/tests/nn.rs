@@ -1,0 +1,146 @@
+//! The networks and the projection layer in burn: shapes, the parameter codec, and agreement of
+//! the differentiable projection (values and autodiff gradients) with `camera`.
+
+use burn::prelude::*;
+use inn3d_model::camera::{self, SkeletonParams};
+use inn3d_model::nn::{
+    Interpreter, KeypointNet, NetworkConfig, ParamCodec, ParamDecoder, ProjectionLayer, cpu_device,
+    cpu_training_device, tensor_from, tensor_values,
+};
+use inn3d_model::skeleton::{BUILTIN, Skeleton};
+use inn3d_model::synth::{Generator, SynthConfig};
+
+fn samples(cat: &str, count: u64) -> (Skeleton, Vec<SkeletonParams>) {
+    let g = Generator::new(Skeleton::builtin(cat).unwrap(), SynthConfig::default(), 3).unwrap();
+    let params = (0..count).map(|i| g.sample(i).unwrap().params).collect();
+    (g.skeleton, params)
+}
+
+fn flat(params: &[SkeletonParams]) -> Vec<f32> {
+    params.iter().flat_map(|p| p.to_vector().iter().map(|&v| v as f32).collect::<Vec<_>>()).collect()
+}
+
+#[test]
+fn every_category_has_a_valid_network_config() {
+    for cat in BUILTIN {
+        let c = NetworkConfig::builtin(cat).unwrap();
+        assert_eq!(c.category, cat);
+        let s = Skeleton::builtin(cat).unwrap();
+        assert_eq!([c.keypoints.input_size[0] as u32, c.keypoints.input_size[1] as u32], s.image_size, "{cat}");
+    }
+    let err = NetworkConfig::from_toml("category = 1").unwrap_err();
+    assert!(err.to_string().contains("invalid configuration"), "{err}");
+}
+
+#[test]
+fn codec_round_trips_and_maps_ranges_to_unit_interval() {
+    for cat in BUILTIN {
+        let (skeleton, params) = samples(cat, 50);
+        let codec = ParamCodec::new(&skeleton);
+        assert_eq!(codec.len(), camera::num_params(skeleton.num_bases()));
+        for p in &params {
+            let n = codec.encode(p).unwrap();
+            for (i, v) in n.iter().enumerate() {
+                assert!(v.abs() <= 1.0 + 1e-4, "{cat} {}: {v}", codec.names[i]);
+            }
+            let back = codec.decode(&n).unwrap();
+            let want = p.to_vector();
+            for (i, (a, b)) in back.iter().zip(want.iter()).enumerate() {
+                assert!((a - b).abs() <= 1e-4 * b.abs().max(1.0), "{cat} {}: {a} vs {b}", codec.names[i]);
+            }
+        }
+        assert!(codec.decode(&[0.0; 3]).is_err());
+    }
+}
+
+#[test]
+fn projection_layer_matches_the_camera_model() {
+    let device = cpu_device();
+    for cat in BUILTIN {
+        let (skeleton, params) = samples(cat, 16);
+        let layer = ProjectionLayer::new(&skeleton, &device);
+        let p = camera::num_params(skeleton.num_bases());
+        let x = tensor_values(layer.forward(tensor_from(flat(&params), [params.len(), p], &device)));
+        let n = skeleton.num_keypoints();
+        for (b, sp) in params.iter().enumerate() {
+            let want = camera::project(&skeleton, sp).unwrap();
+            for i in 0..n {
+                for axis in 0..2 {
+                    let got = x[(b * 2 + axis) * n + i] as f64;
+                    assert!(
+                        (got - want[(axis, i)]).abs() < 1e-2,
+                        "{cat} sample {b} kp {i}: {got} vs {}",
+                        want[(axis, i)]
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn projection_gradients_match_the_analytic_jacobian() {
+    let device = cpu_training_device();
+    for cat in ["chair", "car", "sofa"] {
+        let (skeleton, params) = samples(cat, 4);
+        let layer = ProjectionLayer::new(&skeleton, &device);
+        let p = camera::num_params(skeleton.num_bases());
+        let n = skeleton.num_keypoints();
+        for sp in &params {
+            let v: Vec<f64> = sp.to_vector().iter().copied().collect();
+            let input = tensor_from(v.iter().map(|&x| x as f32).collect(), [1, p], &device).require_grad();
+            // A fixed random-looking weighting of the 2N outputs: the gradient is J^T w.
+            let w: Vec<f32> = (0..2 * n).map(|j| ((j * 37 % 11) as f32 - 5.0) / 5.0).collect();
+            let weights = tensor_from(w.clone(), [1, 2, n], &device);
+            let loss = (layer.forward(input.clone()) * weights).sum();
+            let grads = loss.backward();
+            let g = tensor_values(input.grad(&grads).unwrap());
+            let (_, jac) = camera::projection_jacobian(&skeleton, &v).unwrap();
+            for col in 0..p {
+                let want: f64 =
+                    (0..n).map(|i| jac[(2 * i, col)] * w[i] as f64 + jac[(2 * i + 1, col)] * w[n + i] as f64).sum();
+                let tol = 2e-3 * want.abs().max(1.0);
+                assert!(
+                    (g[col] as f64 - want).abs() < tol,
+                    "{cat} d/d{}: autodiff {} vs analytic {want}",
+                    camera::param_name(skeleton.num_bases(), col),
+                    g[col]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn decoder_matches_the_codec() {
+    let device = cpu_device();
+    let (skeleton, params) = samples("swivelchair", 8);
+    let codec = ParamCodec::new(&skeleton);
+    let normalised: Vec<f32> = params.iter().flat_map(|p| codec.encode(p).unwrap()).collect();
+    let decoder = ParamDecoder::new(&codec, &device);
+    let out = tensor_values(decoder.forward(tensor_from(normalised.clone(), [8, codec.len()], &device)));
+    for (row, chunk) in normalised.chunks(codec.len()).enumerate() {
+        let want = codec.decode(chunk).unwrap();
+        for (i, w) in want.iter().enumerate() {
+            let got = out[row * codec.len() + i] as f64;
+            assert!((got - w).abs() < 1e-3 * w.abs().max(1.0), "{}: {got} vs {w}", codec.names[i]);
+        }
+    }
+}
+
+#[test]
+fn networks_produce_the_configured_shapes() {
+    let device = cpu_device();
+    let mut config = NetworkConfig::builtin("car").unwrap();
+    config.keypoints.input_size = [64, 32];
+    config.keypoints.conv_channels = [4, 4, 8];
+    config.keypoints.wide_channels = 8;
+    config.keypoints.head_channels = [8, 8];
+    config.keypoints.refinement = vec![16, 8, 16];
+    let net = KeypointNet::new(&config.keypoints, 12, &device);
+    let out = net.forward(Tensor::random([2, 3, 32, 64], burn::tensor::Distribution::Default, &device));
+    assert_eq!(out.initial.dims(), [2, 12, 4, 8]);
+    assert_eq!(out.refined.dims(), [2, 12, 4, 8]);
+    let interp = Interpreter::new(&config.interpreter, 12, 4 * 8, 22, &device);
+    assert_eq!(interp.forward(out.refined).dims(), [2, 22]);
+}

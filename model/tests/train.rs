@@ -1,0 +1,122 @@
+//! Stage-2 training: a run killed mid-way (SIGKILL) resumes from its checkpoint and ends with
+//! the same weights and the same metrics rows as an uninterrupted run; the loss goes down.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use inn3d_model::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
+use inn3d_model::nn::{NetworkConfig, cpu_device, tensor_values};
+use inn3d_model::skeleton::Skeleton;
+use inn3d_model::train::{InterpreterTrainer, Overrides, Preset, interpreter_spec};
+
+const STEPS: u64 = 60;
+
+fn small_config(dir: &Path) -> std::path::PathBuf {
+    let mut c = NetworkConfig::builtin("chair").unwrap();
+    c.interpreter.hidden = vec![64, 32];
+    c.training.batch_size = 16;
+    let path = dir.join("net.toml");
+    std::fs::write(&path, toml::to_string(&c).unwrap()).unwrap();
+    path
+}
+
+fn train(out: &Path, config: &Path) -> Command {
+    train_steps(out, config, STEPS)
+}
+
+fn train_steps(out: &Path, config: &Path, steps: u64) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_inn3d"));
+    cmd.args(["train", "--category", "chair", "--stage", "interpreter", "--preset", "smoke"])
+        .args(["--steps", &steps.to_string(), "--checkpoint-every", "4", "--train", "500"])
+        .arg("--config")
+        .arg(config)
+        .arg("--out")
+        .arg(out)
+        .env("RUST_LOG", "warn");
+    cmd
+}
+
+fn checkpoint_step(out: &Path) -> u64 {
+    let Ok(text) = std::fs::read_to_string(out.join("checkpoint/state.json")) else { return 0 };
+    serde_json::from_str::<serde_json::Value>(&text).ok().and_then(|v| v["step"].as_u64()).unwrap_or(0)
+}
+
+fn weights(out: &Path) -> Vec<f32> {
+    let config = NetworkConfig::from_file(&out.join("../net.toml")).unwrap();
+    let o = Overrides { network: Some(config), ..Overrides::default() };
+    let spec = interpreter_spec("chair", Preset::Smoke, &o).unwrap();
+    let trainer = InterpreterTrainer::new(spec, Skeleton::builtin("chair").unwrap(), out).unwrap();
+    let model = trainer.new_model(&cpu_device());
+    let record = burn::store::ModuleRecord::load(out.join("interpreter.bpk")).unwrap();
+    let model = burn::module::Module::load_record(model, record);
+    let mut w = tensor_values(model.output.weight.val());
+    for layer in &model.hidden {
+        w.extend(tensor_values(layer.weight.val()));
+    }
+    w
+}
+
+fn csv_steps(out: &Path) -> Vec<u64> {
+    let text = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    text.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_same_weights_as_an_uninterrupted_one() {
+    let root = tempfile::tempdir().unwrap();
+    let config = small_config(root.path());
+    let (whole, killed) = (root.path().join("whole"), root.path().join("killed"));
+
+    let status = train(&whole, &config).status().unwrap();
+    assert!(status.success());
+
+    let mut child = train(&killed, &config).spawn().unwrap();
+    let t = Instant::now();
+    while checkpoint_step(&killed) < 8 {
+        assert!(t.elapsed() < Duration::from_secs(300), "no checkpoint appeared");
+        assert!(child.try_wait().unwrap().is_none(), "the run finished before it could be killed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let at_kill = checkpoint_step(&killed);
+    assert!(at_kill < STEPS, "killed after the end");
+    let out = train(&killed, &config).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(killed.join("training.json")).unwrap()).unwrap();
+    assert!(report["resumed_from"].as_u64().unwrap() >= 8);
+    assert_eq!(csv_steps(&killed), (1..=STEPS).collect::<Vec<_>>());
+    let (a, b) = (weights(&whole), weights(&killed));
+    let diff = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+    assert!(diff < 1e-5, "resumed weights differ by {diff}");
+
+    // The run exported a model directory that states its recipe, and drew its loss curve.
+    let contract = ModelJson::read(&killed.join("model").join(MODEL_JSON)).unwrap();
+    assert_eq!(contract.training["steps"].as_u64(), Some(STEPS));
+    assert!(killed.join("model").join(INTERPRETER_FILE).exists());
+    assert!(std::fs::metadata(killed.join("loss.png")).unwrap().len() > 1000);
+}
+
+#[test]
+fn the_loss_goes_down_and_a_changed_config_is_not_resumed() {
+    let root = tempfile::tempdir().unwrap();
+    let config = small_config(root.path());
+    let out = root.path().join("run");
+    let status = train(&out, &config).status().unwrap();
+    assert!(status.success());
+    let text = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let losses: Vec<f64> = text.lines().skip(1).map(|l| l.split(',').nth(1).unwrap().parse().unwrap()).collect();
+    let head: f64 = losses[..4].iter().sum::<f64>() / 4.0;
+    let tail: f64 = losses[losses.len() - 4..].iter().sum::<f64>() / 4.0;
+    assert!(tail < head, "loss did not decrease: {head} -> {tail}");
+
+    let mut other = NetworkConfig::from_file(&config).unwrap();
+    other.training.learning_rate *= 2.0;
+    std::fs::write(&config, toml::to_string(&other).unwrap()).unwrap();
+    let out2 = train_steps(&out, &config, 30).output().unwrap();
+    assert!(!out2.status.success());
+    assert!(String::from_utf8_lossy(&out2.stderr).contains("another configuration"));
+}
