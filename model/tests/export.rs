@@ -75,8 +75,25 @@ fn trained_looking_keypoint_net(config: &NetworkConfig, k: usize) -> KeypointNet
     net.valid()
 }
 
-fn export_dir(name: &str) -> tempfile::TempDir {
-    tempfile::Builder::new().prefix(name).tempdir().unwrap()
+/// Exports into a fresh temporary directory.
+fn export(
+    skeleton: &Skeleton,
+    network: &NetworkConfig,
+    interpreter: &Interpreter,
+    keypoint_net: Option<&KeypointNet>,
+) -> tempfile::TempDir {
+    let dir = tempfile::Builder::new().prefix("inn3d-export").tempdir().unwrap();
+    let export = ModelExport {
+        skeleton,
+        network,
+        interpreter,
+        keypoint_net,
+        heatmap_sigma: 1.0,
+        training: serde_json::Value::Null,
+        metrics: serde_json::Value::Null,
+    };
+    export.write(dir.path()).unwrap();
+    dir
 }
 
 fn run(graph: &mut dyn Graph, input: &[f32], batch: usize) -> Vec<Vec<f32>> {
@@ -95,17 +112,7 @@ fn interpreter_export_passes_the_checker_and_matches_burn_through_ort_and_tract(
     let [w, h] = config.keypoints.heatmap_size();
     let k = skeleton.num_keypoints();
     let model = Interpreter::new(&config.interpreter, k, w * h, codec.len(), &device);
-    let dir = export_dir("inn3d-interp");
-    let export = ModelExport {
-        skeleton: &skeleton,
-        network: &config,
-        interpreter: &model,
-        keypoint_net: None,
-        heatmap_sigma: 1.0,
-        training: serde_json::Value::Null,
-        metrics: serde_json::Value::Null,
-    };
-    export.write(dir.path()).unwrap();
+    let dir = export(&skeleton, &config, &model, None);
     onnx_check(&dir.path().join(INTERPRETER_FILE));
     let contract = ModelJson::read(&dir.path().join(MODEL_JSON)).unwrap();
     assert_eq!(contract.keypoint_names, skeleton.keypoint_names);
@@ -147,17 +154,7 @@ fn keypoint_net_export_passes_the_checker_and_matches_burn_through_ort_and_tract
     let codec = ParamCodec::new(&skeleton);
     let [hw, hh] = config.keypoints.heatmap_size();
     let interpreter = Interpreter::new(&config.interpreter, k, hw * hh, codec.len(), &device);
-    let dir = export_dir("inn3d-kp");
-    let export = ModelExport {
-        skeleton: &skeleton,
-        network: &config,
-        interpreter: &interpreter,
-        keypoint_net: Some(&net),
-        heatmap_sigma: 1.0,
-        training: serde_json::Value::Null,
-        metrics: serde_json::Value::Null,
-    };
-    export.write(dir.path()).unwrap();
+    let dir = export(&skeleton, &config, &interpreter, Some(&net));
     let path = dir.path().join(KEYPOINTS_FILE);
     onnx_check(&path);
     let [w, h] = config.keypoints.input_size;
@@ -189,23 +186,15 @@ fn ort_and_tract_agree_at_batch_1_4_and_16_and_reject_bad_input() {
     let skeleton = Skeleton::builtin("car").unwrap();
     let mut config = small_config();
     config.category = "car".into();
+    // The paper's plain fully connected first layer (no shared per-keypoint encoder).
+    config.interpreter.keypoint_features = 0;
     let device = cpu_device();
     device.seed(2);
     let codec = ParamCodec::new(&skeleton);
     let [w, h] = config.keypoints.heatmap_size();
     let k = skeleton.num_keypoints();
     let model = Interpreter::new(&config.interpreter, k, w * h, codec.len(), &device);
-    let dir = export_dir("inn3d-agree");
-    let export = ModelExport {
-        skeleton: &skeleton,
-        network: &config,
-        interpreter: &model,
-        keypoint_net: None,
-        heatmap_sigma: 1.0,
-        training: serde_json::Value::Null,
-        metrics: serde_json::Value::Null,
-    };
-    export.write(dir.path()).unwrap();
+    let dir = export(&skeleton, &config, &model, None);
     let path = dir.path().join(INTERPRETER_FILE);
     let mut ort = infer::load(&path, Backend::Ort, 1).unwrap();
     let mut tract = infer::load(&path, Backend::Tract, 1).unwrap();
@@ -226,4 +215,59 @@ fn ort_and_tract_agree_at_batch_1_4_and_16_and_reject_bad_input() {
     }
     let missing = infer::load(&dir.path().join("missing.onnx"), Backend::Tract, 1);
     assert!(missing.is_err());
+}
+
+/// The shipped chair model run from Python with only onnxruntime and model.json
+/// (`examples/python/interpreter_onnxruntime.py`) gives the skeletons the Rust side computes.
+#[test]
+fn the_model_contract_is_enough_to_run_a_shipped_model_from_python() {
+    use inn3d_model::camera::{self, SkeletonParams};
+    use inn3d_model::synth::{Generator, SynthConfig, SynthTensors, write_safetensors};
+
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let model_dir = root.join("models/chair");
+    let skeleton = Skeleton::builtin("chair").unwrap();
+    let generator = Generator::new(skeleton.clone(), SynthConfig::default(), 11).unwrap();
+    let samples: Vec<_> = (0..8).map(|i| generator.sample(i).unwrap()).collect();
+    let dir = tempfile::tempdir().unwrap();
+    let g = generator.geometry();
+    let tensors = SynthTensors::from_samples("chair", 11, &generator.config, [g.width, g.height], &samples);
+    write_safetensors(&tensors, &dir.path().join("h.safetensors")).unwrap();
+    let out = std::process::Command::new(python())
+        .arg(root.join("examples/python/interpreter_onnxruntime.py"))
+        .arg(&model_dir)
+        .arg(dir.path().join("h.safetensors"))
+        .arg(dir.path().join("out.json"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let py: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out.json")).unwrap()).unwrap();
+
+    let mut graph = infer::load(&model_dir.join(INTERPRETER_FILE), Backend::Tract, 1).unwrap();
+    let input: Vec<f32> = samples.iter().flat_map(|s| s.heatmaps.clone()).collect();
+    let outputs = run(graph.as_mut(), &input, samples.len());
+    let p = graph.output_values()[0];
+    let [w, h] = skeleton.image_size;
+    for (i, params) in outputs[0].chunks(p).enumerate() {
+        let v: Vec<f64> = params.iter().map(|&x| x as f64).collect();
+        let sp = SkeletonParams::from_vector(skeleton.num_bases(), &v).unwrap();
+        let y = skeleton.shape(sp.alpha.as_slice()).unwrap();
+        let x = camera::project(&skeleton, &sp).unwrap();
+        let sample = &py["samples"][i];
+        for kp in 0..skeleton.num_keypoints() {
+            for axis in 0..3 {
+                let got = sample["keypoints_3d"][axis][kp].as_f64().unwrap();
+                assert!((got - y[(axis, kp)]).abs() < 1e-3 * y.abs().max(), "3D kp {kp}: {got} vs {}", y[(axis, kp)]);
+            }
+            let centre = [w as f64 / 2.0, h as f64 / 2.0];
+            for axis in 0..2 {
+                let got = sample["keypoints_2d"][axis][kp].as_f64().unwrap();
+                assert!((got - (x[(axis, kp)] + centre[axis])).abs() < 1e-2, "2D kp {kp}: {got}");
+            }
+        }
+        // And it is a trained model: close to the ground truth on clean heatmaps.
+        let rmse = inn3d_model::metrics::keypoint_rmse(&y, &samples[i].keypoints_3d);
+        assert!(rmse < 0.15, "sample {i}: 3D RMSE {rmse}");
+    }
 }

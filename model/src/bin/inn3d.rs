@@ -172,6 +172,9 @@ enum EvalCommand {
         /// Write the comparison as JSON, and PLOT_rmse.png / PLOT_azimuth.png next to it.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Store the interpreter's rows as the `metrics` of the model directory's model.json.
+        #[arg(long)]
+        record_metrics: bool,
     },
 }
 
@@ -295,6 +298,7 @@ fn main() -> Result<()> {
             seed,
             out,
             json,
+            record_metrics,
         }) => {
             let s = Skeleton::builtin(&category)?;
             let model_dir = match model {
@@ -333,6 +337,18 @@ fn main() -> Result<()> {
             }
             bar.finish_and_clear();
             print!("{}", synthetic::format_comparison(&comparison));
+            if record_metrics {
+                let mut updated = contract.clone();
+                updated.metrics = serde_json::json!({
+                    "synthetic_heatmaps": {
+                        "command": command_line(),
+                        "test_samples_per_level": test, "test_seed": seed,
+                        "backend": comparison.interpreter_backend, "batch": batch,
+                        "interpreter": comparison.interpreter, "zhou_perp": comparison.baseline,
+                    }
+                });
+                updated.write(&model_dir.join(MODEL_JSON))?;
+            }
             if let Some(j) = json {
                 let report = serde_json::json!({
                     "command": command_line(), "model": model_dir, "training": contract.training,

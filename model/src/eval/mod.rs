@@ -121,19 +121,28 @@ pub fn format_baseline_table(category: &str, rows: &[BaselineRow]) -> String {
     );
     for r in rows {
         s += &format!(
-            "| {:.2} | {} | {} | {:.4} | {:.4} | {:.4} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} |\n",
+            "| {:.2} | {} | {} | {} | {:.2} |\n",
             r.noise,
             r.samples,
             r.failures,
-            r.rmse_3d_mean,
-            r.rmse_3d_median,
-            r.rmse_3d_aligned_mean,
-            r.rmse_3d_average_recall,
-            r.azimuth_error_mean_deg,
-            r.azimuth_error_median_deg,
-            r.azimuth_accuracy_30,
+            error_cells(r),
             r.ms_per_sample
         );
     }
     s
+}
+
+/// The seven error columns of a row (3D RMSE mean, median, aligned, average recall; azimuth
+/// error mean, median, accuracy at 30°), as table cells.
+pub fn error_cells(r: &BaselineRow) -> String {
+    format!(
+        "{:.4} | {:.4} | {:.4} | {:.1} | {:.1} | {:.1} | {:.1}",
+        r.rmse_3d_mean,
+        r.rmse_3d_median,
+        r.rmse_3d_aligned_mean,
+        r.rmse_3d_average_recall,
+        r.azimuth_error_mean_deg,
+        r.azimuth_error_median_deg,
+        r.azimuth_accuracy_30
+    )
 }

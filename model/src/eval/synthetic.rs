@@ -8,7 +8,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{BaselineRow, SampleError, summarise};
+use super::{BaselineRow, SampleError, error_cells, summarise};
 use crate::camera::SkeletonParams;
 use crate::error::Result;
 use crate::infer::Graph;
@@ -84,16 +84,9 @@ pub fn format_comparison(c: &Comparison) -> String {
     for (i, b) in c.interpreter.iter().zip(&c.baseline) {
         for (name, r) in [("3D-INN interpreter", i), ("Zhou-perp", b)] {
             s += &format!(
-                "| {:.2} | {} | {:.4} | {:.4} | {:.4} | {:.1} | {:.1} | {:.1} | {:.1} | {} | {:.4} |\n",
+                "| {:.2} | {name} | {} | {} | {:.4} |\n",
                 r.noise,
-                name,
-                r.rmse_3d_mean,
-                r.rmse_3d_median,
-                r.rmse_3d_aligned_mean,
-                r.rmse_3d_average_recall,
-                r.azimuth_error_mean_deg,
-                r.azimuth_error_median_deg,
-                r.azimuth_accuracy_30,
+                error_cells(r),
                 r.failures,
                 r.ms_per_sample
             );
@@ -104,34 +97,19 @@ pub fn format_comparison(c: &Comparison) -> String {
 
 /// The paper's figure: 3D error and azimuth error against the noise level, both methods.
 pub fn write_comparison_plots(c: &Comparison, rmse_png: &Path, azimuth_png: &Path) -> Result<()> {
-    let line = |name: &str, rows: &[BaselineRow], f: fn(&BaselineRow) -> f64| Series {
-        name: name.into(),
-        points: rows.iter().map(|r| (r.noise, f(r))).collect(),
-    };
-    let rmse = [
-        line("3D-INN interpreter", &c.interpreter, |r| r.rmse_3d_mean),
-        line("Zhou-perp", &c.baseline, |r| r.rmse_3d_mean),
+    let figures: [(&Path, &str, &str, fn(&BaselineRow) -> f64); 2] = [
+        (rmse_png, "3D keypoint error", "mean 3D RMSE / diagonal", |r| r.rmse_3d_mean),
+        (azimuth_png, "azimuth error", "median azimuth error (deg)", |r| r.azimuth_error_median_deg),
     ];
-    let title = format!("{}: 3D keypoint error vs heatmap noise", c.category);
-    LinePlot {
-        title: &title,
-        x_label: "salt-and-pepper level",
-        y_label: "mean 3D RMSE / diagonal",
-        log_y: false,
-        series: &rmse,
+    for (path, what, y_label, metric) in figures {
+        let line = |name: &str, rows: &[BaselineRow]| Series {
+            name: name.into(),
+            points: rows.iter().map(|r| (r.noise, metric(r))).collect(),
+        };
+        let series = [line("3D-INN interpreter", &c.interpreter), line("Zhou-perp", &c.baseline)];
+        let title = format!("{}: {what} vs heatmap noise", c.category);
+        LinePlot { title: &title, x_label: "salt-and-pepper level", y_label, log_y: false, series: &series }
+            .write_png(path)?;
     }
-    .write_png(rmse_png)?;
-    let az = [
-        line("3D-INN interpreter", &c.interpreter, |r| r.azimuth_error_median_deg),
-        line("Zhou-perp", &c.baseline, |r| r.azimuth_error_median_deg),
-    ];
-    let title = format!("{}: azimuth error vs heatmap noise", c.category);
-    LinePlot {
-        title: &title,
-        x_label: "salt-and-pepper level",
-        y_label: "median azimuth error (deg)",
-        log_y: false,
-        series: &az,
-    }
-    .write_png(azimuth_png)
+    Ok(())
 }

@@ -12,29 +12,35 @@ fn values<const D: usize>(t: Tensor<D>) -> (Vec<usize>, Vec<f32>) {
     (dims, tensor_values(t))
 }
 
-/// `Gemm(x, W, b)`: burn stores `W` as `[in, out]`, which is Gemm's `B` without transposition.
-pub fn linear(g: &mut GraphBuilder, x: &str, layer: &Linear, name: &str) -> String {
-    let (wd, w) = values(layer.weight.val());
-    let w = g.constant_f32(&format!("{name}.weight"), &wd, w);
-    let mut inputs = vec![x.to_string(), w];
-    if let Some(bias) = &layer.bias {
-        let (bd, b) = values(bias.val());
+/// `[x, weight, bias?]` as node inputs, the parameters written as constants.
+fn weighted_inputs<const D: usize>(
+    g: &mut GraphBuilder,
+    x: &str,
+    weight: Tensor<D>,
+    bias: Option<Tensor<1>>,
+    name: &str,
+) -> Vec<String> {
+    let (wd, w) = values(weight);
+    let mut inputs = vec![x.to_string(), g.constant_f32(&format!("{name}.weight"), &wd, w)];
+    if let Some(bias) = bias {
+        let (bd, b) = values(bias);
         inputs.push(g.constant_f32(&format!("{name}.bias"), &bd, b));
     }
+    inputs
+}
+
+/// `Gemm(x, W, b)`: burn stores `W` as `[in, out]`, which is Gemm's `B` without transposition.
+pub fn linear(g: &mut GraphBuilder, x: &str, layer: &Linear, name: &str) -> String {
+    let inputs = weighted_inputs(g, x, layer.weight.val(), layer.bias.as_ref().map(|b| b.val()), name);
     let refs: Vec<&str> = inputs.iter().map(String::as_str).collect();
     g.node("Gemm", &refs, name, &[])
 }
 
 /// `Conv` with symmetric zero padding `pad` (burn's `Same` for odd kernels) and stride 1.
 pub fn conv(g: &mut GraphBuilder, x: &str, layer: &Conv2d, pad: usize, name: &str) -> String {
-    let (wd, w) = values(layer.weight.val());
-    let kernel = [wd[2] as i64, wd[3] as i64];
-    let w = g.constant_f32(&format!("{name}.weight"), &wd, w);
-    let mut inputs = vec![x.to_string(), w];
-    if let Some(bias) = &layer.bias {
-        let (bd, b) = values(bias.val());
-        inputs.push(g.constant_f32(&format!("{name}.bias"), &bd, b));
-    }
+    let [_, _, kh, kw] = layer.weight.dims();
+    let kernel = [kh as i64, kw as i64];
+    let inputs = weighted_inputs(g, x, layer.weight.val(), layer.bias.as_ref().map(|b| b.val()), name);
     let refs: Vec<&str> = inputs.iter().map(String::as_str).collect();
     let p = pad as i64;
     g.node(

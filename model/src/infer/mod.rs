@@ -15,16 +15,28 @@ use std::path::Path;
 
 use crate::error::{ModelError, Result};
 
+/// What a graph takes and gives, read from the ONNX file (`signature.rs`).
+pub use signature::GraphSignature;
+mod signature;
+
 /// An exported graph ready to run.
 pub trait Graph: Send {
     /// `ort` or `tract`.
     fn backend(&self) -> &'static str;
+    /// Input and output names and sizes.
+    fn signature(&self) -> &GraphSignature;
     /// Values of one sample of the input (the product of its non-batch dimensions).
-    fn input_values(&self) -> usize;
+    fn input_values(&self) -> usize {
+        self.signature().input_dims.iter().product()
+    }
     /// Output names, in the order `run` fills them.
-    fn output_names(&self) -> &[String];
+    fn output_names(&self) -> &[String] {
+        &self.signature().output_names
+    }
     /// Values of one sample of each output.
-    fn output_values(&self) -> &[usize];
+    fn output_values(&self) -> &[usize] {
+        &self.signature().output_values
+    }
     /// Runs `batch` samples. `input.len() == batch · input_values()`; `outputs[i]` is resized to
     /// `batch · output_values()[i]` and overwritten.
     fn run(&mut self, input: &[f32], batch: usize, outputs: &mut [Vec<f32>]) -> Result<()>;

@@ -9,7 +9,7 @@ use ort::session::Session;
 use ort::session::builder::GraphOptimizationLevel;
 use ort::value::TensorRef;
 
-use super::{Graph, check_input};
+use super::{Graph, GraphSignature, check_input};
 use crate::error::{ModelError, Result};
 
 fn ort_error(reason: impl std::fmt::Display) -> ModelError {
@@ -74,10 +74,7 @@ fn environment() -> Result<()> {
 /// A graph in an ONNX Runtime session.
 pub struct OrtGraph {
     session: Session,
-    input_name: String,
-    input_dims: Vec<usize>,
-    output_names: Vec<String>,
-    output_values: Vec<usize>,
+    signature: GraphSignature,
 }
 
 impl OrtGraph {
@@ -95,9 +92,7 @@ impl OrtGraph {
             builder = builder.with_intra_threads(threads).map_err(|e| ort_error(e.to_string()))?;
         }
         let session = builder.commit_from_memory(&bytes).map_err(|e| ort_error(format!("{}: {e}", path.display())))?;
-        let super::tract_backend::GraphIo { input_name, input_dims, output_names, output_values } =
-            super::tract_backend::graph_io(&bytes)?;
-        Ok(OrtGraph { session, input_name, input_dims, output_names, output_values })
+        Ok(OrtGraph { session, signature: GraphSignature::read(&bytes)? })
     }
 }
 
@@ -106,25 +101,16 @@ impl Graph for OrtGraph {
         "ort"
     }
 
-    fn input_values(&self) -> usize {
-        self.input_dims.iter().product()
-    }
-
-    fn output_names(&self) -> &[String] {
-        &self.output_names
-    }
-
-    fn output_values(&self) -> &[usize] {
-        &self.output_values
+    fn signature(&self) -> &GraphSignature {
+        &self.signature
     }
 
     fn run(&mut self, input: &[f32], batch: usize, outputs: &mut [Vec<f32>]) -> Result<()> {
         check_input("ort", input, batch, self.input_values())?;
-        let mut shape = vec![batch];
-        shape.extend(&self.input_dims);
-        let tensor = TensorRef::from_array_view((shape, input)).map_err(ort_error)?;
-        let result = self.session.run(ort::inputs![self.input_name.as_str() => tensor]).map_err(ort_error)?;
-        for ((name, &per), out) in self.output_names.iter().zip(&self.output_values).zip(outputs.iter_mut()) {
+        let sig = &self.signature;
+        let tensor = TensorRef::from_array_view((sig.batch_shape(batch), input)).map_err(ort_error)?;
+        let result = self.session.run(ort::inputs![sig.input_name.as_str() => tensor]).map_err(ort_error)?;
+        for ((name, &per), out) in sig.output_names.iter().zip(&sig.output_values).zip(outputs.iter_mut()) {
             let (_, values) = result[name.as_str()].try_extract_tensor::<f32>().map_err(ort_error)?;
             if values.len() != batch * per {
                 return Err(ort_error(format!("output {name} has {} values, expected {}", values.len(), batch * per)));

@@ -5,6 +5,7 @@
 
 pub mod codec;
 pub mod config;
+pub mod flops;
 pub mod interpreter;
 pub mod keypoint_net;
 pub mod projection;

@@ -342,5 +342,12 @@ fn write_loss_plot(path: &Path, category: &str, rows: &[Row]) -> Result<()> {
     let series =
         [Series { name: "train (smoothed)".into(), points: train }, Series { name: "validation".into(), points: val }];
     let title = format!("3D interpreter, {category}: stage-2 loss");
-    LinePlot { title: &title, x_label: "step", y_label: "loss", log_y: true, series: &series }.write_png(path)
+    LinePlot {
+        title: &title,
+        x_label: "step",
+        y_label: "loss (parameters + 3D keypoints)",
+        log_y: false,
+        series: &series,
+    }
+    .write_png(path)
 }

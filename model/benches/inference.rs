@@ -1,0 +1,83 @@
+//! Inference benchmark: the interpreter and the keypoint estimator of the shipped chair config
+//! (random weights: speed does not depend on them) through ONNX Runtime and tract, per batch of
+//! 1, 4 and 16, with the networks' FLOPs and the achieved GFLOP/s. Prints a markdown table.
+//!
+//! `cargo bench -p inn3d-model --bench inference` (needs onnxruntime: `scripts/test-all` puts it
+//! in `.venv`). Times are medians over repeated runs after a warm-up; threads: ONNX Runtime's
+//! default (all cores), tract single-threaded.
+
+use std::time::{Duration, Instant};
+
+use inn3d_model::export::{INTERPRETER_FILE, KEYPOINTS_FILE, ModelExport};
+use inn3d_model::infer::{self, Backend, Graph};
+use inn3d_model::nn::flops::{interpreter_flops, keypoint_net_flops};
+use inn3d_model::nn::{Interpreter, KeypointNet, NetworkConfig, ParamCodec, cpu_device};
+use inn3d_model::skeleton::Skeleton;
+
+fn median_time(graph: &mut dyn Graph, batch: usize, budget: Duration) -> Duration {
+    let input: Vec<f32> = (0..batch * graph.input_values()).map(|i| (i % 97) as f32 / 97.0).collect();
+    let mut out = vec![Vec::new(); graph.output_names().len()];
+    graph.run(&input, batch, &mut out).expect("warm-up run");
+    let mut times = Vec::new();
+    let start = Instant::now();
+    while times.len() < 5 || (start.elapsed() < budget && times.len() < 200) {
+        let t = Instant::now();
+        graph.run(&input, batch, &mut out).expect("run");
+        times.push(t.elapsed());
+    }
+    times.sort();
+    times[times.len() / 2]
+}
+
+fn main() {
+    let skeleton = Skeleton::builtin("chair").expect("chair");
+    let config = NetworkConfig::builtin("chair").expect("chair config");
+    let device = cpu_device();
+    let codec = ParamCodec::new(&skeleton);
+    let k = skeleton.num_keypoints();
+    let [hw, hh] = config.keypoints.heatmap_size();
+    let interpreter = Interpreter::new(&config.interpreter, k, hw * hh, codec.len(), &device);
+    let keypoints = KeypointNet::new(&config.keypoints, k, &device);
+    let dir = tempfile::tempdir().expect("temp dir");
+    ModelExport {
+        skeleton: &skeleton,
+        network: &config,
+        interpreter: &interpreter,
+        keypoint_net: Some(&keypoints),
+        heatmap_sigma: 1.0,
+        training: serde_json::Value::Null,
+        metrics: serde_json::Value::Null,
+    }
+    .write(dir.path())
+    .expect("export");
+
+    let nets = [
+        ("interpreter", INTERPRETER_FILE, interpreter_flops(&config.interpreter, k, hw * hh, codec.len())),
+        ("keypoint estimator", KEYPOINTS_FILE, keypoint_net_flops(&config.keypoints, k)),
+    ];
+    println!("| network | MFLOP/sample | backend | batch | ms/batch | µs/sample | GFLOP/s |");
+    println!("|---|---|---|---|---|---|---|");
+    for (name, file, flops) in nets {
+        for (backend, threads) in [(Backend::Ort, 0), (Backend::Tract, 1)] {
+            let mut graph = match infer::load(&dir.path().join(file), backend, threads) {
+                Ok(g) => g,
+                Err(e) => {
+                    println!("| {name} | | {backend:?} | | skipped: {e} | | |");
+                    continue;
+                }
+            };
+            for batch in [1, 4, 16] {
+                let t = median_time(graph.as_mut(), batch, Duration::from_secs(3));
+                let secs = t.as_secs_f64();
+                println!(
+                    "| {name} | {:.2} | {} | {batch} | {:.3} | {:.1} | {:.1} |",
+                    flops as f64 / 1e6,
+                    graph.backend(),
+                    secs * 1e3,
+                    secs * 1e6 / batch as f64,
+                    flops as f64 * batch as f64 / secs / 1e9
+                );
+            }
+        }
+    }
+}
