@@ -95,9 +95,12 @@ pub fn format_comparison(c: &Comparison) -> String {
     s
 }
 
+/// A metric of a row, for plotting.
+type Metric = fn(&BaselineRow) -> f64;
+
 /// The paper's figure: 3D error and azimuth error against the noise level, both methods.
 pub fn write_comparison_plots(c: &Comparison, rmse_png: &Path, azimuth_png: &Path) -> Result<()> {
-    let figures: [(&Path, &str, &str, fn(&BaselineRow) -> f64); 2] = [
+    let figures: [(&Path, &str, &str, Metric); 2] = [
         (rmse_png, "3D keypoint error", "mean 3D RMSE / diagonal", |r| r.rmse_3d_mean),
         (azimuth_png, "azimuth error", "median azimuth error (deg)", |r| r.azimuth_error_median_deg),
     ];
