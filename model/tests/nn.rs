@@ -144,3 +144,35 @@ fn networks_produce_the_configured_shapes() {
     let interp = Interpreter::new(&config.interpreter, 12, 4 * 8, 22, &device);
     assert_eq!(interp.forward(out.refined).dims(), [2, 22]);
 }
+
+#[test]
+fn reprojection_loss_counts_only_visible_keypoints_and_vanishes_at_the_target() {
+    use inn3d_model::nn::projection::reprojection_loss;
+    let device = cpu_training_device();
+    let (skeleton, params) = samples("bed", 2);
+    let layer = ProjectionLayer::new(&skeleton, &device);
+    let n = skeleton.num_keypoints();
+    let p = camera::num_params(skeleton.num_bases());
+    let input = tensor_from(flat(&params), [2, p], &device).require_grad();
+    let projected = layer.forward(input.clone());
+    let target = projected.clone().detach();
+    let all = tensor_from(vec![1.0; 2 * n], [2, n], &device);
+    assert!(tensor_values(reprojection_loss(projected.clone(), target.clone(), all.clone(), 100.0))[0].abs() < 1e-9);
+
+    // Move keypoint 0 of sample 0 by (3, 4) pixels: 25 px² over 2N visible points, / 100².
+    let mut shifted = tensor_values(target.clone());
+    shifted[0] += 3.0;
+    shifted[n] += 4.0;
+    let shifted = tensor_from(shifted, [2, 2, n], &device);
+    let loss = reprojection_loss(projected.clone(), shifted.clone(), all, 100.0);
+    let want = 25.0 / (2 * n) as f32 / 1e4;
+    assert!((tensor_values(loss.clone())[0] - want).abs() < 1e-6 * want.max(1.0) + 1e-7);
+    let grads = loss.backward();
+    assert!(tensor_values(input.grad(&grads).unwrap()).iter().any(|g| g.abs() > 0.0));
+
+    // The same shift on a keypoint marked invisible costs nothing.
+    let mut visible = vec![1.0; 2 * n];
+    visible[0] = 0.0;
+    let visible = tensor_from(visible, [2, n], &device);
+    assert!(tensor_values(reprojection_loss(projected, shifted, visible, 100.0))[0].abs() < 1e-6);
+}
