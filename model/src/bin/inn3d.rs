@@ -255,8 +255,13 @@ fn progress(len: u64, what: &str) -> ProgressBar {
     bar
 }
 
+/// The command as typed, with the program named `inn3d` wherever its binary lives.
 fn command_line() -> String {
-    std::env::args().collect::<Vec<_>>().join(" ")
+    let mut args: Vec<String> = std::env::args().collect();
+    if let Some(first) = args.first_mut() {
+        *first = "inn3d".into();
+    }
+    args.join(" ")
 }
 
 fn main() -> Result<()> {
