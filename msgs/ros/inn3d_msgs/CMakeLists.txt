@@ -1,0 +1,19 @@
+cmake_minimum_required(VERSION 3.8)
+project(inn3d_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+find_package(vision_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/ObjectKeypoints.msg"
+  "msg/ObjectKeypointsArray.msg"
+  "msg/Skeleton3D.msg"
+  "msg/Skeleton3DArray.msg"
+  DEPENDENCIES std_msgs geometry_msgs vision_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
