@@ -12,3 +12,5 @@ pub use error::LaunchError;
 pub use param_value::ParamValue;
 pub use params_file::{ParamsFile, node_matches};
 pub use ros_args::RosArgs;
+pub mod launch_file;
+pub use launch_file::{LaunchFile, NodeAction};
