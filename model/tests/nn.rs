@@ -176,3 +176,32 @@ fn reprojection_loss_counts_only_visible_keypoints_and_vanishes_at_the_target() 
     let visible = tensor_from(visible, [2, n], &device);
     assert!(tensor_values(reprojection_loss(projected, shifted, visible, 100.0))[0].abs() < 1e-6);
 }
+
+#[test]
+fn heatmap_loss_trains_the_keypoint_net_towards_its_targets() {
+    use burn::optim::{AdamConfig, GradientsParams};
+    use inn3d_model::nn::keypoint_net::heatmap_loss;
+    let device = cpu_training_device();
+    device.seed(3);
+    let mut config = NetworkConfig::builtin("chair").unwrap();
+    config.keypoints.input_size = [32, 32];
+    config.keypoints.conv_channels = [4, 4, 4];
+    config.keypoints.wide_channels = 4;
+    config.keypoints.head_channels = [4, 4];
+    config.keypoints.refinement = vec![8];
+    let mut net = KeypointNet::new(&config.keypoints, 2, &device);
+    let image = Tensor::random([2, 3, 32, 32], burn::tensor::Distribution::Default, &device);
+    let mut target = vec![0.0f32; 2 * 2 * 4 * 4];
+    target[5] = 1.0;
+    target[16 + 10] = 1.0;
+    let target = tensor_from(target, [2, 2, 4, 4], &device);
+    let mut optim = AdamConfig::new().init();
+    let first = tensor_values(heatmap_loss(&net.forward(image.clone()), target.clone()))[0];
+    for _ in 0..30 {
+        let loss = heatmap_loss(&net.forward(image.clone()), target.clone());
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        net = optim.step(1e-2, net, grads);
+    }
+    let last = tensor_values(heatmap_loss(&net.forward(image), target))[0];
+    assert!(last < 0.5 * first, "heatmap loss {first} -> {last}");
+}

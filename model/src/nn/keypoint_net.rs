@@ -158,3 +158,11 @@ impl KeypointNet {
         x.reshape([b, k, h, w])
     }
 }
+
+/// Stage-1 loss (paper: L2 regression of heatmaps): mean squared error of both the initial and
+/// the refined heatmaps against the target heatmaps `[B, K, h, w]`, so the multi-scale CNN is
+/// supervised directly and the bottleneck learns to clean its output.
+pub fn heatmap_loss(output: &KeypointOutput, target: Tensor<4>) -> Tensor<1> {
+    let mse = |x: Tensor<4>| (x - target.clone()).powi_scalar(2).mean();
+    mse(output.initial.clone()) + mse(output.refined.clone())
+}
