@@ -8,11 +8,13 @@
 
 use std::time::{Duration, Instant};
 
+use inn3d_model::baseline::{self, BaselineConfig};
 use inn3d_model::export::{INTERPRETER_FILE, KEYPOINTS_FILE, ModelExport};
 use inn3d_model::infer::{self, Backend, Graph};
 use inn3d_model::nn::flops::{interpreter_flops, keypoint_net_flops};
 use inn3d_model::nn::{Interpreter, KeypointNet, NetworkConfig, ParamCodec, cpu_device};
 use inn3d_model::skeleton::Skeleton;
+use inn3d_model::synth::{Generator, SynthConfig};
 
 fn median_time(graph: &mut dyn Graph, batch: usize, budget: Duration) -> Duration {
     let input: Vec<f32> = (0..batch * graph.input_values()).map(|i| (i % 97) as f32 / 97.0).collect();
@@ -55,27 +57,47 @@ fn main() {
         ("interpreter", INTERPRETER_FILE, interpreter_flops(&config.interpreter, k, hw * hh, codec.len())),
         ("keypoint estimator", KEYPOINTS_FILE, keypoint_net_flops(&config.keypoints, k)),
     ];
-    println!("| network | MFLOP/sample | backend | batch | ms/batch | µs/sample | GFLOP/s |");
-    println!("|---|---|---|---|---|---|---|");
+    // The optimisation baseline on one sample's heatmaps, in the same run, for the speed ratio.
+    let generator =
+        Generator::new(skeleton.clone(), SynthConfig { salt_pepper: 0.05, ..Default::default() }, 1).expect("synth");
+    let geometry = generator.geometry();
+    let config_b = BaselineConfig::for_heatmaps();
+    let mut fits = Vec::new();
+    for i in 0..40 {
+        let s = generator.sample(i).expect("sample");
+        let t = Instant::now();
+        let _ = baseline::fit_heatmaps(&skeleton, &s.heatmaps, &geometry, &config_b);
+        fits.push(t.elapsed());
+    }
+    fits.sort();
+    let baseline_us = fits[fits.len() / 2].as_secs_f64() * 1e6;
+    println!("Zhou-perp on one chair sample's heatmaps (median of 40, one thread): {:.0} µs", baseline_us);
+    println!();
+    println!("| network | MFLOP/sample | backend | batch | ms/batch | µs/sample | GFLOP/s | × faster than Zhou-perp |");
+    println!("|---|---|---|---|---|---|---|---|");
     for (name, file, flops) in nets {
         for (backend, threads) in [(Backend::Ort, 0), (Backend::Tract, 1)] {
             let mut graph = match infer::load(&dir.path().join(file), backend, threads) {
                 Ok(g) => g,
                 Err(e) => {
-                    println!("| {name} | | {backend:?} | | skipped: {e} | | |");
+                    println!("| {name} | | {backend:?} | | skipped: {e} | | | |");
                     continue;
                 }
             };
             for batch in [1, 4, 16] {
                 let t = median_time(graph.as_mut(), batch, Duration::from_secs(3));
                 let secs = t.as_secs_f64();
+                let per_sample_us = secs * 1e6 / batch as f64;
+                // Only the interpreter does the baseline's job (heatmaps -> 3D).
+                let ratio =
+                    if file == INTERPRETER_FILE { format!("{:.0}", baseline_us / per_sample_us) } else { "–".into() };
                 println!(
-                    "| {name} | {:.2} | {} | {batch} | {:.3} | {:.1} | {:.1} |",
+                    "| {name} | {:.2} | {} | {batch} | {:.3} | {:.1} | {:.1} | {ratio} |",
                     flops as f64 / 1e6,
                     graph.backend(),
                     secs * 1e3,
-                    secs * 1e6 / batch as f64,
-                    flops as f64 * batch as f64 / secs / 1e9
+                    per_sample_us,
+                    flops as f64 * batch as f64 / secs / 1e9,
                 );
             }
         }

@@ -53,7 +53,7 @@ pub fn interpreter_spec(category: &str, preset: Preset, o: &Overrides) -> Result
     };
     let (steps, train_set, checkpoint_every, validation_samples) = match preset {
         Preset::Smoke => (40, 2_000, 20, 64),
-        Preset::Full => (12_000, 30_000, 500, 512),
+        Preset::Full => (24_000, 30_000, 500, 512),
     };
     if preset == Preset::Smoke {
         network.training.batch_size = network.training.batch_size.min(32);
