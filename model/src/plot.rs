@@ -38,18 +38,18 @@ const COLOURS: [RGBColor; 6] = [
 ];
 
 impl LinePlot<'_> {
+    /// The points of `s` that can be drawn: finite, and positive on a logarithmic y axis.
+    fn drawable(&self, s: &Series) -> Vec<(f64, f64)> {
+        s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite() && (!self.log_y || p.1 > 0.0)).collect()
+    }
+
     /// Writes the figure as an 800×500 PNG.
     pub fn write_png(&self, path: &Path) -> Result<()> {
         REGISTER.call_once(|| {
             // The bytes are a valid TTF shipped with the crate; a failure would show as missing text.
             let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
         });
-        let points: Vec<(f64, f64)> = self
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().copied())
-            .filter(|p| p.0.is_finite() && p.1.is_finite() && (!self.log_y || p.1 > 0.0))
-            .collect();
+        let points: Vec<(f64, f64)> = self.series.iter().flat_map(|s| self.drawable(s)).collect();
         if points.is_empty() {
             return Err(ModelError::Plot {
                 path: path.into(),
@@ -90,12 +90,7 @@ impl LinePlot<'_> {
     {
         for (i, s) in self.series.iter().enumerate() {
             let colour = COLOURS[i % COLOURS.len()];
-            let pts: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .copied()
-                .filter(|p| p.0.is_finite() && p.1.is_finite() && (!self.log_y || p.1 > 0.0))
-                .collect();
+            let pts = self.drawable(s);
             chart
                 .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))?
                 .label(s.name.clone())

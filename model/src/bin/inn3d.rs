@@ -333,13 +333,14 @@ fn main() -> Result<()> {
                 interpreter: Vec::new(),
                 baseline: Vec::new(),
             };
+            let geometry = Generator::new(s.clone(), synth_config.clone(), seed)?.geometry();
             for &level in &noise {
+                // Both methods on the very same samples.
                 let samples = synthetic::test_samples(&s, &synth_config, seed, test, level)?;
                 comparison.interpreter.push(synthetic::interpreter_row(&s, graph.as_mut(), &samples, level, batch)?);
                 bar.inc(test as u64);
-                let rows =
-                    eval::baseline_table(&s, &synth_config, &baseline_cfg, seed, test, &[level], &|| bar.inc(1))?;
-                comparison.baseline.extend(rows);
+                let row = eval::baseline_row(&s, &geometry, &baseline_cfg, &samples, level, test, &|| bar.inc(1));
+                comparison.baseline.push(row);
             }
             bar.finish_and_clear();
             print!("{}", synthetic::format_comparison(&comparison));

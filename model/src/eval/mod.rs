@@ -9,7 +9,7 @@ use crate::baseline::{self, BaselineConfig};
 use crate::error::Result;
 use crate::metrics;
 use crate::skeleton::Skeleton;
-use crate::synth::{Generator, Sample, SynthConfig};
+use crate::synth::{Generator, HeatmapGeometry, Sample, SynthConfig};
 
 pub mod synthetic;
 
@@ -92,24 +92,44 @@ pub fn baseline_table(
         .map(|&noise| {
             let cfg = SynthConfig { salt_pepper: noise, ..synth.clone() };
             let generator = Generator::new(skeleton.clone(), cfg, seed)?;
-            let geometry = generator.geometry();
-            let results: Vec<Option<SampleError>> = (0..count as u64)
+            // A sample that cannot be generated counts as a failure of this row.
+            let samples: Vec<Sample> = (0..count as u64)
                 .into_par_iter()
-                .map(|i| {
-                    let out = generator.sample(i).ok().and_then(|s| {
-                        let t = Instant::now();
-                        let fit = baseline::fit_heatmaps(skeleton, &s.heatmaps, &geometry, baseline).ok()?;
-                        let ms = t.elapsed().as_secs_f64() * 1e3;
-                        Some(SampleError::of(&fit.keypoints_3d, fit.params.angles.azimuth, &s, ms))
-                    });
-                    progress();
-                    out
+                .filter_map(|i| {
+                    let s = generator.sample(i).ok();
+                    if s.is_none() {
+                        progress();
+                    }
+                    s
                 })
                 .collect();
-            let ok: Vec<SampleError> = results.into_iter().flatten().collect();
-            Ok(summarise(noise, count, &ok))
+            Ok(baseline_row(skeleton, &generator.geometry(), baseline, &samples, noise, count, progress))
         })
         .collect()
+}
+
+/// The baseline on given `samples` of one noise level, out of `count` attempted; `progress` is
+/// called once per sample.
+pub fn baseline_row(
+    skeleton: &Skeleton,
+    geometry: &HeatmapGeometry,
+    baseline: &BaselineConfig,
+    samples: &[Sample],
+    noise: f64,
+    count: usize,
+    progress: &(dyn Fn() + Sync),
+) -> BaselineRow {
+    let ok: Vec<SampleError> = samples
+        .par_iter()
+        .filter_map(|s| {
+            let t = Instant::now();
+            let fit = baseline::fit_heatmaps(skeleton, &s.heatmaps, geometry, baseline).ok();
+            let ms = t.elapsed().as_secs_f64() * 1e3;
+            progress();
+            fit.map(|fit| SampleError::of(&fit.keypoints_3d, fit.params.angles.azimuth, s, ms))
+        })
+        .collect();
+    summarise(noise, count, &ok)
 }
 
 /// The table as fixed-width text (what the CLI prints and the README shows).

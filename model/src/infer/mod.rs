@@ -69,18 +69,17 @@ pub fn load(path: &Path, backend: Backend, threads: usize) -> Result<Box<dyn Gra
     match backend {
         Backend::Ort => Ok(Box::new(OrtGraph::load(path, threads)?)),
         Backend::Tract => Ok(Box::new(TractGraph::load(path)?)),
-        Backend::Auto => match OrtGraph::load(path, threads) {
-            Ok(g) => Ok(Box::new(g)),
-            Err(ModelError::Inference { backend, reason }) if backend == "ort" && reason.contains("onnxruntime") => {
+        Backend::Auto => match ort_backend::unavailable_reason() {
+            None => Ok(Box::new(OrtGraph::load(path, threads)?)),
+            Some(reason) => {
                 tracing::warn!(%reason, "ONNX Runtime unavailable; using tract");
                 Ok(Box::new(TractGraph::load(path)?))
             }
-            Err(e) => Err(e),
         },
     }
 }
 
-/// Checks `input` against the graph's sample size and returns the batch's value count.
+/// Checks that `input` holds `batch ≥ 1` samples of `per_sample` values.
 pub(crate) fn check_input(backend: &str, input: &[f32], batch: usize, per_sample: usize) -> Result<()> {
     if batch == 0 || input.len() != batch * per_sample {
         return Err(ModelError::Inference {

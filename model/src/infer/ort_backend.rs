@@ -37,7 +37,7 @@ pub fn find_onnxruntime() -> Option<PathBuf> {
     }
     pythons.push(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python3"));
     pythons.push(PathBuf::from("python3"));
-    pythons.into_iter().filter(|p| p.is_absolute() && p.exists() || !p.is_absolute()).find_map(|py| wheel_library(&py))
+    pythons.into_iter().filter(|p| !p.is_absolute() || p.exists()).find_map(|py| wheel_library(&py))
 }
 
 /// `onnxruntime/capi/libonnxruntime.so*` of the package that `python` imports.
@@ -60,7 +60,8 @@ fn wheel_library(python: &Path) -> Option<PathBuf> {
     libs.pop()
 }
 
-fn environment() -> Result<()> {
+/// The process-wide environment, loading the library on first use.
+fn environment() -> Result<&'static ort::environment::Environment> {
     let env = ENVIRONMENT.get_or_init(|| {
         let lib = find_onnxruntime().ok_or_else(|| {
             "no onnxruntime library found (set ORT_DYLIB_PATH, or `pip install onnxruntime`)".to_string()
@@ -68,7 +69,12 @@ fn environment() -> Result<()> {
         let builder = ort::init_from(&lib).map_err(|e| format!("loading onnxruntime from {}: {e}", lib.display()))?;
         builder.with_name("inn3d").build().map_err(|e| format!("onnxruntime environment: {e}"))
     });
-    env.as_ref().map(|_| ()).map_err(ort_error)
+    env.as_ref().map_err(ort_error)
+}
+
+/// Why ONNX Runtime cannot be used in this process, or `None` when it can.
+pub fn unavailable_reason() -> Option<String> {
+    environment().err().map(|e| e.to_string())
 }
 
 /// A graph in an ONNX Runtime session.
@@ -80,9 +86,8 @@ pub struct OrtGraph {
 impl OrtGraph {
     /// Loads `path`, running ops on `threads` intra-op threads (0: ONNX Runtime's default).
     pub fn load(path: &Path, threads: usize) -> Result<OrtGraph> {
-        environment()?;
+        let env = environment()?;
         let bytes = std::fs::read(path).map_err(crate::error::io_error(path))?;
-        let env = ENVIRONMENT.get().and_then(|e| e.as_ref().ok()).expect("environment initialised");
         // Builder errors carry the builder and are not Send + Sync: map them to text here.
         let mut builder = Session::builder(env)
             .map_err(ort_error)?

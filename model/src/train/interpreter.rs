@@ -149,22 +149,21 @@ impl InterpreterTrainer {
         let weights = tensor_from(self.codec.loss_weight.clone(), [1, self.codec.len()], device);
         let progress = self.progress_bar(start);
         let session = Instant::now();
-        let mut last = (f64::NAN, f64::NAN);
+        let mut last_loss = f64::NAN;
         let mut validation_loss = f64::NAN;
         for step in start..self.spec.steps {
             let t = Instant::now();
             let batch = synth_batch(&self.generator, &self.codec, &self.plan(step, self.spec.seed))?;
             let lr = learning_rate(training.learning_rate, step, self.spec.steps);
             let (loss, param, kp3d) = self.losses(&model, &batch, &decoder, &projection, &weights, device);
-            let values = [param.clone().into_scalar_f64(), kp3d.clone().into_scalar_f64()];
+            let (total, param_loss, kp3d_loss) =
+                (loss.clone().into_scalar_f64(), param.into_scalar_f64(), kp3d.into_scalar_f64());
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             model = optimizer.step(lr, model, grads);
-            let (param_loss, kp3d_loss) = (values[0], values[1]);
-            let total = param_loss + training.keypoint_3d_weight * kp3d_loss;
             if !total.is_finite() {
                 return Err(ModelError::NonFinite { name: format!("training loss at step {step}"), value: total });
             }
-            last = (total, param_loss);
+            last_loss = total;
             let done = step + 1;
             let at_checkpoint = done % self.spec.checkpoint_every == 0 || done == self.spec.steps;
             if at_checkpoint {
@@ -203,7 +202,7 @@ impl InterpreterTrainer {
             steps_done: self.spec.steps,
             resumed_from,
             wall_time_s,
-            final_train_loss: last.0,
+            final_train_loss: last_loss,
             final_validation_loss: validation_loss,
             parameters: model.num_params(),
         };
@@ -224,8 +223,8 @@ impl InterpreterTrainer {
         device: &Device,
     ) -> (Tensor<1>, Tensor<1>, Tensor<1>) {
         let g = self.generator.geometry();
-        let (b, k, n, p) = (batch.size, self.skeleton.num_keypoints(), self.skeleton.num_keypoints(), self.codec.len());
-        let input = tensor_from(batch.heatmaps.clone(), [b, k, g.height, g.width], device);
+        let (b, n, p) = (batch.size, self.skeleton.num_keypoints(), self.codec.len());
+        let input = tensor_from(batch.heatmaps.clone(), [b, n, g.height, g.width], device);
         let target = tensor_from(batch.targets.clone(), [b, p], device);
         let predicted = model.forward(input);
         let param = parameter_loss(predicted.clone(), target, weights.clone());
