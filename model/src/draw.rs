@@ -122,3 +122,48 @@ pub fn base_shape_figure(skeleton: &Skeleton, path: &Path) -> Result<()> {
     }
     pixmap.save_png(path).map_err(|e| ModelError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })
 }
+
+/// An RGB8 image as a pixmap.
+pub fn pixmap_from_rgb(rgb: &[u8], width: u32, height: u32) -> Result<Pixmap> {
+    let mut pixmap =
+        Pixmap::new(width, height).ok_or_else(|| ModelError::InvalidConfig(format!("empty image {width}x{height}")))?;
+    for (dst, src) in pixmap.data_mut().chunks_exact_mut(4).zip(rgb.chunks_exact(3)) {
+        dst.copy_from_slice(&[src[0], src[1], src[2], 255]);
+    }
+    Ok(pixmap)
+}
+
+/// A grid of images (all the same size), each with its keypoints: visible ones red, hidden ones
+/// blue, and the skeleton's edges in white.
+pub fn contact_sheet(
+    tiles: &[(&[u8], Matrix2xX<f64>, Vec<bool>)],
+    size: [u32; 2],
+    edges: &[[usize; 2]],
+    columns: u32,
+    path: &Path,
+) -> Result<()> {
+    let [w, h] = size;
+    let rows = (tiles.len() as u32).div_ceil(columns.max(1));
+    let mut sheet = Pixmap::new(w * columns, h * rows.max(1))
+        .ok_or_else(|| ModelError::InvalidConfig("empty contact sheet".into()))?;
+    for (i, (rgb, x, visible)) in tiles.iter().enumerate() {
+        let mut tile = pixmap_from_rgb(rgb, w, h)?;
+        draw_skeleton_2d(&mut tile, x, edges, [255, 255, 255, 160], [0, 0, 0, 0], 1.0);
+        for (k, p) in x.column_iter().enumerate() {
+            let colour = if visible.get(k).copied().unwrap_or(true) { RED } else { BLUE };
+            if let Some(c) = PathBuilder::from_circle(p[0] as f32, p[1] as f32, 3.0) {
+                tile.fill_path(&c, &paint(colour), FillRule::Winding, Transform::identity(), None);
+            }
+        }
+        let (cx, cy) = ((i as u32 % columns) * w, (i as u32 / columns) * h);
+        sheet.draw_pixmap(
+            cx as i32,
+            cy as i32,
+            tile.as_ref(),
+            &tiny_skia::PixmapPaint::default(),
+            Transform::identity(),
+            None,
+        );
+    }
+    sheet.save_png(path).map_err(|e| ModelError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })
+}

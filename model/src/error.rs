@@ -27,6 +27,10 @@ pub enum ModelError {
     #[error("invalid configuration: {0}")]
     InvalidConfig(String),
 
+    /// Bad data from outside (an image, a detection box): the caller skips it and carries on.
+    #[error("invalid input: {0}")]
+    InvalidInput(String),
+
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,

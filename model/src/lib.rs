@@ -18,6 +18,7 @@
 
 pub mod baseline;
 pub mod camera;
+pub mod crop;
 pub mod draw;
 pub mod error;
 pub mod eval;
@@ -26,6 +27,8 @@ pub mod infer;
 pub mod metrics;
 pub mod nn;
 pub mod plot;
+pub mod predict;
+pub mod render;
 pub mod skeleton;
 pub mod synth;
 pub mod train;

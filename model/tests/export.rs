@@ -38,7 +38,7 @@ fn onnx_check(path: &Path) {
 fn small_config() -> NetworkConfig {
     let mut c = NetworkConfig::builtin("chair").unwrap();
     c.keypoints.input_size = [64, 48];
-    c.keypoints.conv_channels = [4, 6, 8];
+    c.keypoints.conv_channels = vec![4, 6, 8];
     c.keypoints.wide_channels = 8;
     c.keypoints.head_channels = [8, 6];
     c.keypoints.refinement = vec![32, 16, 32];

@@ -26,7 +26,9 @@ fn every_category_has_a_valid_network_config() {
         let c = NetworkConfig::builtin(cat).unwrap();
         assert_eq!(c.category, cat);
         let s = Skeleton::builtin(cat).unwrap();
-        assert_eq!([c.keypoints.input_size[0] as u32, c.keypoints.input_size[1] as u32], s.image_size, "{cat}");
+        // The heatmaps cover the skeleton's input plane at 1/8, whatever the network's input resolution.
+        let [w, h] = c.keypoints.heatmap_size();
+        assert_eq!([w as u32 * 8, h as u32 * 8], s.image_size, "{cat}");
     }
     let err = NetworkConfig::from_toml("category = 1").unwrap_err();
     assert!(err.to_string().contains("invalid configuration"), "{err}");
@@ -133,7 +135,7 @@ fn networks_produce_the_configured_shapes() {
     let device = cpu_device();
     let mut config = NetworkConfig::builtin("car").unwrap();
     config.keypoints.input_size = [64, 32];
-    config.keypoints.conv_channels = [4, 4, 8];
+    config.keypoints.conv_channels = vec![4, 4, 8];
     config.keypoints.wide_channels = 8;
     config.keypoints.head_channels = [8, 8];
     config.keypoints.refinement = vec![16, 8, 16];
@@ -185,7 +187,7 @@ fn heatmap_loss_trains_the_keypoint_net_towards_its_targets() {
     device.seed(3);
     let mut config = NetworkConfig::builtin("chair").unwrap();
     config.keypoints.input_size = [32, 32];
-    config.keypoints.conv_channels = [4, 4, 4];
+    config.keypoints.conv_channels = vec![4, 4, 4];
     config.keypoints.wide_channels = 4;
     config.keypoints.head_channels = [4, 4];
     config.keypoints.refinement = vec![8];

@@ -10,6 +10,7 @@ use inn3d_model::eval::synthetic::{self, Comparison};
 use inn3d_model::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use inn3d_model::infer::{self, Backend};
 use inn3d_model::nn::NetworkConfig;
+use inn3d_model::render::{self, RenderConfig, Renderer};
 use inn3d_model::skeleton::{Skeleton, cad_cars, keypointnet, validation};
 use inn3d_model::synth::{Generator, SynthConfig, SynthTensors, write_safetensors};
 use inn3d_model::train::{self, Overrides, Preset};
@@ -55,6 +56,18 @@ enum Command {
         #[command(flatten)]
         synth: SynthArgs,
     },
+    /// Render training images (stage-1 data) and write a contact sheet with their keypoint labels.
+    Render {
+        #[arg(long)]
+        category: String,
+        #[arg(long, default_value_t = 16)]
+        count: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Contact sheet PNG.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Evaluations.
     #[command(subcommand)]
     Eval(EvalCommand),
@@ -65,9 +78,12 @@ enum Command {
     Train {
         #[arg(long)]
         category: String,
-        /// Which stage: `interpreter` (stage 2, synthetic heatmaps).
+        /// Which stage: `keypoints` (stage 1, rendered images) or `interpreter` (stage 2, synthetic heatmaps).
         #[arg(long, default_value = "interpreter")]
         stage: String,
+        /// Stage 1: the model directory whose interpreter the keypoint estimator joins (default models/<category>).
+        #[arg(long)]
+        interpreter: Option<PathBuf>,
         /// `smoke` (seconds, for CI) or `full` (the README's numbers).
         #[arg(long, default_value = "full")]
         preset: Preset,
@@ -272,24 +288,39 @@ fn main() -> Result<()> {
         .init();
     let cli = Cli::parse();
     match cli.command {
-        Command::Train { category, stage, preset, out, overrides } => {
-            if stage != "interpreter" {
-                bail!(
-                    "stage {stage:?}: this build trains `interpreter` (stage 2); keypoints and end-to-end come with rendered images"
-                );
-            }
-            let spec = train::interpreter_spec(&category, preset, &overrides.overrides()?)?;
+        Command::Train { category, stage, preset, out, interpreter, overrides } => {
             let preset_name = format!("{preset:?}").to_lowercase();
             let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{category}-{stage}-{preset_name}")));
-            let (_, report, _) = train::train_interpreter_and_export(spec, &out, &command_line(), true)?;
-            println!(
-                "trained {category} interpreter: {} steps in {:.0} s, train loss {:.4}, validation loss {:.4}; model in {}",
-                report.steps_done,
-                report.wall_time_s,
-                report.final_train_loss,
-                report.final_validation_loss,
-                out.join("model").display()
-            );
+            match stage.as_str() {
+                "interpreter" => {
+                    let spec = train::interpreter_spec(&category, preset, &overrides.overrides()?)?;
+                    let (_, report, _) = train::train_interpreter_and_export(spec, &out, &command_line(), true)?;
+                    println!(
+                        "trained {category} interpreter: {} steps in {:.0} s, train loss {:.4}, validation loss {:.4}; model in {}",
+                        report.steps_done,
+                        report.wall_time_s,
+                        report.final_train_loss,
+                        report.final_validation_loss,
+                        out.join("model").display()
+                    );
+                }
+                "keypoints" => {
+                    let spec = train::keypoint_spec(&category, preset, &overrides.overrides()?)?;
+                    let interpreter = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
+                    let (report, _) =
+                        train::train_keypoints_and_export(spec, &out, &interpreter, &command_line(), true)?;
+                    println!(
+                        "trained {category} keypoint estimator: {} steps in {:.0} s, train loss {:.5}, validation loss {:.5}, validation PCK@0.1 {:.1} %; model in {}",
+                        report.steps_done,
+                        report.wall_time_s,
+                        report.final_train_loss,
+                        report.final_validation_loss,
+                        100.0 * report.final_validation_pck,
+                        out.join("model").display()
+                    );
+                }
+                other => bail!("stage {other:?}: expected `keypoints` (stage 1) or `interpreter` (stage 2)"),
+            }
         }
         Command::Eval(EvalCommand::Synthetic {
             category,
@@ -367,6 +398,23 @@ fn main() -> Result<()> {
                 let png = |suffix: &str| PathBuf::from(format!("{}_{suffix}.png", stem.display()));
                 synthetic::write_comparison_plots(&comparison, &png("rmse"), &png("azimuth"))?;
             }
+        }
+        Command::Render { category, count, seed, out } => {
+            let renderer =
+                Renderer::new(Skeleton::builtin(&category)?, SynthConfig::default(), RenderConfig::default(), seed)?;
+            let indices: Vec<u64> = (0..count as u64).collect();
+            let samples = render::render_batch(&renderer, &indices)?;
+            let tiles: Vec<_> =
+                samples.iter().map(|s| (s.rgb.as_slice(), s.sample.keypoints_2d.clone(), s.visible.clone())).collect();
+            let size = [samples[0].width as u32, samples[0].height as u32];
+            draw::contact_sheet(&tiles, size, &renderer.skeleton().edges, 8, &out)?;
+            let hidden: usize = samples.iter().map(|s| s.visible.iter().filter(|v| !**v).count()).sum();
+            println!(
+                "{count} {category} renders ({} x {}), {hidden} hidden keypoints -> {}",
+                size[0],
+                size[1],
+                out.display()
+            );
         }
         Command::Skeleton { category, out, json } => {
             let s = Skeleton::builtin(&category)?;

@@ -21,7 +21,7 @@ pub mod onnx {
 use std::path::Path;
 
 use crate::error::{Result, io_error};
-use crate::nn::{Interpreter, KeypointNet, NetworkConfig, ParamCodec};
+use crate::nn::{Interpreter, KeypointNet, KeypointNetConfig, NetworkConfig, ParamCodec};
 use crate::skeleton::Skeleton;
 use model_json::{GraphIo, Graphs};
 
@@ -52,15 +52,7 @@ impl ModelExport<'_> {
         let path = dir.join(INTERPRETER_FILE);
         std::fs::write(&path, bytes).map_err(io_error(&path))?;
         let keypoints = match self.keypoint_net {
-            Some(net) => {
-                let path = dir.join(KEYPOINTS_FILE);
-                std::fs::write(&path, keypoint_net_onnx(net, &self.network.keypoints)).map_err(io_error(&path))?;
-                Some(GraphIo {
-                    file: KEYPOINTS_FILE.into(),
-                    inputs: vec![keypoint_net::INPUT.into()],
-                    outputs: vec![keypoint_net::OUTPUT.into(), keypoint_net::OUTPUT_INITIAL.into()],
-                })
-            }
+            Some(net) => Some(write_keypoints_graph(dir, net, &self.network.keypoints)?),
             None => None,
         };
         let graphs = Graphs {
@@ -77,4 +69,15 @@ impl ModelExport<'_> {
         json.write(&dir.join(MODEL_JSON))?;
         Ok(json)
     }
+}
+
+/// Writes `dir/keypoints.onnx` and returns its entry for `model.json`.
+pub fn write_keypoints_graph(dir: &Path, net: &KeypointNet, config: &KeypointNetConfig) -> Result<GraphIo> {
+    let path = dir.join(KEYPOINTS_FILE);
+    std::fs::write(&path, keypoint_net_onnx(net, config)).map_err(io_error(&path))?;
+    Ok(GraphIo {
+        file: KEYPOINTS_FILE.into(),
+        inputs: vec![keypoint_net::INPUT.into()],
+        outputs: vec![keypoint_net::OUTPUT.into(), keypoint_net::OUTPUT_INITIAL.into()],
+    })
 }

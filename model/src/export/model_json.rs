@@ -69,8 +69,13 @@ pub struct Heatmap {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Crop {
     pub convention: String,
-    /// Principal point of the crop in input pixels (its centre).
+    /// Principal point of the crop in input-plane pixels (its centre).
     pub principal_point: [f64; 2],
+    /// The input plane (width, height) that 2D points, the principal point and T are measured
+    /// in; the image input covers the whole plane at `input / plane_size` of its resolution.
+    /// Absent in older files: the plane is the image input.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plane_size: Option<[usize; 2]>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -99,6 +104,7 @@ impl ModelJson {
     pub fn new(skeleton: &Skeleton, network: &NetworkConfig, heatmap_sigma: f64, graphs: Graphs) -> ModelJson {
         let k = skeleton.num_bases();
         let [iw, ih] = network.keypoints.input_size;
+        let [pw, ph] = skeleton.image_size.map(|v| v as usize);
         let [hw, hh] = network.keypoints.heatmap_size();
         ModelJson {
             format: FORMAT.into(),
@@ -134,10 +140,11 @@ impl ModelJson {
             },
             crop: Crop {
                 convention: "the detection box grown to the input's aspect ratio about its centre (padding with \
-                             zeros outside the image), scaled to input width x height; 2D points are input pixels, \
-                             origin top-left"
+                             zeros outside the image), scaled to input width x height; 2D points are input-plane \
+                             pixels (crop.plane_size), origin top-left"
                     .into(),
-                principal_point: [iw as f64 / 2.0, ih as f64 / 2.0],
+                principal_point: [pw as f64 / 2.0, ph as f64 / 2.0],
+                plane_size: Some([pw, ph]),
             },
             camera: Camera {
                 projection: "camera at (0,0,f) looking down z: x = f*q_x/(q_z+f), y = f*q_y/(q_z+f), relative to \
@@ -149,6 +156,30 @@ impl ModelJson {
             graphs,
             training: serde_json::Value::Null,
             metrics: serde_json::Value::Null,
+        }
+    }
+
+    /// The input plane (width, height) in pixels.
+    pub fn plane_size(&self) -> [usize; 2] {
+        self.crop.plane_size.unwrap_or([self.input.width, self.input.height])
+    }
+
+    /// The skeleton this model predicts (names, edges, bases and ranges from this file).
+    pub fn skeleton(&self) -> Skeleton {
+        let [w, h] = self.plane_size();
+        Skeleton {
+            category: self.category.clone(),
+            keypoint_names: self.keypoint_names.clone(),
+            edges: self.edges.clone(),
+            base_shapes: self
+                .base_shapes
+                .iter()
+                .map(|b| nalgebra::Matrix3xX::from_fn(b[0].len(), |r, c| b[r][c]))
+                .collect(),
+            base_names: self.base_names.clone(),
+            ranges: self.parameters.ranges.clone(),
+            image_size: [w as u32, h as u32],
+            attribution: format!("model.json of the exported {} model", self.category),
         }
     }
 

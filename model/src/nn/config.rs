@@ -20,12 +20,14 @@ pub struct NetworkConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct KeypointNetConfig {
-    /// Input (width, height) in pixels at the finest scale; heatmaps are 1/8 of it.
+    /// Network input (width, height) in pixels at the finest scale; the heatmaps are it through
+    /// one 2×2 pooling per convolution. The crop covers the skeleton's whole input plane at this
+    /// resolution (the paper: 320×240 and three poolings; fewer pixels train faster on a CPU).
     pub input_size: [usize; 2],
     /// Number of scales (1, 1/2, 1/4, ...); the paper uses three.
     pub scales: usize,
-    /// Channels of the three 5×5 convolutions of every scale.
-    pub conv_channels: [usize; 3],
+    /// Channels of the 5×5 convolutions of every scale, each followed by a 2×2 max-pool (paper: three).
+    pub conv_channels: Vec<usize>,
     /// Channels of the 9×9 convolution that ends every scale.
     pub wide_channels: usize,
     /// Channels of the first two 1×1 convolutions after the batch norm (the third gives K).
@@ -92,8 +94,12 @@ impl NetworkConfig {
     fn validate(&self) -> Result<()> {
         let k = &self.keypoints;
         let bad = |what: &str| Err(ModelError::InvalidConfig(what.to_string()));
-        if k.scales == 0 || k.input_size.iter().any(|&s| s % (8 << (k.scales - 1)) != 0) {
-            return bad("keypoints.input_size must be divisible by 8 · 2^(scales-1) and scales ≥ 1");
+        let stride = k.stride();
+        if k.conv_channels.is_empty() || k.conv_channels.contains(&0) {
+            return bad("keypoints.conv_channels: at least one convolution, all widths positive");
+        }
+        if k.scales == 0 || k.input_size.iter().any(|&s| s % (stride << (k.scales - 1)) != 0) {
+            return bad("keypoints.input_size must be divisible by 2^convolutions · 2^(scales-1) and scales ≥ 1");
         }
         if self.interpreter.hidden.contains(&0) || k.refinement.contains(&0) {
             return bad("layer widths must be positive");
@@ -111,8 +117,14 @@ impl NetworkConfig {
 }
 
 impl KeypointNetConfig {
-    /// Heatmap (width, height): the input through three 2×2 poolings.
+    /// Input pixels per heatmap cell: 2 per pooling.
+    pub fn stride(&self) -> usize {
+        1 << self.conv_channels.len()
+    }
+
+    /// Heatmap (width, height): the input through the 2×2 poolings.
     pub fn heatmap_size(&self) -> [usize; 2] {
-        [self.input_size[0] / 8, self.input_size[1] / 8]
+        let s = self.stride();
+        [self.input_size[0] / s, self.input_size[1] / s]
     }
 }

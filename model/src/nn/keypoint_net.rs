@@ -159,10 +159,16 @@ impl KeypointNet {
     }
 }
 
-/// Stage-1 loss (paper: L2 regression of heatmaps): mean squared error of both the initial and
-/// the refined heatmaps against the target heatmaps `[B, K, h, w]`, so the multi-scale CNN is
-/// supervised directly and the bottleneck learns to clean its output.
+/// Weight of the target's value in the stage-1 loss: a cell at a peak counts `1 + PEAK_WEIGHT` times.
+pub const PEAK_WEIGHT: f32 = 20.0;
+
+/// Stage-1 loss (paper: L2 regression of heatmaps) on both the initial and the refined heatmaps
+/// against the targets `[B, K, h, w]`, so the multi-scale CNN is supervised directly and the
+/// bottleneck learns to clean its output. Each cell is weighted by `1 + PEAK_WEIGHT · target`:
+/// with plain L2 the ~3 peak cells of 1,200 barely move the loss, and a small net trained on a
+/// CPU sits for thousands of steps at the all-zero answer (seen here: PCK@0.1 7 % after 750 steps).
 pub fn heatmap_loss(output: &KeypointOutput, target: Tensor<4>) -> Tensor<1> {
-    let mse = |x: Tensor<4>| (x - target.clone()).powi_scalar(2).mean();
+    let weight = target.clone() * PEAK_WEIGHT + 1.0;
+    let mse = |x: Tensor<4>| ((x - target.clone()).powi_scalar(2) * weight.clone()).mean();
     mse(output.initial.clone()) + mse(output.refined.clone())
 }

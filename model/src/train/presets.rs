@@ -6,9 +6,11 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer};
-use crate::error::{ModelError, Result};
-use crate::export::{ModelExport, ModelJson};
+use super::keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
+use crate::error::{ModelError, Result, io_error};
+use crate::export::{INTERPRETER_FILE, MODEL_JSON, ModelExport, ModelJson, write_keypoints_graph};
 use crate::nn::{Interpreter, NetworkConfig, cpu_training_device};
+use crate::render::RenderConfig;
 use crate::skeleton::Skeleton;
 use crate::synth::SynthConfig;
 
@@ -44,13 +46,7 @@ pub struct Overrides {
 
 /// Stage-2 spec of a preset for a category (network from `model/configs/<category>.toml`).
 pub fn interpreter_spec(category: &str, preset: Preset, o: &Overrides) -> Result<InterpreterSpec> {
-    let mut network = match &o.network {
-        Some(n) if n.category != category => {
-            return Err(ModelError::InvalidConfig(format!("config is for {}, not {category}", n.category)));
-        }
-        Some(n) => n.clone(),
-        None => NetworkConfig::builtin(category)?,
-    };
+    let mut network = network_config(category, o)?;
     let (steps, train_set, checkpoint_every, validation_samples) = match preset {
         Preset::Smoke => (40, 2_000, 20, 64),
         Preset::Full => (24_000, 30_000, 500, 512),
@@ -105,4 +101,104 @@ pub fn train_interpreter_and_export(
     };
     let json = export.write(&run_dir.join("model"))?;
     Ok((model, report, json))
+}
+
+/// Stage-1 spec of a preset for a category (network from `model/configs/<category>.toml`).
+pub fn keypoint_spec(category: &str, preset: Preset, o: &Overrides) -> Result<KeypointSpec> {
+    let network = network_config(category, o)?;
+    let (steps, batch_size, train_set, checkpoint_every, validation_samples) = match preset {
+        Preset::Smoke => (30, 8, 2_000, 15, 32),
+        Preset::Full => (3_000, 16, 60_000, 250, 256),
+    };
+    Ok(KeypointSpec {
+        learning_rate: network.training.learning_rate,
+        network,
+        synth: SynthConfig::default(),
+        render: RenderConfig::default(),
+        steps: o.steps.unwrap_or(steps),
+        batch_size,
+        train_set: Some(o.train_set.unwrap_or(train_set)),
+        seed: o.seed.unwrap_or(11),
+        checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
+        validation_samples,
+    })
+}
+
+/// Trains the keypoint estimator (or resumes) into `run_dir`, then writes `run_dir/model`: the
+/// interpreter model directory `interpreter_dir` with `keypoints.onnx` added to it.
+pub fn train_keypoints_and_export(
+    spec: KeypointSpec,
+    run_dir: &Path,
+    interpreter_dir: &Path,
+    command: &str,
+    show_progress: bool,
+) -> Result<(KeypointReport, ModelJson)> {
+    let skeleton = Skeleton::builtin(&spec.network.category)?;
+    let mut json = ModelJson::read(&interpreter_dir.join(MODEL_JSON))?;
+    if json.category != skeleton.category {
+        return Err(ModelError::InvalidConfig(format!(
+            "{} holds a {} model, not {}",
+            interpreter_dir.display(),
+            json.category,
+            skeleton.category
+        )));
+    }
+    let [w, h] = spec.network.keypoints.heatmap_size();
+    if [json.heatmap.width, json.heatmap.height] != [w, h] {
+        return Err(ModelError::InvalidConfig(format!(
+            "the interpreter in {} reads {}x{} heatmaps, the keypoint estimator writes {w}x{h}",
+            interpreter_dir.display(),
+            json.heatmap.width,
+            json.heatmap.height
+        )));
+    }
+    let mut trainer = KeypointTrainer::new(spec, skeleton, run_dir)?;
+    trainer.show_progress = show_progress;
+    let (model, report) = trainer.run(&cpu_training_device())?;
+    let out = run_dir.join("model");
+    std::fs::create_dir_all(&out).map_err(io_error(&out))?;
+    let from = interpreter_dir.join(INTERPRETER_FILE);
+    let to = out.join(INTERPRETER_FILE);
+    if from != to {
+        std::fs::copy(&from, &to).map_err(io_error(&from))?;
+    }
+    json.graphs.keypoints = Some(write_keypoints_graph(&out, &model, &report.spec.network.keypoints)?);
+    let plane = json.plane_size();
+    [json.input.width, json.input.height] = report.spec.network.keypoints.input_size;
+    json.crop.plane_size = Some(plane);
+    let interpreter_training = match json.training.get("interpreter") {
+        Some(t) => t.clone(),
+        None => json.training.clone(),
+    };
+    json.training = serde_json::json!({
+        "interpreter": interpreter_training,
+        "keypoints": {
+            "stage": "keypoint estimator (stage 1: rendered images, heatmap L2)",
+            "command": command,
+            "seed": report.spec.seed,
+            "steps": report.steps_done,
+            "batch_size": report.spec.batch_size,
+            "train_set": report.spec.train_set,
+            "data": "model::render: procedural solids from model::synth objects, randomised backgrounds, distractors, occluders, blur, gain, noise",
+            "network": report.spec.network.keypoints,
+            "render": report.spec.render,
+            "wall_time_s": report.wall_time_s,
+            "final_train_loss": report.final_train_loss,
+            "final_validation_loss": report.final_validation_loss,
+            "final_validation_pck": report.final_validation_pck,
+            "parameters": report.parameters,
+        },
+    });
+    json.write(&out.join(MODEL_JSON))?;
+    Ok((report, json))
+}
+
+fn network_config(category: &str, o: &Overrides) -> Result<NetworkConfig> {
+    match &o.network {
+        Some(n) if n.category != category => {
+            Err(ModelError::InvalidConfig(format!("config is for {}, not {category}", n.category)))
+        }
+        Some(n) => Ok(n.clone()),
+        None => NetworkConfig::builtin(category),
+    }
 }

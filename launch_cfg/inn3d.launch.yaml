@@ -1,0 +1,20 @@
+# The inn3d pipeline: a camera (here the mock camera; remap `image`, `detections` and
+# `camera_info` to a real driver and detector instead) and the 3D interpreter node.
+#   inn3d_launch launch_cfg/inn3d.launch.yaml model_dir:=models/chair rate:=5.0
+launch:
+  - arg: {name: model_dir, default: $(dirname)/../models/chair}
+  - arg: {name: rate, default: "5.0"}
+  - arg: {name: frames, default: "0"}
+  - node:
+      exec: mock_camera
+      name: mock_camera
+      param:
+        - {name: model_dir, value: $(var model_dir)}
+        - {name: rate, value: $(var rate)}
+        - {name: frames, value: $(var frames)}
+  - node:
+      exec: inn3d_node
+      name: inn3d_node
+      param:
+        - {from: $(dirname)/params/inn3d.yaml}
+        - {name: model_dir, value: $(var model_dir)}

@@ -1,0 +1,45 @@
+# Parameters of inn3d_node (ROS 2 parameter file: `inn3d_node --ros-args --params-file THIS`).
+# Every parameter the node has is listed with its default.
+/**:
+  ros__parameters:
+    # Exported model directory (model.json, keypoints.onnx, interpreter.onnx). Empty: the bundled
+    # chair model (models/chair).
+    model_dir: ""
+    # Inference backend: auto (ONNX Runtime from the PyPI onnxruntime wheel, else tract), ort, tract.
+    backend: auto
+    # Threads ONNX Runtime may use.
+    inference_threads: 2
+    # Pair images with vision_msgs/Detection2DArray on `detections` by header.stamp. false: every
+    # image is one centred object (the paper's setting).
+    use_detections: true
+    # Detection class ids this node lifts; empty: every detection.
+    class_ids: [""]
+    # Detections scored below this are skipped.
+    min_detection_score: 0.0
+    # The detection box is scaled by this about its centre, then grown to the model's aspect ratio.
+    crop_margin: 1.0
+    # Most detections lifted per frame; the rest are counted in diagnostics (too_many_objects).
+    max_objects: 16
+    # Approximate sync: largest stamp difference (s) of a pair, and how many messages wait per topic.
+    sync_slop: 0.05
+    sync_queue_size: 10
+    # QoS of the inputs (sensor data): best_effort or reliable, keep-last depth. Outputs are reliable.
+    input_reliability: best_effort
+    input_depth: 5
+    # Keypoints whose heatmap peak is below this are published with visible = false.
+    keypoint_score_threshold: 0.2
+    # Size prior that fixes the metric scale: the object's skeleton diagonal in metres, and its
+    # relative standard deviation (the depth variance in the pose covariance).
+    object_size: 1.1
+    object_size_rel_std: 0.25
+    # Seconds a marker stays when no newer one replaces it.
+    marker_lifetime: 0.5
+    # Publish one /tf frame per object, named <tf_child_prefix>_<index>, child of the image's frame.
+    publish_tf: false
+    tf_child_prefix: inn3d_object
+    # Period of /diagnostics (s).
+    diagnostics_period: 1.0
+    # Render debug_image (overlay) while it has subscribers.
+    debug_image: true
+    # Accepted for launch compatibility; bag playback with /clock comes with inn3d_bag.
+    use_sim_time: false

@@ -1,0 +1,259 @@
+//! Rendered training images for the keypoint estimator (stage 1). The paper trains it on real
+//! annotated photos that cannot be downloaded here; instead each synthetic object of `synth`
+//! (shape, viewpoint, 1/f and translation sampled as for the interpreter) is rendered as a solid:
+//! every skeleton edge a shaded cylinder, every keypoint a sphere, z-buffered under the paper's
+//! camera (Eq. 3), over a randomised background with distractors, occluders, blur and noise.
+//! The keypoint labels are the projected 3D keypoints themselves, so they are exact; visibility
+//! comes from the z-buffer.
+
+pub mod background;
+pub mod raster;
+
+use nalgebra::Matrix3xX;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+pub use background::Degradation;
+use raster::{Canvas, Material, Projected};
+
+use crate::camera::{self, SkeletonParams};
+use crate::error::Result;
+use crate::skeleton::{Range, Skeleton};
+use crate::synth::{Generator, Sample, SynthConfig};
+
+/// How objects and scenes are drawn.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RenderConfig {
+    /// Cylinder radius of the edges as a fraction of the skeleton's diagonal.
+    pub limb_radius: Range,
+    /// Joint sphere radius relative to the limb radius.
+    pub joint_scale: f64,
+    /// Largest number of distractor objects (other samples, shifted) painted into the background.
+    pub max_distractors: usize,
+    /// Probability of an occluding bar in front of the object.
+    pub occluder_probability: f64,
+    pub degradation: Degradation,
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        RenderConfig {
+            limb_radius: [0.012, 0.03],
+            joint_scale: 1.3,
+            max_distractors: 2,
+            occluder_probability: 0.2,
+            degradation: Degradation::default(),
+        }
+    }
+}
+
+/// One rendered object.
+#[derive(Debug, Clone)]
+pub struct RenderedSample {
+    /// The synthetic object (parameters, 3D and 2D keypoints, target heatmaps).
+    pub sample: Sample,
+    pub width: usize,
+    pub height: usize,
+    /// Row-major RGB8.
+    pub rgb: Vec<u8>,
+    /// Per keypoint: not hidden behind another surface (from the z-buffer).
+    pub visible: Vec<bool>,
+}
+
+impl RenderedSample {
+    /// `[3, H, W]` planar floats in `[0, 1]`, the keypoint estimator's input layout.
+    pub fn planar_f32(&self) -> Vec<f32> {
+        planar_f32(&self.rgb, self.width, self.height)
+    }
+
+    /// The same at `1/factor` of the resolution, each output pixel the mean of a `factor × factor`
+    /// block (so rendering at the input plane and shrinking is 4× supersampling at factor 2).
+    pub fn planar_f32_shrunk(&self, factor: usize) -> Vec<f32> {
+        shrink_planar(&self.planar_f32(), self.width, self.height, factor)
+    }
+}
+
+/// Planar `[3, H, W]` → `[3, H/f, W/f]` by block means.
+pub fn shrink_planar(planar: &[f32], width: usize, height: usize, factor: usize) -> Vec<f32> {
+    if factor <= 1 {
+        return planar.to_vec();
+    }
+    let (w, h) = (width / factor, height / factor);
+    let norm = 1.0 / (factor * factor) as f32;
+    let mut out = vec![0f32; 3 * w * h];
+    for c in 0..3 {
+        let src = &planar[c * width * height..(c + 1) * width * height];
+        for row in 0..h {
+            for col in 0..w {
+                let mut acc = 0.0;
+                for dy in 0..factor {
+                    let line = &src[(row * factor + dy) * width + col * factor..][..factor];
+                    acc += line.iter().sum::<f32>();
+                }
+                out[c * w * h + row * w + col] = acc * norm;
+            }
+        }
+    }
+    out
+}
+
+/// Row-major RGB8 → planar `[3, H, W]` floats in `[0, 1]`.
+pub fn planar_f32(rgb: &[u8], width: usize, height: usize) -> Vec<f32> {
+    let n = width * height;
+    let mut out = vec![0f32; 3 * n];
+    for (i, px) in rgb.chunks_exact(3).enumerate() {
+        for c in 0..3 {
+            out[c * n + i] = px[c] as f32 / 255.0;
+        }
+    }
+    out
+}
+
+/// A deterministic stream of rendered objects: sample `i` is a pure function of (seed, i).
+#[derive(Debug, Clone)]
+pub struct Renderer {
+    pub generator: Generator,
+    pub config: RenderConfig,
+    seed: u64,
+}
+
+/// Depth margin (camera units) below which a surface in front of a keypoint does not hide it.
+const VISIBILITY_EPSILON: f64 = 1e-3;
+
+impl Renderer {
+    pub fn new(skeleton: Skeleton, synth: SynthConfig, config: RenderConfig, seed: u64) -> Result<Renderer> {
+        let generator = Generator::new(skeleton, SynthConfig { salt_pepper: 0.0, ..synth }, seed)?;
+        Ok(Renderer { generator, config, seed })
+    }
+
+    pub fn skeleton(&self) -> &Skeleton {
+        &self.generator.skeleton
+    }
+
+    fn rng(&self, index: u64) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x0BAD_CAFE_F00D);
+        rng.set_stream(index);
+        rng
+    }
+
+    /// Renders sample `index` at the skeleton's input size.
+    pub fn render(&self, index: u64) -> Result<RenderedSample> {
+        let sample = self.generator.sample(index)?;
+        let [w, h] = self.skeleton().image_size;
+        let (w, h) = (w as usize, h as usize);
+        let mut rng = self.rng(index);
+        let mut canvas = Canvas::new(w, h);
+        background::paint_background(&mut canvas, &mut rng);
+        for d in 0..rng.random_range(0..=self.config.max_distractors) {
+            self.paint_distractor(&mut canvas, index, d as u64, &mut rng)?;
+        }
+        let material = random_material(&mut rng);
+        let limb = rng.random_range(self.config.limb_radius[0]..=self.config.limb_radius[1]);
+        let world_limb = limb * Skeleton::diagonal(&sample.keypoints_3d);
+        let points = project_solid(&sample.keypoints_3d, &sample.params, &sample, world_limb);
+        draw_object(&mut canvas, self.skeleton(), &points, self.config.joint_scale, &material);
+        if rng.random_bool(self.config.occluder_probability.clamp(0.0, 1.0)) {
+            paint_occluder(&mut canvas, &points, &mut rng);
+        }
+        let visible = points
+            .iter()
+            .map(|p| {
+                canvas.depth_at(p.x, p.y) as f64
+                    >= p.depth - self.config.joint_scale * p.world_radius - VISIBILITY_EPSILON
+            })
+            .collect();
+        background::degrade(&mut canvas, &self.config.degradation, &mut rng);
+        Ok(RenderedSample { sample, width: w, height: h, rgb: canvas.rgb, visible })
+    }
+
+    /// Another object of the stream, shifted and shrunk, painted without depth (background).
+    fn paint_distractor(&self, canvas: &mut Canvas, index: u64, d: u64, rng: &mut ChaCha8Rng) -> Result<()> {
+        let other = self.generator.sample(index.wrapping_mul(31).wrapping_add(1_000_003 + d))?;
+        let world = 0.02 * Skeleton::diagonal(&other.keypoints_3d);
+        let mut points = project_solid(&other.keypoints_3d, &other.params, &other, world);
+        // Mostly outside the frame, as a neighbour cut by a detector's crop.
+        let side = |rng: &mut ChaCha8Rng| if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        let (far, near) = (rng.random_range(0.5..0.8), rng.random_range(0.0..0.5));
+        let (fx, fy) = if rng.random_bool(0.5) { (far, near) } else { (near, far) };
+        let (sx, sy) = (side(rng) * fx * canvas.width as f64, side(rng) * fy * canvas.height as f64);
+        for p in &mut points {
+            p.x += sx;
+            p.y += sy;
+        }
+        draw_object(canvas, self.skeleton(), &points, 1.3, &random_material(rng));
+        canvas.depth.fill(f32::INFINITY);
+        Ok(())
+    }
+}
+
+/// Keypoints `y` (object frame) under `params`, placed where `sample.keypoints_2d` put them
+/// (so the labels are the projections), with the limb radius projected per point.
+fn project_solid(y: &Matrix3xX<f64>, params: &SkeletonParams, sample: &Sample, world_radius: f64) -> Vec<Projected> {
+    let q = camera::transform(y, params);
+    q.column_iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let scale = 1.0 / (1.0 + params.inv_focal * c.z);
+            Projected {
+                x: sample.keypoints_2d[(0, i)],
+                y: sample.keypoints_2d[(1, i)],
+                depth: c.z,
+                radius: world_radius * scale,
+                world_radius,
+            }
+        })
+        .collect()
+}
+
+fn draw_object(canvas: &mut Canvas, skeleton: &Skeleton, points: &[Projected], joint_scale: f64, material: &Material) {
+    for &[a, b] in &skeleton.edges {
+        canvas.capsule(points[a], points[b], material);
+    }
+    for p in points {
+        let joint = Projected { radius: p.radius * joint_scale, world_radius: p.world_radius * joint_scale, ..*p };
+        canvas.sphere(joint, material);
+    }
+}
+
+/// A bar in front of everything, crossing the object's box somewhere.
+fn paint_occluder(canvas: &mut Canvas, points: &[Projected], rng: &mut ChaCha8Rng) {
+    let (x0, x1) = points.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
+    let (y0, y1) = points.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
+    let near = points.iter().map(|p| p.depth - 4.0 * p.world_radius.abs()).fold(f64::MAX, f64::min) - 1.0;
+    let radius = rng.random_range(0.04..0.12) * (x1 - x0).max(y1 - y0).max(1.0);
+    let end = |rng: &mut ChaCha8Rng| Projected {
+        x: rng.random_range(x0..=x1.max(x0 + 1.0)),
+        y: rng.random_range(y0..=y1.max(y0 + 1.0)),
+        depth: near,
+        radius,
+        world_radius: 0.0,
+    };
+    let (a, b) = (end(rng), end(rng));
+    canvas.capsule(a, b, &random_material(rng));
+}
+
+/// A random albedo (furniture-like or any colour), ambient level and light from the camera's side.
+fn random_material(rng: &mut ChaCha8Rng) -> Material {
+    let albedo = if rng.random_bool(0.5) {
+        [0.55, 0.35, 0.2].map(|v: f32| (v * rng.random_range(0.5..1.6f32)).min(1.0))
+    } else {
+        std::array::from_fn(|_| rng.random_range(0.08..1.0f32))
+    };
+    let (lx, ly) = (rng.random_range(-0.8..0.8f32), rng.random_range(-0.8..0.8f32));
+    let lz = -(1.0 - (lx * lx + ly * ly).min(0.95)).sqrt();
+    let norm = (lx * lx + ly * ly + lz * lz).sqrt();
+    let tint: [f32; 3] = std::array::from_fn(|_| rng.random_range(0.8..1.0f32));
+    Material {
+        albedo,
+        ambient: rng.random_range(0.2..0.5),
+        light: [lx / norm, ly / norm, lz / norm],
+        light_colour: tint.map(|t| t * rng.random_range(0.6..1.0f32).max(0.6)),
+    }
+}
+
+/// Renders a batch in parallel: `[B, 3, H, W]` images and `[B, K, h, w]` target heatmaps.
+pub fn render_batch(renderer: &Renderer, indices: &[u64]) -> Result<Vec<RenderedSample>> {
+    use rayon::prelude::*;
+    indices.par_iter().map(|&i| renderer.render(i)).collect()
+}

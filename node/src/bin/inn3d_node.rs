@@ -1,0 +1,264 @@
+//! `inn3d_node`: image (+ detections, camera_info) in; keypoints, skeletons, detections_3d,
+//! markers, debug_image, /diagnostics and /tf out. Parameters and remaps in ROS 2 conventions:
+//! `inn3d_node --ros-args --params-file launch_cfg/params/inn3d.yaml -p model_dir:=models/chair -r image:=/camera/image_raw`.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, Result};
+use inn3d_launch::{ParamValue, RosArgs};
+use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
+use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
+use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
+use inn3d_msgs::std_msgs::Header;
+use inn3d_msgs::tf2_msgs::TFMessage;
+use inn3d_msgs::vision_msgs::{Detection2DArray, Detection3DArray};
+use inn3d_msgs::visualization_msgs::MarkerArray;
+use inn3d_node::config::{InputReliability, NodeConfig};
+use inn3d_node::diagnostics::Stats;
+use inn3d_node::image::{RgbFrame, decode, encode_rgb8};
+use inn3d_node::pipeline::{DetectionInput, Pipeline};
+use inn3d_node::pose::Intrinsics;
+use inn3d_node::sync::{ApproximateSync, SyncEvent};
+use inn3d_node::{outputs, overlay, resolve_model_dir, ros};
+use ros2_client::dds::{Node, Publisher};
+use ros2_client::{NodeName, NodeOptions, ParameterValue};
+
+const NODE_NAME: &str = "inn3d_node";
+
+struct Outputs {
+    keypoints: Publisher<ObjectKeypointsArray>,
+    skeletons: Publisher<Skeleton3DArray>,
+    detections_3d: Publisher<Detection3DArray>,
+    markers: Publisher<MarkerArray>,
+    debug_image: Publisher<Image>,
+    diagnostics: Publisher<DiagnosticArray>,
+    tf: Option<Publisher<TFMessage>>,
+}
+
+fn main() -> Result<()> {
+    let args = RosArgs::parse(std::env::args().skip(1))?;
+    let level = args.log_level.clone().unwrap_or_else(|| "info".into());
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| format!("{level},rustdds=warn,ros2_client=warn").into()),
+        )
+        .init();
+    let fqn = args.fully_qualified_name(NODE_NAME);
+    let params = args.resolve_parameters(&fqn, NodeConfig::defaults())?;
+    let config = NodeConfig::from_params(&params)?;
+    let model_dir = resolve_model_dir(config.model_dir.as_deref());
+    let mut pipeline = Pipeline::new(&model_dir, config.clone())
+        .with_context(|| format!("loading the model from {}", model_dir.display()))?;
+    tracing::info!(model = %model_dir.display(), category = pipeline.category(), backend = pipeline.predictor.backend(), "model loaded");
+
+    let context = ros::context_from_env()?;
+    let (ns, name) = fqn.rsplit_once('/').unwrap_or(("", NODE_NAME));
+    let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
+    for (k, v) in &params {
+        options = options.declare_parameter(k, ros_value(v));
+    }
+    let node_name = NodeName::new(if ns.is_empty() { "/" } else { ns }, name)?;
+    let mut node = context.new_node(node_name, options)?;
+    tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
+
+    let input_qos = ros::input_qos(config.input_reliability == InputReliability::Reliable, config.input_depth);
+    let image_sub = ros::subscribe::<Image>(&mut node, args.remap("image"), input_qos.clone())?;
+    let detections_sub = ros::subscribe::<Detection2DArray>(&mut node, args.remap("detections"), input_qos.clone())?;
+    let info_sub = ros::subscribe::<CameraInfo>(&mut node, args.remap("camera_info"), input_qos)?;
+    let out_qos = ros::output_qos(10);
+    let mut outputs = Outputs {
+        keypoints: ros::publisher(&mut node, args.remap("keypoints"), out_qos.clone())?,
+        skeletons: ros::publisher(&mut node, args.remap("skeletons"), out_qos.clone())?,
+        detections_3d: ros::publisher(&mut node, args.remap("detections_3d"), out_qos.clone())?,
+        markers: ros::publisher(&mut node, args.remap("markers"), out_qos.clone())?,
+        debug_image: ros::publisher(&mut node, args.remap("debug_image"), ros::output_qos(2))?,
+        diagnostics: ros::publisher(&mut node, args.remap("/diagnostics"), out_qos.clone())?,
+        tf: None,
+    };
+    if config.publish_tf {
+        outputs.tf = Some(ros::publisher(&mut node, args.remap("/tf"), out_qos)?);
+    }
+    smol::spawn(node.spinner()?.spin()).detach();
+
+    let mut stats = Stats::new(pipeline.predictor.backend(), &pipeline.predictor.model.category);
+    let mut sync: ApproximateSync<(Image, Instant), Detection2DArray> =
+        ApproximateSync::new(config.sync_slop, config.sync_queue_size);
+    let mut intrinsics: Option<Intrinsics> = None;
+    let mut events = Vec::new();
+    let mut last_diagnostics = Instant::now();
+    let period = Duration::from_secs_f64(config.diagnostics_period);
+    loop {
+        let mut busy = false;
+        loop {
+            match info_sub.take() {
+                Ok(Some((info, _))) => {
+                    busy = true;
+                    intrinsics = Intrinsics::from_camera_info(&info);
+                    if intrinsics.is_none() {
+                        stats.error("camera_info_invalid", &"CameraInfo.K is unset or not finite");
+                    }
+                    stats.camera_info = intrinsics.is_some();
+                }
+                Ok(None) => break,
+                Err(e) => stats.error("camera_info_decode", &e),
+            }
+        }
+        loop {
+            match detections_sub.take() {
+                Ok(Some((d, _))) => {
+                    busy = true;
+                    if stats.detections_in == 0 {
+                        tracing::info!(detections = d.detections.len(), "first detections");
+                    }
+                    stats.detections_in += 1;
+                    if config.use_detections {
+                        sync.push_detections(d.header.stamp.as_nanos(), d, &mut events);
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => stats.error("detections_decode", &e),
+            }
+        }
+        loop {
+            match image_sub.take() {
+                Ok(Some((img, _))) => {
+                    busy = true;
+                    if stats.images_in == 0 {
+                        tracing::info!(width = img.width, height = img.height, encoding = %img.encoding, "first image");
+                    }
+                    stats.image_in();
+                    let stamp = img.header.stamp.as_nanos();
+                    if config.use_detections {
+                        sync.push_image(stamp, (img, Instant::now()), &mut events);
+                    } else {
+                        let received = Instant::now();
+                        handle_frame(
+                            &mut pipeline,
+                            &node,
+                            &outputs,
+                            &mut stats,
+                            &config,
+                            intrinsics,
+                            img,
+                            None,
+                            received,
+                        );
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => stats.error("image_decode", &e),
+            }
+        }
+        for event in events.drain(..) {
+            match event {
+                SyncEvent::Pair((img, received), dets) => handle_frame(
+                    &mut pipeline,
+                    &node,
+                    &outputs,
+                    &mut stats,
+                    &config,
+                    intrinsics,
+                    img,
+                    Some(dets),
+                    received,
+                ),
+                SyncEvent::UnmatchedImage(_) => {
+                    stats.error("image_without_detections", &"no detections within sync_slop")
+                }
+                SyncEvent::UnmatchedDetections(_) => stats.count("detections_without_image", 1),
+            }
+        }
+        if last_diagnostics.elapsed() >= period {
+            last_diagnostics = Instant::now();
+            let header = Header { stamp: ros::now(), frame_id: String::new() };
+            if let Err(e) = outputs.diagnostics.publish(stats.to_msg(header, &fqn)) {
+                tracing::debug!(error = ?e, "diagnostics not published");
+            }
+        }
+        if !busy {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn handle_frame(
+    pipeline: &mut Pipeline,
+    node: &Node,
+    outputs: &Outputs,
+    stats: &mut Stats,
+    config: &NodeConfig,
+    intrinsics: Option<Intrinsics>,
+    image: Image,
+    detections: Option<Detection2DArray>,
+    received: Instant,
+) {
+    let frame: RgbFrame = match decode(&image) {
+        Ok(f) => f,
+        Err(e) => return stats.error(e.kind(), &e),
+    };
+    let inputs: Vec<DetectionInput> = match &detections {
+        Some(d) => d.detections.iter().map(DetectionInput::from_msg).collect(),
+        None => vec![DetectionInput::whole_image(&frame, pipeline.category())],
+    };
+    let result = pipeline.process(&frame, &inputs, intrinsics);
+    for (reason, n) in &result.skipped {
+        stats.error(reason, &format!("{n} detection(s) in frame at {:?}", image.header.stamp));
+    }
+    let header = image.header.clone();
+    let skeleton = pipeline.predictor.skeleton.clone();
+    let objects = &result.objects;
+    let publish = |what: &str, r: Result<(), String>| {
+        if let Err(e) = r {
+            tracing::debug!(what, error = %e, "publish failed");
+        }
+    };
+    publish(
+        "keypoints",
+        outputs
+            .keypoints
+            .publish(outputs::keypoints(&header, &skeleton, objects, config.keypoint_score_threshold))
+            .map_err(|e| format!("{e:?}")),
+    );
+    publish(
+        "skeletons",
+        outputs.skeletons.publish(outputs::skeletons(&header, &skeleton, objects)).map_err(|e| format!("{e:?}")),
+    );
+    publish(
+        "detections_3d",
+        outputs.detections_3d.publish(outputs::detections_3d(&header, objects)).map_err(|e| format!("{e:?}")),
+    );
+    publish(
+        "markers",
+        outputs
+            .markers
+            .publish(outputs::markers(&header, &skeleton, objects, config.marker_lifetime))
+            .map_err(|e| format!("{e:?}")),
+    );
+    if let Some(tf) = &outputs.tf {
+        let transforms = outputs::transforms(&header, objects, &config.tf_child_prefix);
+        publish("tf", tf.publish(TFMessage { transforms }).map_err(|e| format!("{e:?}")));
+    }
+    if config.debug_image
+        && outputs.debug_image.get_subscription_count(node) > 0
+        && let Some(rgb) = overlay::render(&frame, &skeleton, objects)
+    {
+        let msg = encode_rgb8(header.clone(), frame.width, frame.height, rgb);
+        publish("debug_image", outputs.debug_image.publish(msg).map_err(|e| format!("{e:?}")));
+    }
+    stats.frame_out(objects.len(), result.inference_ms, received.elapsed().as_secs_f64() * 1e3);
+}
+
+fn ros_value(v: &ParamValue) -> ParameterValue {
+    match v.clone() {
+        ParamValue::Bool(b) => ParameterValue::Boolean(b),
+        ParamValue::Integer(i) => ParameterValue::Integer(i),
+        ParamValue::Double(d) => ParameterValue::Double(d),
+        ParamValue::String(s) => ParameterValue::String(s),
+        ParamValue::BoolArray(a) => ParameterValue::BooleanArray(a),
+        ParamValue::IntegerArray(a) => ParameterValue::IntegerArray(a),
+        ParamValue::DoubleArray(a) => ParameterValue::DoubleArray(a),
+        ParamValue::StringArray(a) => ParameterValue::StringArray(a),
+    }
+}

@@ -1,0 +1,202 @@
+//! The node's parameters (ROS 2 names, types and defaults; documented in
+//! `launch_cfg/params/inn3d.yaml`), read from defaults < `--params-file` < `-p`.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use inn3d_launch::ParamValue;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("parameter {name}: expected {expected}, got {got}")]
+    Type { name: String, expected: &'static str, got: &'static str },
+    #[error("parameter {name}: {reason}")]
+    Value { name: String, reason: String },
+}
+
+/// Delivery of the input subscriptions (outputs are always reliable).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputReliability {
+    BestEffort,
+    Reliable,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeConfig {
+    /// Exported model directory (model.json, keypoints.onnx, interpreter.onnx); empty: the bundled chair.
+    pub model_dir: Option<PathBuf>,
+    /// `auto` (ONNX Runtime, else tract), `ort` or `tract`.
+    pub backend: String,
+    pub inference_threads: usize,
+    /// Pair images with `detections`; false: the whole image is one centred object (the paper's setting).
+    pub use_detections: bool,
+    /// Detection class ids this node lifts (empty, or only empty strings: all; a YAML file cannot
+    /// type an empty list, so `[""]` is the way to say none).
+    pub class_ids: Vec<String>,
+    pub min_detection_score: f64,
+    /// The detection box is scaled by this before it is grown to the model's aspect ratio.
+    pub crop_margin: f64,
+    /// Most objects lifted per frame (the rest are counted as dropped).
+    pub max_objects: usize,
+    pub sync_slop: f64,
+    pub sync_queue_size: usize,
+    pub input_reliability: InputReliability,
+    pub input_depth: usize,
+    /// Keypoints whose heatmap peak is below this are published as not visible.
+    pub keypoint_score_threshold: f64,
+    /// Size prior: the object's 3D skeleton diagonal in metres (fixes the metric scale).
+    pub object_size: f64,
+    /// Relative standard deviation of that prior (the depth variance in the pose covariance).
+    pub object_size_rel_std: f64,
+    pub marker_lifetime: f64,
+    pub publish_tf: bool,
+    pub tf_child_prefix: String,
+    pub diagnostics_period: f64,
+    pub debug_image: bool,
+    pub use_sim_time: bool,
+}
+
+impl NodeConfig {
+    /// Every parameter with its default.
+    pub fn defaults() -> BTreeMap<String, ParamValue> {
+        use ParamValue::*;
+        [
+            ("model_dir", String("".into())),
+            ("backend", String("auto".into())),
+            ("inference_threads", Integer(2)),
+            ("use_detections", Bool(true)),
+            ("class_ids", StringArray(vec![])),
+            ("min_detection_score", Double(0.0)),
+            ("crop_margin", Double(1.0)),
+            ("max_objects", Integer(16)),
+            ("sync_slop", Double(0.05)),
+            ("sync_queue_size", Integer(10)),
+            ("input_reliability", String("best_effort".into())),
+            ("input_depth", Integer(5)),
+            ("keypoint_score_threshold", Double(0.2)),
+            ("object_size", Double(1.1)),
+            ("object_size_rel_std", Double(0.25)),
+            ("marker_lifetime", Double(0.5)),
+            ("publish_tf", Bool(false)),
+            ("tf_child_prefix", String("inn3d_object".into())),
+            ("diagnostics_period", Double(1.0)),
+            ("debug_image", Bool(true)),
+            ("use_sim_time", Bool(false)),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+
+    pub fn from_params(p: &BTreeMap<String, ParamValue>) -> Result<NodeConfig, ConfigError> {
+        let r = Reader(p);
+        let reliability = match r.string("input_reliability")?.as_str() {
+            "best_effort" => InputReliability::BestEffort,
+            "reliable" => InputReliability::Reliable,
+            other => {
+                return Err(ConfigError::Value {
+                    name: "input_reliability".into(),
+                    reason: format!("{other:?}: expected best_effort or reliable"),
+                });
+            }
+        };
+        let model_dir = r.string("model_dir")?;
+        let config = NodeConfig {
+            model_dir: (!model_dir.is_empty()).then(|| PathBuf::from(model_dir)),
+            backend: r.string("backend")?,
+            inference_threads: r.positive("inference_threads")?,
+            use_detections: r.bool("use_detections")?,
+            class_ids: r.strings("class_ids")?.into_iter().filter(|c| !c.is_empty()).collect(),
+            min_detection_score: r.double("min_detection_score")?,
+            crop_margin: r.double("crop_margin")?,
+            max_objects: r.positive("max_objects")?,
+            sync_slop: r.double("sync_slop")?,
+            sync_queue_size: r.positive("sync_queue_size")?,
+            input_reliability: reliability,
+            input_depth: r.positive("input_depth")?,
+            keypoint_score_threshold: r.double("keypoint_score_threshold")?,
+            object_size: r.double("object_size")?,
+            object_size_rel_std: r.double("object_size_rel_std")?,
+            marker_lifetime: r.double("marker_lifetime")?,
+            publish_tf: r.bool("publish_tf")?,
+            tf_child_prefix: r.string("tf_child_prefix")?,
+            diagnostics_period: r.double("diagnostics_period")?,
+            debug_image: r.bool("debug_image")?,
+            use_sim_time: r.bool("use_sim_time")?,
+        };
+        for (name, v) in [
+            ("crop_margin", config.crop_margin),
+            ("object_size", config.object_size),
+            ("diagnostics_period", config.diagnostics_period),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ConfigError::Value { name: name.into(), reason: format!("{v} must be positive") });
+            }
+        }
+        if !["auto", "ort", "tract"].contains(&config.backend.as_str()) {
+            return Err(ConfigError::Value {
+                name: "backend".into(),
+                reason: format!("{:?}: expected auto, ort or tract", config.backend),
+            });
+        }
+        Ok(config)
+    }
+}
+
+struct Reader<'a>(&'a BTreeMap<String, ParamValue>);
+
+impl Reader<'_> {
+    fn get(&self, name: &str) -> &ParamValue {
+        self.0.get(name).unwrap_or_else(|| panic!("parameter {name} has a default"))
+    }
+
+    fn wrong(&self, name: &str, expected: &'static str) -> ConfigError {
+        ConfigError::Type { name: name.into(), expected, got: self.get(name).type_name() }
+    }
+
+    fn string(&self, name: &str) -> Result<String, ConfigError> {
+        self.get(name).as_str().map(str::to_string).ok_or_else(|| self.wrong(name, "string"))
+    }
+
+    fn strings(&self, name: &str) -> Result<Vec<String>, ConfigError> {
+        match self.get(name) {
+            ParamValue::StringArray(v) => Ok(v.clone()),
+            _ => Err(self.wrong(name, "string array")),
+        }
+    }
+
+    fn bool(&self, name: &str) -> Result<bool, ConfigError> {
+        self.get(name).as_bool().ok_or_else(|| self.wrong(name, "boolean"))
+    }
+
+    fn double(&self, name: &str) -> Result<f64, ConfigError> {
+        self.get(name).as_f64().ok_or_else(|| self.wrong(name, "double"))
+    }
+
+    fn positive(&self, name: &str) -> Result<usize, ConfigError> {
+        let v = self.get(name).as_i64().ok_or_else(|| self.wrong(name, "integer"))?;
+        usize::try_from(v)
+            .ok()
+            .filter(|&v| v > 0)
+            .ok_or_else(|| ConfigError::Value { name: name.into(), reason: format!("{v} must be a positive integer") })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_parse_and_bad_values_are_named() {
+        let c = NodeConfig::from_params(&NodeConfig::defaults()).unwrap();
+        assert!(c.use_detections && c.model_dir.is_none());
+        let mut p = NodeConfig::defaults();
+        p.insert("sync_queue_size".into(), ParamValue::Integer(0));
+        let e = NodeConfig::from_params(&p).unwrap_err().to_string();
+        assert!(e.contains("sync_queue_size"), "{e}");
+        let mut p = NodeConfig::defaults();
+        p.insert("use_detections".into(), ParamValue::String("yes".into()));
+        let e = NodeConfig::from_params(&p).unwrap_err().to_string();
+        assert!(e.contains("expected boolean, got string"), "{e}");
+    }
+}

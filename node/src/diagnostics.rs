@@ -1,0 +1,135 @@
+//! Counters for `/diagnostics` (diagnostic_msgs/DiagnosticArray at `diagnostics_period`) and
+//! rate-limited logging of bad input: one line per kind per interval, with the count since.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use inn3d_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use inn3d_msgs::std_msgs::Header;
+
+/// Everything the node counts.
+#[derive(Debug)]
+pub struct Stats {
+    window_start: Instant,
+    pub images_in: u64,
+    pub detections_in: u64,
+    pub frames_out: u64,
+    pub objects_out: u64,
+    window_images: u64,
+    window_frames: u64,
+    inference_ms: Vec<f64>,
+    latency_ms: Vec<f64>,
+    /// Dropped or skipped inputs by reason, since start.
+    pub errors: BTreeMap<String, u64>,
+    pub backend: String,
+    pub model: String,
+    pub camera_info: bool,
+    last_log: BTreeMap<String, (Instant, u64)>,
+}
+
+const LOG_INTERVAL: Duration = Duration::from_secs(5);
+
+impl Stats {
+    pub fn new(backend: &str, model: &str) -> Stats {
+        Stats {
+            window_start: Instant::now(),
+            images_in: 0,
+            detections_in: 0,
+            frames_out: 0,
+            objects_out: 0,
+            window_images: 0,
+            window_frames: 0,
+            inference_ms: Vec::new(),
+            latency_ms: Vec::new(),
+            errors: BTreeMap::new(),
+            backend: backend.into(),
+            model: model.into(),
+            camera_info: false,
+            last_log: BTreeMap::new(),
+        }
+    }
+
+    pub fn image_in(&mut self) {
+        self.images_in += 1;
+        self.window_images += 1;
+    }
+
+    pub fn frame_out(&mut self, objects: usize, inference_ms: f64, latency_ms: f64) {
+        self.frames_out += 1;
+        self.window_frames += 1;
+        self.objects_out += objects as u64;
+        if objects > 0 {
+            self.inference_ms.push(inference_ms);
+        }
+        self.latency_ms.push(latency_ms);
+    }
+
+    /// Counts a skipped input and logs it, at most once per kind every 5 s.
+    pub fn error(&mut self, kind: &str, detail: &dyn std::fmt::Display) {
+        self.count(kind, 1);
+        let now = Instant::now();
+        let entry = self.last_log.entry(kind.to_string()).or_insert((now - LOG_INTERVAL * 2, 0));
+        entry.1 += 1;
+        if now.duration_since(entry.0) >= LOG_INTERVAL {
+            tracing::warn!(kind, count_since_last_log = entry.1, "skipped input: {detail}");
+            *entry = (now, 0);
+        }
+    }
+
+    /// Adds to a counter without logging.
+    pub fn count(&mut self, kind: &str, n: u64) {
+        *self.errors.entry(kind.to_string()).or_default() += n;
+    }
+
+    /// The status for the window since the last call (then starts a new window).
+    pub fn to_msg(&mut self, header: Header, node_name: &str) -> DiagnosticArray {
+        let secs = self.window_start.elapsed().as_secs_f64().max(1e-9);
+        let mean = |v: &[f64]| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
+        let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+        let errors: u64 = self.errors.values().sum();
+        let (level, message) = if self.images_in == 0 {
+            (DiagnosticStatus::WARN, "no images received yet".to_string())
+        } else if !self.camera_info {
+            (DiagnosticStatus::WARN, "no camera_info: poses in crop units, scale unknown".to_string())
+        } else if errors > 0 {
+            (DiagnosticStatus::OK, format!("running; {errors} inputs skipped since start"))
+        } else {
+            (DiagnosticStatus::OK, "running".to_string())
+        };
+        let mut values = vec![
+            kv("input_rate_hz", format!("{:.2}", self.window_images as f64 / secs)),
+            kv("output_rate_hz", format!("{:.2}", self.window_frames as f64 / secs)),
+            kv("inference_ms_mean", format!("{:.2}", mean(&self.inference_ms))),
+            kv("inference_ms_max", format!("{:.2}", max(&self.inference_ms))),
+            kv("latency_ms_mean", format!("{:.2}", mean(&self.latency_ms))),
+            kv("latency_ms_max", format!("{:.2}", max(&self.latency_ms))),
+            kv("images_in", self.images_in.to_string()),
+            kv("detections_in", self.detections_in.to_string()),
+            kv("frames_out", self.frames_out.to_string()),
+            kv("objects_out", self.objects_out.to_string()),
+            kv("backend", self.backend.clone()),
+            kv("model", self.model.clone()),
+            kv("camera_info", self.camera_info.to_string()),
+        ];
+        values.extend(self.errors.iter().map(|(k, v)| kv(&format!("skipped_{k}"), v.to_string())));
+        self.window_start = Instant::now();
+        self.window_images = 0;
+        self.window_frames = 0;
+        self.inference_ms.clear();
+        self.latency_ms.clear();
+        DiagnosticArray {
+            header,
+            status: vec![DiagnosticStatus {
+                level,
+                name: format!("{node_name}: 3D interpreter"),
+                message,
+                hardware_id: "inn3d".into(),
+                values,
+            }],
+        }
+    }
+}
+
+fn kv(key: &str, value: String) -> KeyValue {
+    KeyValue { key: key.into(), value }
+}

@@ -1,0 +1,27 @@
+//! The debug overlay: the input image with each object's estimated keypoints (red) and
+//! reprojected wireframe (blue), drawn with the model crate's drawing helpers.
+
+use inn3d_model::draw;
+use inn3d_model::skeleton::Skeleton;
+
+use crate::image::RgbFrame;
+use crate::pipeline::ObjectResult;
+
+/// RGB8 overlay of `frame` (same size).
+pub fn render(frame: &RgbFrame, skeleton: &Skeleton, objects: &[ObjectResult]) -> Option<Vec<u8>> {
+    let mut pixmap = draw::pixmap_from_rgb(&frame.rgb, frame.width as u32, frame.height as u32).ok()?;
+    let width = (frame.width.max(frame.height) as f32 / 300.0).max(1.5);
+    for o in objects {
+        draw::draw_skeleton_2d(
+            &mut pixmap,
+            &o.projected_image,
+            &skeleton.edges,
+            [40, 110, 255, 255],
+            [40, 110, 255, 255],
+            width,
+        );
+        let none: [[usize; 2]; 0] = [];
+        draw::draw_skeleton_2d(&mut pixmap, &o.keypoints_image, &none, [0; 4], [230, 30, 30, 255], width);
+    }
+    Some(pixmap.data().chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect())
+}

@@ -1,0 +1,178 @@
+//! One frame through the model: detections → crops → one batched inference → per-object
+//! results in image pixels and the camera frame. No ROS transport here (the live node, the bag
+//! evaluator and the tests share it); bad detections are skipped and counted, never fatal.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+use inn3d_model::crop::{BoxXywh, CropWindow};
+use inn3d_model::infer::Backend;
+use inn3d_model::predict::{Prediction, Predictor};
+use inn3d_msgs::vision_msgs::Detection2D;
+use nalgebra::Matrix2xX;
+
+use crate::config::NodeConfig;
+use crate::image::RgbFrame;
+use crate::pose::{CameraPose, Intrinsics, camera_pose};
+
+/// One lifted object.
+#[derive(Debug, Clone)]
+pub struct ObjectResult {
+    pub detection_id: String,
+    pub class_id: String,
+    pub detection_score: f64,
+    /// The detection box as given (image pixels).
+    pub bbox: BoxXywh,
+    pub window: CropWindow,
+    /// Estimated keypoints and the reprojected skeleton, image pixels (2×N).
+    pub keypoints_image: Matrix2xX<f64>,
+    pub projected_image: Matrix2xX<f64>,
+    pub prediction: Prediction,
+    pub pose: CameraPose,
+}
+
+/// What one frame produced.
+#[derive(Debug, Default)]
+pub struct FrameResult {
+    pub objects: Vec<ObjectResult>,
+    /// Skipped inputs by reason (diagnostics counters).
+    pub skipped: BTreeMap<&'static str, u64>,
+    pub inference_ms: f64,
+}
+
+pub struct Pipeline {
+    pub predictor: Predictor,
+    pub config: NodeConfig,
+    crops: Vec<f32>,
+}
+
+/// A detection as the pipeline needs it.
+#[derive(Debug, Clone)]
+pub struct DetectionInput {
+    pub id: String,
+    pub class_id: String,
+    pub score: f64,
+    pub bbox: BoxXywh,
+}
+
+impl DetectionInput {
+    /// From vision_msgs/Detection2D: the best hypothesis names the class.
+    pub fn from_msg(d: &Detection2D) -> DetectionInput {
+        let best = d.results.iter().max_by(|a, b| a.hypothesis.score.total_cmp(&b.hypothesis.score));
+        DetectionInput {
+            id: d.id.clone(),
+            class_id: best.map(|h| h.hypothesis.class_id.clone()).unwrap_or_default(),
+            score: best.map_or(1.0, |h| h.hypothesis.score),
+            bbox: BoxXywh {
+                cx: d.bbox.center.position.x,
+                cy: d.bbox.center.position.y,
+                width: d.bbox.size_x,
+                height: d.bbox.size_y,
+            },
+        }
+    }
+
+    /// The whole image as one detection (mode without detections).
+    pub fn whole_image(frame: &RgbFrame, category: &str) -> DetectionInput {
+        let (w, h) = (frame.width as f64, frame.height as f64);
+        DetectionInput {
+            id: "0".into(),
+            class_id: category.into(),
+            score: 1.0,
+            bbox: BoxXywh { cx: w / 2.0, cy: h / 2.0, width: w, height: h },
+        }
+    }
+}
+
+impl Pipeline {
+    /// Loads the model; a missing or broken model directory is an error here, at start-up.
+    pub fn new(model_dir: &Path, config: NodeConfig) -> inn3d_model::Result<Pipeline> {
+        let backend: Backend = config.backend.parse()?;
+        let predictor = Predictor::load(model_dir, backend, config.inference_threads)?;
+        Ok(Pipeline { predictor, config, crops: Vec::new() })
+    }
+
+    pub fn category(&self) -> &str {
+        &self.predictor.model.category
+    }
+
+    /// Lifts every acceptable detection of `frame` in one batch.
+    pub fn process(
+        &mut self,
+        frame: &RgbFrame,
+        detections: &[DetectionInput],
+        intrinsics: Option<Intrinsics>,
+    ) -> FrameResult {
+        let mut result = FrameResult::default();
+        let count = |reason: &'static str, result: &mut FrameResult| *result.skipped.entry(reason).or_default() += 1;
+        let plane = self.predictor.plane_size();
+        let input = self.predictor.input_size();
+        self.crops.clear();
+        let mut accepted: Vec<(&DetectionInput, CropWindow)> = Vec::new();
+        for d in detections {
+            if !self.config.class_ids.is_empty() && !self.config.class_ids.contains(&d.class_id) {
+                count("unknown_class", &mut result);
+                continue;
+            }
+            if d.score.is_nan() || d.score < self.config.min_detection_score {
+                count("low_score", &mut result);
+                continue;
+            }
+            if accepted.len() >= self.config.max_objects {
+                count("too_many_objects", &mut result);
+                continue;
+            }
+            let window = match CropWindow::new(d.bbox, self.config.crop_margin, plane, [frame.width, frame.height]) {
+                Ok(w) => w,
+                Err(e) => {
+                    tracing::debug!(id = %d.id, error = %e, "detection skipped");
+                    count("bad_box", &mut result);
+                    continue;
+                }
+            };
+            if window.sample_rgb8(&frame.rgb, [frame.width, frame.height], input, &mut self.crops).is_err() {
+                count("bad_image", &mut result);
+                continue;
+            }
+            accepted.push((d, window));
+        }
+        if accepted.is_empty() {
+            return result;
+        }
+        let t = Instant::now();
+        let predictions = match self.predictor.predict(&self.crops, accepted.len()) {
+            Ok(p) => p,
+            Err(e) => {
+                tracing::warn!(error = %e, "inference failed");
+                *result.skipped.entry("inference_error").or_default() += accepted.len() as u64;
+                return result;
+            }
+        };
+        result.inference_ms = t.elapsed().as_secs_f64() * 1e3;
+        for ((d, window), prediction) in accepted.into_iter().zip(predictions) {
+            let prediction = match prediction {
+                Ok(p) => p,
+                Err(e) => {
+                    tracing::debug!(id = %d.id, error = %e, "model output rejected");
+                    *result.skipped.entry("non_finite_output").or_default() += 1;
+                    continue;
+                }
+            };
+            let pose =
+                camera_pose(&prediction, &window, intrinsics, self.config.object_size, self.config.object_size_rel_std);
+            result.objects.push(ObjectResult {
+                detection_id: d.id.clone(),
+                class_id: d.class_id.clone(),
+                detection_score: d.score,
+                bbox: d.bbox,
+                keypoints_image: window.plane_to_image(&prediction.keypoints_2d),
+                projected_image: window.plane_to_image(&prediction.projected),
+                window,
+                prediction,
+                pose,
+            });
+        }
+        result
+    }
+}

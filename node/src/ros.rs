@@ -1,0 +1,107 @@
+//! ros2-client plumbing: a context on `ROS_DOMAIN_ID` (ros2-client's `Context::new` always uses
+//! domain 0), topics named after our message types, and the QoS profiles we use.
+
+use inn3d_msgs::RosMessage;
+use ros2_client::dds::{Context, ContextOptions, Node, Publisher, Subscription};
+use ros2_client::qos::{History, Reliability};
+use ros2_client::{MessageTypeName, Name, QosProfile};
+
+#[derive(Debug, thiserror::Error)]
+pub enum RosError {
+    #[error("ROS_DOMAIN_ID={0:?}: expected an integer in 0..=232")]
+    DomainId(String),
+    #[error("topic name {name:?}: {reason}")]
+    Name { name: String, reason: String },
+    #[error("{what}: {reason}")]
+    Dds { what: String, reason: String },
+}
+
+/// The domain id from `ROS_DOMAIN_ID` (0 when unset or empty), as rcl reads it.
+pub fn domain_id_from_env() -> Result<u16, RosError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) if !v.trim().is_empty() => {
+            v.trim().parse::<u16>().ok().filter(|d| *d <= 232).ok_or(RosError::DomainId(v))
+        }
+        _ => Ok(0),
+    }
+}
+
+pub fn context_from_env() -> Result<Context, RosError> {
+    let domain = domain_id_from_env()?;
+    Context::with_options(ContextOptions::new().domain_id(domain))
+        .map_err(|e| RosError::Dds { what: format!("DDS participant on domain {domain}"), reason: e.to_string() })
+}
+
+/// Sensor-data style input QoS: best effort (or reliable), keep last `depth`.
+pub fn input_qos(reliable: bool, depth: usize) -> QosProfile {
+    let base = if reliable { QosProfile::publisher_default() } else { QosProfile::subscription_default() };
+    base.history(History::KeepLast { depth: depth.max(1) })
+}
+
+/// Outputs: reliable, keep last `depth`, waiting up to 100 ms for a full send window.
+pub fn output_qos(depth: usize) -> QosProfile {
+    QosProfile::publisher_default().history(History::KeepLast { depth: depth.max(1) })
+}
+
+/// Best effort, for publishers of sensor data (the mock camera).
+pub fn sensor_qos(depth: usize) -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability(Reliability::BestEffort)
+        .history(History::KeepLast { depth: depth.max(1) })
+}
+
+fn type_name<M: RosMessage>() -> MessageTypeName {
+    let (pkg, name) = M::TYPE_NAME.split_once("/msg/").expect("TYPE_NAME is pkg/msg/Name");
+    MessageTypeName::new(pkg, name)
+}
+
+/// `name` resolved against the node's namespace. ros2-client 0.12.1 turns a relative name in
+/// the root namespace into `rt//name`, which no other ROS 2 node subscribes to, so every name
+/// is made absolute here.
+pub fn absolute_name(namespace: &str, name: &str) -> String {
+    if name.starts_with('/') { name.to_string() } else { format!("{}/{name}", namespace.trim_end_matches('/')) }
+}
+
+fn topic<M: RosMessage>(
+    node: &Node,
+    name: &str,
+    qos: &QosProfile,
+) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
+    let name = absolute_name(node.namespace(), name);
+    let name = name.as_str();
+    let parsed = Name::parse(name).map_err(|e| RosError::Name { name: name.into(), reason: e.to_string() })?;
+    node.create_topic(&parsed, type_name::<M>(), qos)
+        .map_err(|e| RosError::Dds { what: format!("topic {name}"), reason: e.to_string() })
+}
+
+pub fn subscribe<M: RosMessage + 'static>(
+    node: &mut Node,
+    name: &str,
+    qos: QosProfile,
+) -> Result<Subscription<M>, RosError> {
+    let t = topic::<M>(node, name, &qos)?;
+    node.create_subscription::<M>(&t, Some(qos))
+        .map_err(|e| RosError::Dds { what: format!("subscription {name}"), reason: e.to_string() })
+}
+
+pub fn publisher<M: RosMessage>(node: &mut Node, name: &str, qos: QosProfile) -> Result<Publisher<M>, RosError> {
+    let t = topic::<M>(node, name, &qos)?;
+    node.create_publisher::<M>(&t, Some(qos))
+        .map_err(|e| RosError::Dds { what: format!("publisher {name}"), reason: e.to_string() })
+}
+
+/// Wall-clock now as a ROS time.
+pub fn now() -> inn3d_msgs::builtin_interfaces::Time {
+    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    inn3d_msgs::builtin_interfaces::Time::from_nanos(d.as_nanos() as i64)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn relative_names_resolve_against_the_namespace() {
+        assert_eq!(super::absolute_name("/", "keypoints"), "/keypoints");
+        assert_eq!(super::absolute_name("/robot", "ground_truth/keypoints"), "/robot/ground_truth/keypoints");
+        assert_eq!(super::absolute_name("/robot", "/diagnostics"), "/diagnostics");
+    }
+}
