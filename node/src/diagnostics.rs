@@ -66,10 +66,15 @@ impl Stats {
 
     /// Counts a skipped input and logs it, at most once per kind every 5 s.
     pub fn error(&mut self, kind: &str, detail: &dyn std::fmt::Display) {
-        self.count(kind, 1);
+        self.errors_of(kind, 1, detail);
+    }
+
+    /// Counts `n` skipped inputs of one kind, logged as for [`Self::error`].
+    pub fn errors_of(&mut self, kind: &str, n: u64, detail: &dyn std::fmt::Display) {
+        self.count(kind, n);
         let now = Instant::now();
         let entry = self.last_log.entry(kind.to_string()).or_insert((now - LOG_INTERVAL * 2, 0));
-        entry.1 += 1;
+        entry.1 += n;
         if now.duration_since(entry.0) >= LOG_INTERVAL {
             tracing::warn!(kind, count_since_last_log = entry.1, "skipped input: {detail}");
             *entry = (now, 0);

@@ -204,7 +204,7 @@ fn handle_frame(
     };
     let result = pipeline.process(&frame, &inputs, intrinsics);
     for (reason, n) in &result.skipped {
-        stats.error(reason, &format!("{n} detection(s) in frame at {:?}", image.header.stamp));
+        stats.errors_of(reason, *n, &format!("{n} detection(s) in the frame stamped {:?}", image.header.stamp));
     }
     let header = image.header.clone();
     let skeleton = pipeline.predictor.skeleton.clone();

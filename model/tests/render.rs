@@ -1,0 +1,105 @@
+//! The renderer's labels and visibility, and the crop that brings a camera image back to the
+//! network input exactly as training saw it.
+
+use inn3d_model::crop::{BoxXywh, CropWindow};
+use inn3d_model::render::{Degradation, RenderConfig, Renderer};
+use inn3d_model::skeleton::Skeleton;
+use inn3d_model::synth::{SynthConfig, project_shape};
+
+fn renderer(config: RenderConfig) -> Renderer {
+    Renderer::new(Skeleton::builtin("chair").unwrap(), SynthConfig::default(), config, 5).unwrap()
+}
+
+fn clean() -> RenderConfig {
+    RenderConfig {
+        max_distractors: 0,
+        occluder_probability: 0.0,
+        degradation: Degradation { defocus_probability: 0.0, motion_probability: 0.0, gain: 0.0, noise_sigma: 0.0 },
+        ..RenderConfig::default()
+    }
+}
+
+#[test]
+fn labels_are_the_projected_3d_keypoints_and_renders_are_deterministic() {
+    let r = renderer(RenderConfig::default());
+    let s = Skeleton::builtin("chair").unwrap();
+    let centre = [s.image_size[0] as f64 / 2.0, s.image_size[1] as f64 / 2.0];
+    for i in 0..8 {
+        let a = r.render(i).unwrap();
+        let x = project_shape(&a.sample.keypoints_3d, &a.sample.params, centre).unwrap();
+        assert_eq!(x, a.sample.keypoints_2d, "sample {i}");
+        assert_eq!((a.width, a.height), (240, 320));
+        assert_eq!(a.rgb.len(), 240 * 320 * 3);
+        let b = r.render(i).unwrap();
+        assert_eq!(a.rgb, b.rgb, "same index, same image");
+    }
+}
+
+#[test]
+fn visibility_follows_the_z_buffer() {
+    // Without occluders, a keypoint's own sphere is the nearest surface at its pixel, unless
+    // the object hides it from itself; an occluding bar in front can only hide more.
+    let plain = renderer(clean());
+    let occluded = renderer(RenderConfig { occluder_probability: 1.0, ..clean() });
+    let (mut visible_plain, mut visible_occluded, mut total) = (0, 0, 0);
+    for i in 0..40 {
+        let a = plain.render(i).unwrap();
+        let b = occluded.render(i).unwrap();
+        for (va, vb) in a.visible.iter().zip(&b.visible) {
+            assert!(*va || !*vb, "sample {i}: an occluder cannot reveal a hidden keypoint");
+            visible_plain += *va as usize;
+            visible_occluded += *vb as usize;
+            total += 1;
+        }
+    }
+    assert!(visible_plain as f64 > 0.7 * total as f64, "{visible_plain} of {total} visible without occluders");
+    assert!(visible_occluded < visible_plain, "occluders hide keypoints ({visible_occluded} vs {visible_plain})");
+}
+
+#[test]
+fn the_crop_of_a_pasted_render_is_what_training_saw() {
+    let r = renderer(RenderConfig::default());
+    let s = r.render(3).unwrap();
+    let (fw, fh, ox, oy) = (640usize, 480usize, 301usize, 97usize);
+    let mut frame = vec![0u8; fw * fh * 3];
+    for row in 0..s.height {
+        let dst = 3 * ((oy + row) * fw + ox);
+        frame[dst..dst + 3 * s.width].copy_from_slice(&s.rgb[row * s.width * 3..(row + 1) * s.width * 3]);
+    }
+    let detection = BoxXywh {
+        cx: (ox + s.width / 2) as f64,
+        cy: (oy + s.height / 2) as f64,
+        width: s.width as f64,
+        height: s.height as f64,
+    };
+    let window = CropWindow::new(detection, 1.0, [240, 320], [fw, fh]).unwrap();
+    let mut crop = Vec::new();
+    window.sample_rgb8(&frame, [fw, fh], [120, 160], &mut crop).unwrap();
+    let expected = s.planar_f32_shrunk(2);
+    let worst = crop.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(worst < 1e-5, "crop differs from the training input by {worst}");
+    // Plane ↔ image coordinates invert each other and put the labels on the frame.
+    let image = window.plane_to_image(&s.sample.keypoints_2d);
+    assert!((image[(0, 0)] - (s.sample.keypoints_2d[(0, 0)] + ox as f64)).abs() < 1e-9);
+    let back = window.image_to_plane(&image);
+    assert!((back - &s.sample.keypoints_2d).abs().max() < 1e-9);
+}
+
+#[test]
+fn bad_boxes_are_refused_with_a_reason() {
+    let ok = BoxXywh { cx: 100.0, cy: 100.0, width: 50.0, height: 80.0 };
+    for (b, why) in [
+        (BoxXywh { width: 0.0, ..ok }, "empty"),
+        (BoxXywh { cx: f64::NAN, ..ok }, "not finite"),
+        (BoxXywh { cx: 2000.0, ..ok }, "outside"),
+    ] {
+        let e = CropWindow::new(b, 1.0, [240, 320], [640, 480]).unwrap_err().to_string();
+        assert!(e.contains(why), "{e}");
+    }
+    // A box partly outside the image is fine: the outside reads as zeros.
+    let edge = CropWindow::new(BoxXywh { cx: 5.0, ..ok }, 1.0, [240, 320], [640, 480]).unwrap();
+    let mut crop = Vec::new();
+    edge.sample_rgb8(&vec![255u8; 640 * 480 * 3], [640, 480], [12, 16], &mut crop).unwrap();
+    assert_eq!(crop[0], 0.0);
+    assert!(crop.iter().any(|&v| v > 0.99));
+}
