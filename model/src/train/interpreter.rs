@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::GradientsParams;
 use burn::prelude::*;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{CheckpointDir, CheckpointState};
@@ -124,21 +124,11 @@ impl InterpreterTrainer {
         fs::create_dir_all(&self.out_dir).map_err(io_error(&self.out_dir))?;
         let checkpoints = CheckpointDir::new(&self.out_dir);
         let training = &self.spec.network.training;
-        let mut model = self.new_model(device);
-        let mut optimizer: ModuleOptimizer = AdamConfig::new().init();
-        let (mut start, mut elapsed_before, mut resumed_from) = (0, 0.0, None);
-        if let Some((m, o, state)) = checkpoints.load::<_, InterpreterSpec>(model.clone(), optimizer.clone())? {
-            let saved = InterpreterSpec { steps: self.spec.steps, ..state.spec.clone() };
-            if saved != self.spec {
-                return Err(ModelError::Checkpoint {
-                    path: checkpoints.path().to_path_buf(),
-                    reason: "was written by a run with another configuration; use another --out or delete it".into(),
-                });
-            }
-            (model, optimizer, start, elapsed_before, resumed_from) =
-                (m, o, state.step, state.elapsed_s, Some(state.step));
-            tracing::info!(step = start, checkpoint = %checkpoints.path().display(), "resuming");
-        }
+        let same_run = |saved: &InterpreterSpec, now: &InterpreterSpec| {
+            &InterpreterSpec { steps: now.steps, ..saved.clone() } == now
+        };
+        let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
+            super::resume(&checkpoints, self.new_model(device), &self.spec, same_run)?;
         let csv_path = self.out_dir.join("metrics.csv");
         let mut rows = read_csv(&csv_path, start)?;
         let mut csv = rewrite_csv(&csv_path, &rows)?;
@@ -260,16 +250,12 @@ impl InterpreterTrainer {
     }
 
     fn progress_bar(&self, start: u64) -> ProgressBar {
-        let bar = if self.show_progress { ProgressBar::new(self.spec.steps) } else { ProgressBar::hidden() };
-        bar.set_style(
-            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} steps, {elapsed} elapsed, ETA {eta} {msg}")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
-        bar.set_prefix(format!("interpreter {}", self.skeleton.category));
-        bar.set_position(start);
-        bar.reset_eta();
-        bar
+        super::progress_bar(
+            self.show_progress,
+            self.spec.steps,
+            start,
+            format!("interpreter {}", self.skeleton.category),
+        )
     }
 }
 

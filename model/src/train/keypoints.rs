@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::GradientsParams;
 use burn::prelude::*;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use nalgebra::Matrix2xX;
 use serde::{Deserialize, Serialize};
 
@@ -133,20 +133,10 @@ impl KeypointTrainer {
     pub fn run(&self, device: &Device) -> Result<(KeypointNet, KeypointReport)> {
         fs::create_dir_all(&self.out_dir).map_err(io_error(&self.out_dir))?;
         let checkpoints = CheckpointDir::new(&self.out_dir);
-        let mut model = self.new_model(device);
-        let mut optimizer: ModuleOptimizer = AdamConfig::new().init();
-        let (mut start, mut elapsed_before, mut resumed_from) = (0, 0.0, None);
-        if let Some((m, o, state)) = checkpoints.load::<_, KeypointSpec>(model.clone(), optimizer.clone())? {
-            if (KeypointSpec { steps: self.spec.steps, ..state.spec.clone() }) != self.spec {
-                return Err(ModelError::Checkpoint {
-                    path: checkpoints.path().to_path_buf(),
-                    reason: "was written by a run with another configuration; use another --out or delete it".into(),
-                });
-            }
-            (model, optimizer, start, elapsed_before, resumed_from) =
-                (m, o, state.step, state.elapsed_s, Some(state.step));
-            tracing::info!(step = start, checkpoint = %checkpoints.path().display(), "resuming");
-        }
+        let same_run =
+            |saved: &KeypointSpec, now: &KeypointSpec| &KeypointSpec { steps: now.steps, ..saved.clone() } == now;
+        let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
+            super::resume(&checkpoints, self.new_model(device), &self.spec, same_run)?;
         let csv_path = self.out_dir.join("metrics.csv");
         let mut lines = super::csv_lines_up_to(&csv_path, start)?;
         let mut csv = std::io::BufWriter::new(fs::File::create(&csv_path).map_err(io_error(&csv_path))?);
@@ -200,6 +190,11 @@ impl KeypointTrainer {
             progress.inc(1);
         }
         progress.finish();
+        if val_loss.is_nan() {
+            // Nothing left to train (resumed at the last step): measure the checkpoint.
+            (val_loss, val_pck) = self.validate(&model, &validation, device);
+            last_loss = lines.last().and_then(|l| l.split(',').nth(1)?.parse().ok()).unwrap_or(f64::NAN);
+        }
         let wall_time_s = elapsed_before + session.elapsed().as_secs_f64();
         let model = model.valid();
         write_loss_plot(&self.out_dir.join("loss.png"), &self.skeleton().category, &lines)?;
@@ -251,16 +246,12 @@ impl KeypointTrainer {
     }
 
     fn progress_bar(&self, start: u64) -> ProgressBar {
-        let bar = if self.show_progress { ProgressBar::new(self.spec.steps) } else { ProgressBar::hidden() };
-        bar.set_style(
-            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} steps, {elapsed} elapsed, ETA {eta} {msg}")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
-        bar.set_prefix(format!("keypoints {}", self.skeleton().category));
-        bar.set_position(start);
-        bar.reset_eta();
-        bar
+        super::progress_bar(
+            self.show_progress,
+            self.spec.steps,
+            start,
+            format!("keypoints {}", self.skeleton().category),
+        )
     }
 }
 

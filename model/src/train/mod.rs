@@ -28,3 +28,54 @@ pub(crate) fn csv_lines_up_to(path: &std::path::Path, up_to: u64) -> crate::Resu
         .map(str::to_string)
         .collect())
 }
+
+/// Where a run starts: step, training seconds so far, and the step it resumed from.
+pub(crate) struct Resume<M> {
+    pub model: M,
+    pub optimizer: burn::optim::ModuleOptimizer,
+    pub start: u64,
+    pub elapsed_before: f64,
+    pub resumed_from: Option<u64>,
+}
+
+/// Loads `checkpoints` into (`model`, a fresh Adam) when it exists; refuses a checkpoint whose
+/// spec differs from `spec` in anything but the step count (`same_run`).
+pub(crate) fn resume<M, S>(
+    checkpoints: &checkpoint::CheckpointDir,
+    model: M,
+    spec: &S,
+    same_run: impl Fn(&S, &S) -> bool,
+) -> crate::Result<Resume<M>>
+where
+    M: burn::module::Module + Clone,
+    S: for<'de> serde::Deserialize<'de>,
+{
+    let optimizer: burn::optim::ModuleOptimizer = burn::optim::AdamConfig::new().init();
+    let Some((model, optimizer, state)) = checkpoints.load::<_, S>(model.clone(), optimizer.clone())? else {
+        return Ok(Resume { model, optimizer, start: 0, elapsed_before: 0.0, resumed_from: None });
+    };
+    if !same_run(&state.spec, spec) {
+        return Err(crate::ModelError::Checkpoint {
+            path: checkpoints.path().to_path_buf(),
+            reason: "was written by a run with another configuration; use another --out or delete it".into(),
+        });
+    }
+    tracing::info!(step = state.step, checkpoint = %checkpoints.path().display(), "resuming");
+    Ok(Resume { model, optimizer, start: state.step, elapsed_before: state.elapsed_s, resumed_from: Some(state.step) })
+}
+
+/// The training progress bar (hidden when `show` is false), positioned at `start`.
+pub(crate) fn progress_bar(show: bool, steps: u64, start: u64, prefix: String) -> indicatif::ProgressBar {
+    let bar = if show { indicatif::ProgressBar::new(steps) } else { indicatif::ProgressBar::hidden() };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} steps, {elapsed} elapsed, ETA {eta} {msg}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(prefix);
+    bar.set_position(start);
+    bar.reset_eta();
+    bar
+}

@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result};
 use inn3d_launch::{ParamValue, RosArgs};
+use inn3d_msgs::RosMessage;
 use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
 use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
 use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
@@ -20,7 +21,7 @@ use inn3d_node::pipeline::{DetectionInput, Pipeline};
 use inn3d_node::pose::Intrinsics;
 use inn3d_node::sync::{ApproximateSync, SyncEvent};
 use inn3d_node::{outputs, overlay, resolve_model_dir, ros};
-use ros2_client::dds::{Node, Publisher};
+use ros2_client::dds::{Node, Publisher, Subscription};
 use ros2_client::{NodeName, NodeOptions, ParameterValue};
 
 const NODE_NAME: &str = "inn3d_node";
@@ -90,66 +91,34 @@ fn main() -> Result<()> {
     let period = Duration::from_secs_f64(config.diagnostics_period);
     loop {
         let mut busy = false;
-        loop {
-            match info_sub.take() {
-                Ok(Some((info, _))) => {
-                    busy = true;
-                    intrinsics = Intrinsics::from_camera_info(&info);
-                    if intrinsics.is_none() {
-                        stats.error("camera_info_invalid", &"CameraInfo.K is unset or not finite");
-                    }
-                    stats.camera_info = intrinsics.is_some();
-                }
-                Ok(None) => break,
-                Err(e) => stats.error("camera_info_decode", &e),
+        busy |= take_all(&info_sub, &mut stats, "camera_info_decode", |info, stats| {
+            intrinsics = Intrinsics::from_camera_info(&info);
+            if intrinsics.is_none() {
+                stats.error("camera_info_invalid", &"CameraInfo.K is unset or not finite");
             }
-        }
-        loop {
-            match detections_sub.take() {
-                Ok(Some((d, _))) => {
-                    busy = true;
-                    if stats.detections_in == 0 {
-                        tracing::info!(detections = d.detections.len(), "first detections");
-                    }
-                    stats.detections_in += 1;
-                    if config.use_detections {
-                        sync.push_detections(d.header.stamp.as_nanos(), d, &mut events);
-                    }
-                }
-                Ok(None) => break,
-                Err(e) => stats.error("detections_decode", &e),
+            stats.camera_info = intrinsics.is_some();
+        });
+        busy |= take_all(&detections_sub, &mut stats, "detections_decode", |d, stats| {
+            if stats.detections_in == 0 {
+                tracing::info!(detections = d.detections.len(), "first detections");
             }
-        }
-        loop {
-            match image_sub.take() {
-                Ok(Some((img, _))) => {
-                    busy = true;
-                    if stats.images_in == 0 {
-                        tracing::info!(width = img.width, height = img.height, encoding = %img.encoding, "first image");
-                    }
-                    stats.image_in();
-                    let stamp = img.header.stamp.as_nanos();
-                    if config.use_detections {
-                        sync.push_image(stamp, (img, Instant::now()), &mut events);
-                    } else {
-                        let received = Instant::now();
-                        handle_frame(
-                            &mut pipeline,
-                            &node,
-                            &outputs,
-                            &mut stats,
-                            &config,
-                            intrinsics,
-                            img,
-                            None,
-                            received,
-                        );
-                    }
-                }
-                Ok(None) => break,
-                Err(e) => stats.error("image_decode", &e),
+            stats.detections_in += 1;
+            if config.use_detections {
+                sync.push_detections(d.header.stamp.as_nanos(), d, &mut events);
             }
-        }
+        });
+        busy |= take_all(&image_sub, &mut stats, "image_decode", |img, stats| {
+            if stats.images_in == 0 {
+                tracing::info!(width = img.width, height = img.height, encoding = %img.encoding, "first image");
+            }
+            stats.image_in();
+            if config.use_detections {
+                sync.push_image(img.header.stamp.as_nanos(), (img, Instant::now()), &mut events);
+            } else {
+                let received = Instant::now();
+                handle_frame(&mut pipeline, &node, &outputs, stats, &config, intrinsics, img, None, received);
+            }
+        });
         for event in events.drain(..) {
             match event {
                 SyncEvent::Pair((img, received), dets) => handle_frame(
@@ -248,6 +217,32 @@ fn handle_frame(
         publish("debug_image", outputs.debug_image.publish(msg).map_err(|e| format!("{e:?}")));
     }
     stats.frame_out(objects.len(), result.inference_ms, received.elapsed().as_secs_f64() * 1e3);
+}
+
+/// Hands every waiting message of `sub` to `f`; a message that does not decode (truncated or
+/// corrupt CDR) is counted as `kind` and skipped. True when anything arrived.
+fn take_all<M: RosMessage + 'static>(
+    sub: &Subscription<M>,
+    stats: &mut Stats,
+    kind: &str,
+    mut f: impl FnMut(M, &mut Stats),
+) -> bool {
+    let mut any = false;
+    // Bounded, so a reader that keeps failing cannot starve the other inputs.
+    for _ in 0..1000 {
+        match sub.take() {
+            Ok(Some((m, _))) => {
+                any = true;
+                f(m, stats);
+            }
+            Ok(None) => return any,
+            Err(e) => {
+                any = true;
+                stats.error(kind, &format!("{e:?}"));
+            }
+        }
+    }
+    any
 }
 
 fn ros_value(v: &ParamValue) -> ParameterValue {
