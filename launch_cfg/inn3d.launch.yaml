@@ -1,8 +1,9 @@
 # The inn3d pipeline: a camera (here the mock camera; remap `image`, `detections` and
 # `camera_info` to a real driver and detector instead) and the 3D interpreter node.
-#   inn3d_launch launch_cfg/inn3d.launch.yaml model_dir:=models/chair rate:=5.0
+#   inn3d_launch launch_cfg/inn3d.launch.yaml [model_dir:=models/chair] [rate:=5.0] [frames:=0]
+# An empty model_dir means the bundled chair model (models/chair).
 launch:
-  - arg: {name: model_dir, default: $(dirname)/../models/chair}
+  - arg: {name: model_dir, default: ""}
   - arg: {name: rate, default: "5.0"}
   - arg: {name: frames, default: "0"}
   - node:
@@ -16,5 +17,5 @@ launch:
       exec: inn3d_node
       name: inn3d_node
       param:
-        - {from: $(dirname)/params/inn3d.yaml}
+        - {from: params/inn3d.yaml}
         - {name: model_dir, value: $(var model_dir)}

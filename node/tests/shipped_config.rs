@@ -1,0 +1,43 @@
+//! The shipped parameter and launch files: every parameter of the node is in
+//! `launch_cfg/params/inn3d.yaml` (documented there), nothing else is, the file's values are
+//! valid, and the launch file starts the two binaries with it.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use inn3d_launch::{LaunchFile, ParamsFile, RosArgs};
+use inn3d_node::config::NodeConfig;
+
+fn launch_cfg() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../launch_cfg")
+}
+
+#[test]
+fn the_params_file_lists_exactly_the_nodes_parameters_with_valid_values() {
+    let path = launch_cfg().join("params/inn3d.yaml");
+    let file = ParamsFile::read(&path).unwrap();
+    let listed = file.parameters_for("/inn3d_node");
+    let defaults = NodeConfig::defaults();
+    let names = |m: &BTreeMap<String, _>| m.keys().cloned().collect::<Vec<String>>();
+    assert_eq!(names(&listed), names(&defaults), "params file vs NodeConfig::defaults()");
+    let args = RosArgs::parse(["--ros-args".to_string(), "--params-file".into(), path.display().to_string()]).unwrap();
+    let resolved = args.resolve_parameters("/inn3d_node", defaults).unwrap();
+    let config = NodeConfig::from_params(&resolved).unwrap();
+    assert_eq!(config, NodeConfig::from_params(&NodeConfig::defaults()).unwrap(), "the file states the defaults");
+}
+
+#[test]
+fn the_launch_file_starts_the_mock_camera_and_the_node_with_the_params_file() {
+    let dir = launch_cfg();
+    let overrides = BTreeMap::from([("rate".to_string(), "2.0".to_string())]);
+    let launch = LaunchFile::read(&dir.join("inn3d.launch.yaml"), &overrides).unwrap();
+    let execs: Vec<&str> = launch.nodes.iter().map(|n| n.exec.as_str()).collect();
+    assert_eq!(execs, ["mock_camera", "inn3d_node"]);
+    let node = RosArgs::parse(launch.nodes[1].arguments()).unwrap();
+    assert_eq!(node.params_files, [dir.join("params/inn3d.yaml")]);
+    let params = node.resolve_parameters("/inn3d_node", NodeConfig::defaults()).unwrap();
+    NodeConfig::from_params(&params).unwrap();
+    let camera = RosArgs::parse(launch.nodes[0].arguments()).unwrap();
+    let rate = camera.parameters.iter().find(|(k, _)| k == "rate").map(|(_, v)| v.as_f64());
+    assert_eq!(rate, Some(Some(2.0)));
+}
