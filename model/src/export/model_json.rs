@@ -135,7 +135,7 @@ impl ModelJson {
                 width: hw,
                 height: hh,
                 sigma: heatmap_sigma,
-                cell_convention: "cell (col,row) centre = ((col+0.5)*input_w/W, (row+0.5)*input_h/H) input pixels"
+                cell_convention: "cell (col,row) centre = ((col+0.5)*plane_w/W, (row+0.5)*plane_h/H) input-plane pixels (crop.plane_size)"
                     .into(),
             },
             crop: Crop {
