@@ -56,10 +56,15 @@ impl CropWindow {
         self.region.width / self.plane_size[0] as f64
     }
 
+    /// Image position of the window's top-left corner (the plane's origin).
+    fn origin(&self) -> (f64, f64) {
+        (self.region.cx - self.region.width / 2.0, self.region.cy - self.region.height / 2.0)
+    }
+
     /// Input-plane points (2×N) → image pixels.
     pub fn plane_to_image(&self, points: &Matrix2xX<f64>) -> Matrix2xX<f64> {
         let s = self.scale();
-        let (x0, y0) = (self.region.cx - self.region.width / 2.0, self.region.cy - self.region.height / 2.0);
+        let (x0, y0) = self.origin();
         Matrix2xX::from_fn(
             points.ncols(),
             |r, c| if r == 0 { x0 + points[(0, c)] * s } else { y0 + points[(1, c)] * s },
@@ -69,7 +74,7 @@ impl CropWindow {
     /// Image pixels (2×N) → input-plane points.
     pub fn image_to_plane(&self, points: &Matrix2xX<f64>) -> Matrix2xX<f64> {
         let s = self.scale();
-        let (x0, y0) = (self.region.cx - self.region.width / 2.0, self.region.cy - self.region.height / 2.0);
+        let (x0, y0) = self.origin();
         Matrix2xX::from_fn(
             points.ncols(),
             |r, c| if r == 0 { (points[(0, c)] - x0) / s } else { (points[(1, c)] - y0) / s },
@@ -87,7 +92,7 @@ impl CropWindow {
         let [ow, oh] = out_size;
         let step = self.region.width / ow as f64;
         let n = step.floor().clamp(1.0, 4.0) as usize;
-        let (x0, y0) = (self.region.cx - self.region.width / 2.0, self.region.cy - self.region.height / 2.0);
+        let (x0, y0) = self.origin();
         let start = out.len();
         out.resize(start + 3 * ow * oh, 0.0);
         let planes = &mut out[start..];

@@ -44,6 +44,12 @@ pub fn draw_skeleton_2d(
     point_colour: Rgba,
     width: f32,
 ) {
+    draw_edges(pixmap, x, edges, edge_colour, width);
+    draw_points(pixmap, x, point_colour, width * 1.6);
+}
+
+/// Strokes the `edges` between points `x` (pixmap pixels).
+pub fn draw_edges(pixmap: &mut Pixmap, x: &Matrix2xX<f64>, edges: &[[usize; 2]], colour: Rgba, width: f32) {
     let mut pb = PathBuilder::new();
     for &[a, b] in edges {
         pb.move_to(x[(0, a)] as f32, x[(1, a)] as f32);
@@ -51,14 +57,18 @@ pub fn draw_skeleton_2d(
     }
     if let Some(path) = pb.finish() {
         let stroke = Stroke { width, ..Stroke::default() };
-        pixmap.stroke_path(&path, &paint(edge_colour), &stroke, Transform::identity(), None);
+        pixmap.stroke_path(&path, &paint(colour), &stroke, Transform::identity(), None);
     }
+}
+
+/// Fills a disc of `radius` at every point of `x` (pixmap pixels).
+pub fn draw_points(pixmap: &mut Pixmap, x: &Matrix2xX<f64>, colour: Rgba, radius: f32) {
     let mut pb = PathBuilder::new();
     for c in x.column_iter() {
-        pb.push_circle(c[0] as f32, c[1] as f32, width * 1.6);
+        pb.push_circle(c[0] as f32, c[1] as f32, radius);
     }
     if let Some(path) = pb.finish() {
-        pixmap.fill_path(&path, &paint(point_colour), FillRule::Winding, Transform::identity(), None);
+        pixmap.fill_path(&path, &paint(colour), FillRule::Winding, Transform::identity(), None);
     }
 }
 
@@ -148,12 +158,10 @@ pub fn contact_sheet(
         .ok_or_else(|| ModelError::InvalidConfig("empty contact sheet".into()))?;
     for (i, (rgb, x, visible)) in tiles.iter().enumerate() {
         let mut tile = pixmap_from_rgb(rgb, w, h)?;
-        draw_skeleton_2d(&mut tile, x, edges, [255, 255, 255, 160], [0, 0, 0, 0], 1.0);
+        draw_edges(&mut tile, x, edges, [255, 255, 255, 160], 1.0);
         for (k, p) in x.column_iter().enumerate() {
             let colour = if visible.get(k).copied().unwrap_or(true) { RED } else { BLUE };
-            if let Some(c) = PathBuilder::from_circle(p[0] as f32, p[1] as f32, 3.0) {
-                tile.fill_path(&c, &paint(colour), FillRule::Winding, Transform::identity(), None);
-            }
+            draw_points(&mut tile, &Matrix2xX::from_column_slice(&[p[0], p[1]]), colour, 3.0);
         }
         let (cx, cy) = ((i as u32 % columns) * w, (i as u32 / columns) * h);
         sheet.draw_pixmap(

@@ -20,8 +20,7 @@ pub fn render(frame: &RgbFrame, skeleton: &Skeleton, objects: &[ObjectResult]) -
             [40, 110, 255, 255],
             width,
         );
-        let none: [[usize; 2]; 0] = [];
-        draw::draw_skeleton_2d(&mut pixmap, &o.keypoints_image, &none, [0; 4], [230, 30, 30, 255], width);
+        draw::draw_points(&mut pixmap, &o.keypoints_image, [230, 30, 30, 255], width * 1.6);
     }
     Some(pixmap.data().chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect())
 }

@@ -41,6 +41,12 @@ pub struct FrameResult {
     pub inference_ms: f64,
 }
 
+impl FrameResult {
+    fn skip(&mut self, reason: &'static str, n: u64) {
+        *self.skipped.entry(reason).or_default() += n;
+    }
+}
+
 pub struct Pipeline {
     pub predictor: Predictor,
     pub config: NodeConfig,
@@ -105,34 +111,33 @@ impl Pipeline {
         intrinsics: Option<Intrinsics>,
     ) -> FrameResult {
         let mut result = FrameResult::default();
-        let count = |reason: &'static str, result: &mut FrameResult| *result.skipped.entry(reason).or_default() += 1;
         let plane = self.predictor.plane_size();
         let input = self.predictor.input_size();
         self.crops.clear();
         let mut accepted: Vec<(&DetectionInput, CropWindow)> = Vec::new();
         for d in detections {
             if !self.config.class_ids.is_empty() && !self.config.class_ids.contains(&d.class_id) {
-                count("unknown_class", &mut result);
+                result.skip("unknown_class", 1);
                 continue;
             }
             if d.score.is_nan() || d.score < self.config.min_detection_score {
-                count("low_score", &mut result);
+                result.skip("low_score", 1);
                 continue;
             }
             if accepted.len() >= self.config.max_objects {
-                count("too_many_objects", &mut result);
+                result.skip("too_many_objects", 1);
                 continue;
             }
             let window = match CropWindow::new(d.bbox, self.config.crop_margin, plane, [frame.width, frame.height]) {
                 Ok(w) => w,
                 Err(e) => {
                     tracing::debug!(id = %d.id, error = %e, "detection skipped");
-                    count("bad_box", &mut result);
+                    result.skip("bad_box", 1);
                     continue;
                 }
             };
             if window.sample_rgb8(&frame.rgb, [frame.width, frame.height], input, &mut self.crops).is_err() {
-                count("bad_image", &mut result);
+                result.skip("bad_image", 1);
                 continue;
             }
             accepted.push((d, window));
@@ -145,7 +150,7 @@ impl Pipeline {
             Ok(p) => p,
             Err(e) => {
                 tracing::warn!(error = %e, "inference failed");
-                *result.skipped.entry("inference_error").or_default() += accepted.len() as u64;
+                result.skip("inference_error", accepted.len() as u64);
                 return result;
             }
         };
@@ -155,7 +160,7 @@ impl Pipeline {
                 Ok(p) => p,
                 Err(e) => {
                     tracing::debug!(id = %d.id, error = %e, "model output rejected");
-                    *result.skipped.entry("non_finite_output").or_default() += 1;
+                    result.skip("non_finite_output", 1);
                     continue;
                 }
             };

@@ -252,7 +252,7 @@ fn random_material(rng: &mut ChaCha8Rng) -> Material {
     }
 }
 
-/// Renders a batch in parallel: `[B, 3, H, W]` images and `[B, K, h, w]` target heatmaps.
+/// Renders samples `indices` in parallel.
 pub fn render_batch(renderer: &Renderer, indices: &[u64]) -> Result<Vec<RenderedSample>> {
     use rayon::prelude::*;
     indices.par_iter().map(|&i| renderer.render(i)).collect()

@@ -116,22 +116,14 @@ fn main() -> Result<()> {
                 sync.push_image(img.header.stamp.as_nanos(), (img, Instant::now()), &mut events);
             } else {
                 let received = Instant::now();
-                handle_frame(&mut pipeline, &node, &outputs, stats, &config, intrinsics, img, None, received);
+                handle_frame(&mut pipeline, &node, &outputs, stats, intrinsics, img, None, received);
             }
         });
         for event in events.drain(..) {
             match event {
-                SyncEvent::Pair((img, received), dets) => handle_frame(
-                    &mut pipeline,
-                    &node,
-                    &outputs,
-                    &mut stats,
-                    &config,
-                    intrinsics,
-                    img,
-                    Some(dets),
-                    received,
-                ),
+                SyncEvent::Pair((img, received), dets) => {
+                    handle_frame(&mut pipeline, &node, &outputs, &mut stats, intrinsics, img, Some(dets), received)
+                }
                 SyncEvent::UnmatchedImage(_) => {
                     stats.error("image_without_detections", &"no detections within sync_slop")
                 }
@@ -141,9 +133,7 @@ fn main() -> Result<()> {
         if last_diagnostics.elapsed() >= period {
             last_diagnostics = Instant::now();
             let header = Header { stamp: ros::now(), frame_id: String::new() };
-            if let Err(e) = outputs.diagnostics.publish(stats.to_msg(header, &fqn)) {
-                tracing::debug!(error = ?e, "diagnostics not published");
-            }
+            publish("diagnostics", &outputs.diagnostics, stats.to_msg(header, &fqn));
         }
         if !busy {
             std::thread::sleep(Duration::from_millis(2));
@@ -157,7 +147,6 @@ fn handle_frame(
     node: &Node,
     outputs: &Outputs,
     stats: &mut Stats,
-    config: &NodeConfig,
     intrinsics: Option<Intrinsics>,
     image: Image,
     detections: Option<Detection2DArray>,
@@ -175,48 +164,34 @@ fn handle_frame(
     for (reason, n) in &result.skipped {
         stats.errors_of(reason, *n, &format!("{n} detection(s) in the frame stamped {:?}", image.header.stamp));
     }
-    let header = image.header.clone();
-    let skeleton = pipeline.predictor.skeleton.clone();
+    // The pipeline holds the node's parameters and the model's skeleton; borrow both.
+    let (config, skeleton) = (&pipeline.config, &pipeline.predictor.skeleton);
+    let header = &image.header;
     let objects = &result.objects;
-    let publish = |what: &str, r: Result<(), String>| {
-        if let Err(e) = r {
-            tracing::debug!(what, error = %e, "publish failed");
-        }
-    };
-    publish(
-        "keypoints",
-        outputs
-            .keypoints
-            .publish(outputs::keypoints(&header, &skeleton, objects, config.keypoint_score_threshold))
-            .map_err(|e| format!("{e:?}")),
-    );
-    publish(
-        "skeletons",
-        outputs.skeletons.publish(outputs::skeletons(&header, &skeleton, objects)).map_err(|e| format!("{e:?}")),
-    );
-    publish(
-        "detections_3d",
-        outputs.detections_3d.publish(outputs::detections_3d(&header, objects)).map_err(|e| format!("{e:?}")),
-    );
-    publish(
-        "markers",
-        outputs
-            .markers
-            .publish(outputs::markers(&header, &skeleton, objects, config.marker_lifetime))
-            .map_err(|e| format!("{e:?}")),
-    );
+    let threshold = config.keypoint_score_threshold;
+    publish("keypoints", &outputs.keypoints, outputs::keypoints(header, skeleton, objects, threshold));
+    publish("skeletons", &outputs.skeletons, outputs::skeletons(header, skeleton, objects));
+    publish("detections_3d", &outputs.detections_3d, outputs::detections_3d(header, objects));
+    let markers = outputs::markers(header, skeleton, objects, config.marker_lifetime);
+    publish("markers", &outputs.markers, markers);
     if let Some(tf) = &outputs.tf {
-        let transforms = outputs::transforms(&header, objects, &config.tf_child_prefix);
-        publish("tf", tf.publish(TFMessage { transforms }).map_err(|e| format!("{e:?}")));
+        let transforms = outputs::transforms(header, objects, &config.tf_child_prefix);
+        publish("tf", tf, TFMessage { transforms });
     }
     if config.debug_image
         && outputs.debug_image.get_subscription_count(node) > 0
-        && let Some(rgb) = overlay::render(&frame, &skeleton, objects)
+        && let Some(rgb) = overlay::render(&frame, skeleton, objects)
     {
-        let msg = encode_rgb8(header.clone(), frame.width, frame.height, rgb);
-        publish("debug_image", outputs.debug_image.publish(msg).map_err(|e| format!("{e:?}")));
+        publish("debug_image", &outputs.debug_image, encode_rgb8(header.clone(), frame.width, frame.height, rgb));
     }
     stats.frame_out(objects.len(), result.inference_ms, received.elapsed().as_secs_f64() * 1e3);
+}
+
+/// Publishes `msg`; a failure (no space in a reliable writer's window) is logged, never fatal.
+fn publish<M: serde::Serialize + std::fmt::Debug>(what: &str, publisher: &Publisher<M>, msg: M) {
+    if let Err(e) = publisher.publish(msg) {
+        tracing::debug!(what, error = ?e, "publish failed");
+    }
 }
 
 /// Hands every waiting message of `sub` to `f`; a message that does not decode (truncated or
