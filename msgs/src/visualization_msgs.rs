@@ -1,4 +1,5 @@
-//! visualization_msgs (Humble/Jazzy layout).
+//! visualization_msgs (one layout for Humble and Jazzy: Marker gained texture, uv_coordinates
+//! and mesh_file before Humble, in ros2/common_interfaces#153).
 
 use serde::{Deserialize, Serialize};
 

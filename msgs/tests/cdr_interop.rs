@@ -1,4 +1,5 @@
-//! Every message type against an independent CDR serializer, the PyPI `rosbags` typestore
+//! Every message type against an independent CDR serializer, the PyPI `rosbags` typestores of
+//! Jazzy and Humble
 //! (`rosbags_peer.py`, from the `.venv` that scripts/test-all makes): the same value gives the
 //! same bytes, and our bytes decode there and come back unchanged; our decoder reads them too.
 
@@ -233,8 +234,11 @@ fn every_message_type_matches_the_rosbags_serializer_byte_for_byte() {
         stdout.read_line(&mut line).unwrap();
         assert!(!line.is_empty(), "the rosbags peer failed on {name}");
         let reply: serde_json::Value = serde_json::from_str(&line).unwrap();
-        assert_eq!(reply["cdr"].as_str().unwrap(), hex(ours), "{name}: rosbags serializes the same value differently");
-        assert_eq!(reply["roundtrip"].as_str().unwrap(), hex(ours), "{name}: rosbags does not read our bytes back");
+        for distro in ["jazzy", "humble"] {
+            let r = &reply[distro];
+            assert_eq!(r["cdr"].as_str().unwrap(), hex(ours), "{name}: rosbags ({distro}) serializes it differently");
+            assert_eq!(r["roundtrip"].as_str().unwrap(), hex(ours), "{name}: rosbags ({distro}) does not read it back");
+        }
     }
     drop(stdin);
     assert!(peer.wait().unwrap().success());

@@ -8,14 +8,24 @@
 //! frames (`image`) → pairs (`sync`) → crops and inference (`pipeline`) → camera frame
 //! (`pose`) → messages (`outputs`, `overlay`, `diagnostics`).
 
+#[cfg(all(feature = "jazzy", feature = "humble"))]
+compile_error!("features `jazzy` and `humble` exclude each other: build Humble with --no-default-features --features humble");
+#[cfg(not(any(feature = "jazzy", feature = "humble")))]
+compile_error!("choose a ROS 2 distribution: feature `jazzy` (default) or `humble`");
+
+/// The ROS 2 distribution this build speaks.
+pub const ROS_DISTRO: &str = if cfg!(feature = "humble") { "humble" } else { "jazzy" };
+
 pub mod config;
 pub mod diagnostics;
 pub mod image;
+pub mod image_folder;
 pub mod outputs;
 pub mod overlay;
 pub mod pipeline;
 pub mod pose;
 pub mod ros;
+pub mod scene;
 pub mod sync;
 
 /// The exported model directory to use: `model_dir` when given, else the bundled chair model

@@ -1,0 +1,106 @@
+//! A folder of images played as a camera: PNG and JPEG files in name order, decoded to rgb8
+//! (the `image` crate), with optional boxes from `detections.json` in the folder:
+//! `{"file.png": [[x, y, w, h], ...], ...}` (pixels, top-left corner), all of one class.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use inn3d_msgs::geometry_msgs::PoseWithCovariance;
+use inn3d_msgs::sensor_msgs::Image;
+use inn3d_msgs::std_msgs::Header;
+use inn3d_msgs::vision_msgs::{
+    BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D,
+};
+
+use crate::image::encode_rgb8;
+
+pub const DETECTIONS_FILE: &str = "detections.json";
+
+#[derive(Debug, thiserror::Error)]
+pub enum FolderError {
+    #[error("{path}: {reason}")]
+    Read { path: PathBuf, reason: String },
+    #[error("{0}: no .png, .jpg or .jpeg files")]
+    Empty(PathBuf),
+}
+
+pub struct ImageFolder {
+    dir: PathBuf,
+    files: Vec<PathBuf>,
+    boxes: BTreeMap<String, Vec<[f64; 4]>>,
+    class_id: String,
+}
+
+impl ImageFolder {
+    /// Lists `dir`'s images; boxes from its `detections.json` get `class_id`.
+    pub fn open(dir: &Path, class_id: &str) -> Result<Self, FolderError> {
+        let read_err = |path: &Path, e: &dyn std::fmt::Display| FolderError::Read {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        };
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(|e| read_err(dir, &e))?
+            .filter_map(|entry| entry.ok().map(|e| e.path()))
+            .filter(|p| {
+                let ext = p.extension().and_then(|e| e.to_str()).unwrap_or_default().to_ascii_lowercase();
+                matches!(ext.as_str(), "png" | "jpg" | "jpeg")
+            })
+            .collect();
+        files.sort();
+        if files.is_empty() {
+            return Err(FolderError::Empty(dir.to_path_buf()));
+        }
+        let boxes_path = dir.join(DETECTIONS_FILE);
+        let boxes = match std::fs::read_to_string(&boxes_path) {
+            Ok(text) => serde_json::from_str(&text).map_err(|e| read_err(&boxes_path, &e))?,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => BTreeMap::new(),
+            Err(e) => return Err(read_err(&boxes_path, &e)),
+        };
+        Ok(Self { dir: dir.to_path_buf(), files, boxes, class_id: class_id.to_string() })
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn len(&self) -> usize {
+        self.files.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.files.is_empty()
+    }
+
+    /// File `i` as an rgb8 Image with `header`, and its detections when `detections.json` has
+    /// the file (ids `<file name>-<k>`).
+    pub fn frame(&self, i: usize, header: &Header) -> Result<(Image, Option<Detection2DArray>), FolderError> {
+        let path = &self.files[i];
+        let rgb = image::open(path)
+            .map_err(|e| FolderError::Read { path: path.clone(), reason: e.to_string() })?
+            .into_rgb8();
+        let (w, h) = rgb.dimensions();
+        let image = encode_rgb8(header.clone(), w as usize, h as usize, rgb.into_raw());
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        let detections = self.boxes.get(name).map(|boxes| Detection2DArray {
+            header: header.clone(),
+            detections: boxes
+                .iter()
+                .enumerate()
+                .map(|(k, &[x, y, w, h])| Detection2D {
+                    header: header.clone(),
+                    results: vec![ObjectHypothesisWithPose {
+                        hypothesis: ObjectHypothesis { class_id: self.class_id.clone(), score: 1.0 },
+                        pose: PoseWithCovariance::default(),
+                    }],
+                    bbox: BoundingBox2D {
+                        center: Pose2D { position: Point2D { x: x + w / 2.0, y: y + h / 2.0 }, theta: 0.0 },
+                        size_x: w,
+                        size_y: h,
+                    },
+                    id: format!("{name}-{k}"),
+                })
+                .collect(),
+        });
+        Ok((image, detections))
+    }
+}

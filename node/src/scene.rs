@@ -1,0 +1,140 @@
+//! Mock scenes of known objects: rendered objects (`inn3d_model::render`) pasted side by side on
+//! a random background, with the detections a perfect detector would give and the ground truth.
+//! Used by `mock_camera` and by the tests that publish frames through another DDS stack.
+
+use inn3d_model::export::ModelJson;
+use inn3d_model::render::background::paint_background;
+use inn3d_model::render::raster::Canvas;
+use inn3d_model::render::{RenderConfig, Renderer};
+use inn3d_model::synth::SynthConfig;
+use inn3d_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, Quaternion};
+use inn3d_msgs::inn3d_msgs::{ObjectKeypoints, ObjectKeypointsArray, Skeleton3D, Skeleton3DArray};
+use inn3d_msgs::sensor_msgs::Image;
+use inn3d_msgs::std_msgs::Header;
+use inn3d_msgs::vision_msgs::{
+    BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::image::encode_rgb8;
+use crate::pose::quaternion_xyzw;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{objects} object(s) of {pw}x{ph} pixels do not fit side by side in {width}x{height} (1..=4 objects)")]
+    DoesNotFit { objects: usize, pw: usize, ph: usize, width: usize, height: usize },
+    #[error(transparent)]
+    Model(#[from] inn3d_model::ModelError),
+}
+
+/// One frame: the image, its detections, and the ground truth (2D in image pixels; 3D in the
+/// object frame with rotation, translation and 1/f as the renderer drew it), all with `header`.
+pub struct Scene {
+    pub image: Image,
+    pub detections: Detection2DArray,
+    pub keypoints: ObjectKeypointsArray,
+    pub skeletons: Skeleton3DArray,
+}
+
+/// Draws scenes of a model's category: object `k` of the stream is render index `k` of a
+/// renderer seeded with `seed`, so a seed gives the same frames everywhere.
+pub struct SceneMaker {
+    model: ModelJson,
+    renderer: Renderer,
+    rng: ChaCha8Rng,
+    next_index: u64,
+    frames: u64,
+    width: usize,
+    height: usize,
+    objects: usize,
+}
+
+impl SceneMaker {
+    pub fn new(model: ModelJson, width: usize, height: usize, objects: usize, seed: u64) -> Result<Self, SceneError> {
+        let [pw, ph] = model.plane_size();
+        if !(1..=4).contains(&objects) || width < pw * objects || height < ph {
+            return Err(SceneError::DoesNotFit { objects, pw, ph, width, height });
+        }
+        let renderer = Renderer::new(model.skeleton(), SynthConfig::default(), RenderConfig::default(), seed)?;
+        let rng = ChaCha8Rng::seed_from_u64(seed ^ 0xCA3E);
+        Ok(Self { model, renderer, rng, next_index: 0, frames: 0, width, height, objects })
+    }
+
+    pub fn model(&self) -> &ModelJson {
+        &self.model
+    }
+
+    /// The next frame, stamped with `header`; detection ids are `<frame>-<object>`.
+    pub fn next(&mut self, header: &Header) -> Result<Scene, SceneError> {
+        let (width, height) = (self.width, self.height);
+        let [pw, ph] = self.model.plane_size();
+        let mut canvas = Canvas::new(width, height);
+        paint_background(&mut canvas, &mut self.rng);
+        let (mut detections, mut keypoints, mut skeletons) = (Vec::new(), Vec::new(), Vec::new());
+        let slot = width / self.objects;
+        for o in 0..self.objects {
+            let r = self.renderer.render(self.next_index)?;
+            self.next_index += 1;
+            let ox = o * slot + self.rng.random_range(0..=slot - pw);
+            let oy = self.rng.random_range(0..=height - ph);
+            for row in 0..ph {
+                let dst = 3 * ((oy + row) * width + ox);
+                canvas.rgb[dst..dst + pw * 3].copy_from_slice(&r.rgb[row * pw * 3..(row + 1) * pw * 3]);
+            }
+            let id = format!("{}-{o}", self.frames);
+            let bbox = BoundingBox2D {
+                center: Pose2D { position: Point2D { x: (ox + pw / 2) as f64, y: (oy + ph / 2) as f64 }, theta: 0.0 },
+                size_x: pw as f64,
+                size_y: ph as f64,
+            };
+            let category = self.model.category.clone();
+            detections.push(Detection2D {
+                header: header.clone(),
+                results: vec![ObjectHypothesisWithPose {
+                    hypothesis: ObjectHypothesis { class_id: category.clone(), score: 1.0 },
+                    pose: PoseWithCovariance::default(),
+                }],
+                bbox,
+                id: id.clone(),
+            });
+            let s = &r.sample;
+            keypoints.push(ObjectKeypoints {
+                header: header.clone(),
+                detection_id: id.clone(),
+                category: category.clone(),
+                names: self.model.keypoint_names.clone(),
+                points: s.keypoints_2d.column_iter().map(|c| Point2D { x: c[0] + ox as f64, y: c[1] + oy as f64 }).collect(),
+                scores: vec![1.0; s.keypoints_2d.ncols()],
+                visible: r.visible.clone(),
+                bbox,
+                confidence: 1.0,
+            });
+            let [x, y, z, w] = quaternion_xyzw(&s.params.rotation());
+            let t = s.params.translation;
+            skeletons.push(Skeleton3D {
+                header: header.clone(),
+                detection_id: id,
+                category,
+                names: self.model.keypoint_names.clone(),
+                points: s.keypoints_3d.column_iter().map(|c| Point { x: c[0], y: c[1], z: c[2] }).collect(),
+                edges: self.model.edges.iter().flat_map(|&[a, b]| [a as u32, b as u32]).collect(),
+                alpha: s.params.alpha.iter().copied().collect(),
+                pose: PoseWithCovariance {
+                    pose: Pose { position: Point { x: t.x, y: t.y, z: t.z }, orientation: Quaternion { x, y, z, w } },
+                    covariance: [0.0; 36],
+                },
+                inv_focal: s.params.inv_focal,
+                confidence: 1.0,
+                metric: false,
+            });
+        }
+        self.frames += 1;
+        Ok(Scene {
+            image: encode_rgb8(header.clone(), width, height, canvas.rgb),
+            detections: Detection2DArray { header: header.clone(), detections },
+            keypoints: ObjectKeypointsArray { header: header.clone(), objects: keypoints },
+            skeletons: Skeleton3DArray { header: header.clone(), skeletons },
+        })
+    }
+}
