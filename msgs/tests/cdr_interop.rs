@@ -1,7 +1,7 @@
 //! Every message type against an independent CDR serializer, the PyPI `rosbags` typestores of
-//! Jazzy and Humble
-//! (`rosbags_peer.py`, from the `.venv` that scripts/test-all makes): the same value gives the
-//! same bytes, and our bytes decode there and come back unchanged; our decoder reads them too.
+//! Jazzy and Humble (`rosbags_peer.py`, from the `.venv` that scripts/test-all makes): the same
+//! value gives the same bytes, and our bytes decode there and come back unchanged; our decoder
+//! reads them too.
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::Path;

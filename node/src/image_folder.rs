@@ -75,9 +75,8 @@ impl ImageFolder {
     /// the file (ids `<file name>-<k>`).
     pub fn frame(&self, i: usize, header: &Header) -> Result<(Image, Option<Detection2DArray>), FolderError> {
         let path = &self.files[i];
-        let rgb = image::open(path)
-            .map_err(|e| FolderError::Read { path: path.clone(), reason: e.to_string() })?
-            .into_rgb8();
+        let rgb =
+            image::open(path).map_err(|e| FolderError::Read { path: path.clone(), reason: e.to_string() })?.into_rgb8();
         let (w, h) = rgb.dimensions();
         let image = encode_rgb8(header.clone(), w as usize, h as usize, rgb.into_raw());
         let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();

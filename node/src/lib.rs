@@ -9,7 +9,9 @@
 //! (`pose`) → messages (`outputs`, `overlay`, `diagnostics`).
 
 #[cfg(all(feature = "jazzy", feature = "humble"))]
-compile_error!("features `jazzy` and `humble` exclude each other: build Humble with --no-default-features --features humble");
+compile_error!(
+    "features `jazzy` and `humble` exclude each other: build Humble with --no-default-features --features humble"
+);
 #[cfg(not(any(feature = "jazzy", feature = "humble")))]
 compile_error!("choose a ROS 2 distribution: feature `jazzy` (default) or `humble`");
 

@@ -104,7 +104,11 @@ impl SceneMaker {
                 detection_id: id.clone(),
                 category: category.clone(),
                 names: self.model.keypoint_names.clone(),
-                points: s.keypoints_2d.column_iter().map(|c| Point2D { x: c[0] + ox as f64, y: c[1] + oy as f64 }).collect(),
+                points: s
+                    .keypoints_2d
+                    .column_iter()
+                    .map(|c| Point2D { x: c[0] + ox as f64, y: c[1] + oy as f64 })
+                    .collect(),
                 scores: vec![1.0; s.keypoints_2d.ncols()],
                 visible: r.visible.clone(),
                 bbox,

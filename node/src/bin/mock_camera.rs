@@ -50,7 +50,11 @@ impl Source {
         Ok(match self {
             Source::Scenes(maker) => {
                 let s = maker.next(header)?;
-                Some(Frame { image: s.image, detections: Some(s.detections), ground_truth: Some((s.keypoints, s.skeletons)) })
+                Some(Frame {
+                    image: s.image,
+                    detections: Some(s.detections),
+                    ground_truth: Some((s.keypoints, s.skeletons)),
+                })
             }
             Source::Folder(folder) if repeat || i < folder.len() => {
                 let (image, detections) = folder.frame(i % folder.len(), header)?;
