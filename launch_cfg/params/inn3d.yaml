@@ -34,7 +34,12 @@
     object_size_rel_std: 0.25
     # Seconds a marker stays when no newer one replaces it.
     marker_lifetime: 0.5
-    # Publish one /tf frame per object, named <tf_child_prefix>_<index>, child of the image's frame.
+    # Track ids keep an object's marker ids (ns inn3d/<category>, ids 2k and 2k+1) and /tf frame
+    # while it stays in view: a box continues the track whose last box overlaps it most, with at
+    # least this IoU; a track unseen for track_timeout seconds (header time) ends.
+    track_min_iou: 0.3
+    track_timeout: 1.0
+    # Publish one /tf frame per object, named <tf_child_prefix>_<track id>, child of the image's frame.
     publish_tf: false
     tf_child_prefix: inn3d_object
     # Period of /diagnostics (s).

@@ -49,6 +49,10 @@ pub struct NodeConfig {
     /// Relative standard deviation of that prior (the depth variance in the pose covariance).
     pub object_size_rel_std: f64,
     pub marker_lifetime: f64,
+    /// Tracking for stable marker ids and /tf frames: least IoU of a box with a track's last box,
+    /// and the seconds (header time) a track survives unseen.
+    pub track_min_iou: f64,
+    pub track_timeout: f64,
     pub publish_tf: bool,
     pub tf_child_prefix: String,
     pub diagnostics_period: f64,
@@ -77,6 +81,8 @@ impl NodeConfig {
             ("object_size", Double(1.1)),
             ("object_size_rel_std", Double(0.25)),
             ("marker_lifetime", Double(0.5)),
+            ("track_min_iou", Double(0.3)),
+            ("track_timeout", Double(1.0)),
             ("publish_tf", Bool(false)),
             ("tf_child_prefix", String("inn3d_object".into())),
             ("diagnostics_period", Double(1.0)),
@@ -118,6 +124,8 @@ impl NodeConfig {
             object_size: r.double("object_size")?,
             object_size_rel_std: r.double("object_size_rel_std")?,
             marker_lifetime: r.double("marker_lifetime")?,
+            track_min_iou: r.double("track_min_iou")?,
+            track_timeout: r.double("track_timeout")?,
             publish_tf: r.bool("publish_tf")?,
             tf_child_prefix: r.string("tf_child_prefix")?,
             diagnostics_period: r.double("diagnostics_period")?,
@@ -128,6 +136,8 @@ impl NodeConfig {
             ("crop_margin", config.crop_margin),
             ("object_size", config.object_size),
             ("diagnostics_period", config.diagnostics_period),
+            ("track_min_iou", config.track_min_iou),
+            ("track_timeout", config.track_timeout),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ConfigError::Value { name: name.into(), reason: format!("{v} must be positive") });

@@ -29,6 +29,7 @@ pub mod pose;
 pub mod ros;
 pub mod scene;
 pub mod sync;
+pub mod track;
 
 /// The exported model directory to use: `model_dir` when given, else the bundled chair model
 /// (`models/chair` under the current directory, or in the source tree this was built from).

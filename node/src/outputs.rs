@@ -104,7 +104,7 @@ pub fn detections_3d(header: &Header, objects: &[ObjectResult]) -> Detection3DAr
 pub fn markers(header: &Header, skeleton: &Skeleton, objects: &[ObjectResult], lifetime_s: f64) -> MarkerArray {
     let ns = format!("inn3d/{}", skeleton.category);
     let mut markers = Vec::new();
-    for (i, o) in objects.iter().enumerate() {
+    for o in objects {
         let pts: Vec<Point> = o.pose.points.column_iter().map(|c| Point { x: c[0], y: c[1], z: c[2] }).collect();
         // Line width and sphere size: 2 % and 4 % of the skeleton's diagonal, whatever its units.
         let size = Skeleton::diagonal(&o.pose.points).max(1e-6);
@@ -115,7 +115,7 @@ pub fn markers(header: &Header, skeleton: &Skeleton, objects: &[ObjectResult], l
             ..Marker::default()
         };
         markers.push(Marker {
-            id: 2 * i as i32,
+            id: marker_id(o.track_id, 0),
             r#type: Marker::LINE_LIST,
             action: Marker::ADD,
             scale: Vector3 { x: 0.02 * size, y: 0.0, z: 0.0 },
@@ -124,7 +124,7 @@ pub fn markers(header: &Header, skeleton: &Skeleton, objects: &[ObjectResult], l
             ..base.clone()
         });
         markers.push(Marker {
-            id: 2 * i as i32 + 1,
+            id: marker_id(o.track_id, 1),
             r#type: Marker::SPHERE_LIST,
             action: Marker::ADD,
             scale: Vector3 { x: 0.04 * size, y: 0.04 * size, z: 0.04 * size },
@@ -136,16 +136,20 @@ pub fn markers(header: &Header, skeleton: &Skeleton, objects: &[ObjectResult], l
     MarkerArray { markers }
 }
 
-/// One transform per object: `<prefix>_<i>` in the image's frame.
+/// Marker ids per track: the wireframe (`part` 0) and the keypoints (`part` 1).
+fn marker_id(track_id: u32, part: u32) -> i32 {
+    (2 * (track_id % (i32::MAX as u32 / 2)) + part) as i32
+}
+
+/// One transform per object: `<prefix>_<track id>` in the image's frame.
 pub fn transforms(header: &Header, objects: &[ObjectResult], prefix: &str) -> Vec<TransformStamped> {
     objects
         .iter()
-        .enumerate()
-        .map(|(i, o)| {
+        .map(|o| {
             let p = pose_msg(o);
             TransformStamped {
                 header: header.clone(),
-                child_frame_id: format!("{prefix}_{i}"),
+                child_frame_id: format!("{prefix}_{}", o.track_id),
                 transform: Transform {
                     translation: Vector3 { x: p.position.x, y: p.position.y, z: p.position.z },
                     rotation: p.orientation,

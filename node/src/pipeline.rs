@@ -20,6 +20,9 @@ use crate::pose::{CameraPose, Intrinsics, camera_pose};
 #[derive(Debug, Clone)]
 pub struct ObjectResult {
     pub detection_id: String,
+    /// Stable across frames while the object stays in view (`track::Tracker`); names its markers
+    /// and /tf frame.
+    pub track_id: u32,
     pub class_id: String,
     pub detection_score: f64,
     /// The detection box as given (image pixels).
@@ -168,6 +171,7 @@ impl Pipeline {
                 camera_pose(&prediction, &window, intrinsics, self.config.object_size, self.config.object_size_rel_std);
             result.objects.push(ObjectResult {
                 detection_id: d.id.clone(),
+                track_id: 0,
                 class_id: d.class_id.clone(),
                 detection_score: d.score,
                 bbox: d.bbox,

@@ -20,6 +20,7 @@ use inn3d_node::image::{RgbFrame, decode, encode_rgb8};
 use inn3d_node::pipeline::{DetectionInput, Pipeline};
 use inn3d_node::pose::Intrinsics;
 use inn3d_node::sync::{ApproximateSync, SyncEvent};
+use inn3d_node::track::Tracker;
 use inn3d_node::{outputs, overlay, resolve_model_dir, ros};
 use ros2_client::dds::{Node, Publisher, Subscription};
 use ros2_client::{NodeName, NodeOptions, ParameterValue};
@@ -82,6 +83,7 @@ fn main() -> Result<()> {
     }
     smol::spawn(node.spinner()?.spin()).detach();
 
+    let mut tracker = Tracker::new(config.track_min_iou, config.track_timeout);
     let mut stats = Stats::new(pipeline.predictor.backend(), &pipeline.predictor.model.category);
     let mut sync: ApproximateSync<(Image, Instant), Detection2DArray> =
         ApproximateSync::new(config.sync_slop, config.sync_queue_size);
@@ -116,13 +118,15 @@ fn main() -> Result<()> {
                 sync.push_image(img.header.stamp.as_nanos(), (img, Instant::now()), &mut events);
             } else {
                 let received = Instant::now();
-                handle_frame(&mut pipeline, &node, &outputs, stats, intrinsics, img, None, received);
+                let frame = Frame { image: img, detections: None, received };
+                handle_frame(&mut pipeline, &mut tracker, &node, &outputs, stats, intrinsics, frame);
             }
         });
         for event in events.drain(..) {
             match event {
-                SyncEvent::Pair((img, received), dets) => {
-                    handle_frame(&mut pipeline, &node, &outputs, &mut stats, intrinsics, img, Some(dets), received)
+                SyncEvent::Pair((image, received), dets) => {
+                    let frame = Frame { image, detections: Some(dets), received };
+                    handle_frame(&mut pipeline, &mut tracker, &node, &outputs, &mut stats, intrinsics, frame)
                 }
                 SyncEvent::UnmatchedImage(_) => {
                     stats.error("image_without_detections", &"no detections within sync_slop")
@@ -141,16 +145,21 @@ fn main() -> Result<()> {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// An image with its detections (none: the whole image is the object), as received.
+struct Frame {
+    image: Image,
+    detections: Option<Detection2DArray>,
+    received: Instant,
+}
+
 fn handle_frame(
     pipeline: &mut Pipeline,
+    tracker: &mut Tracker,
     node: &Node,
     outputs: &Outputs,
     stats: &mut Stats,
     intrinsics: Option<Intrinsics>,
-    image: Image,
-    detections: Option<Detection2DArray>,
-    received: Instant,
+    Frame { image, detections, received }: Frame,
 ) {
     let frame: RgbFrame = match decode(&image) {
         Ok(f) => f,
@@ -160,7 +169,12 @@ fn handle_frame(
         Some(d) => d.detections.iter().map(DetectionInput::from_msg).collect(),
         None => vec![DetectionInput::whole_image(&frame, pipeline.category())],
     };
-    let result = pipeline.process(&frame, &inputs, intrinsics);
+    let mut result = pipeline.process(&frame, &inputs, intrinsics);
+    let boxes: Vec<(&str, _)> = result.objects.iter().map(|o| (o.class_id.as_str(), o.bbox)).collect();
+    let track_ids = tracker.assign(image.header.stamp.as_nanos() as f64 * 1e-9, &boxes);
+    for (o, id) in result.objects.iter_mut().zip(track_ids) {
+        o.track_id = id;
+    }
     for (reason, n) in &result.skipped {
         stats.errors_of(reason, *n, &format!("{n} detection(s) in the frame stamped {:?}", image.header.stamp));
     }

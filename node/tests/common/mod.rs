@@ -75,3 +75,20 @@ pub fn poll_until(timeout: Duration, mut step: impl FnMut() -> bool) -> bool {
     }
     false
 }
+
+/// `-p name:=value` arguments for `spawn`.
+pub fn params(pairs: &[(&str, String)]) -> Vec<String> {
+    pairs.iter().flat_map(|(k, v)| ["-p".to_string(), format!("{k}:={v}")]).collect()
+}
+
+/// Starts `bin` with the parameters `pairs`.
+pub fn spawn_with(bin: &'static str, exe: &str, domain: u16, pairs: &[(&str, String)]) -> Proc {
+    let args = params(pairs);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    spawn(bin, exe, domain, &args)
+}
+
+/// The value of `key` in the newest /diagnostics status.
+pub fn diagnostic(diags: &[inn3d_msgs::diagnostic_msgs::DiagnosticArray], key: &str) -> Option<String> {
+    diags.last()?.status.first()?.values.iter().find(|v| v.key == key).map(|v| v.value.clone())
+}
