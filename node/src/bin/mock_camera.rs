@@ -33,7 +33,7 @@ struct Frame {
 }
 
 enum Source {
-    Scenes(SceneMaker),
+    Scenes(Box<SceneMaker>),
     Folder(ImageFolder),
 }
 
@@ -125,7 +125,7 @@ fn main() -> Result<()> {
 
     let mut source = match image_dir {
         Some(dir) => Source::Folder(ImageFolder::open(&dir, &model.category)?),
-        None => Source::Scenes(SceneMaker::new(model, width, height, objects as usize, seed)?),
+        None => Source::Scenes(Box::new(SceneMaker::new(model, width, height, objects as usize, seed)?)),
     };
     tracing::info!(source = source.describe(), rate, frames, "mock camera publishing");
     let period = Duration::from_secs_f64(1.0 / rate);
