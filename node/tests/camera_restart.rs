@@ -21,7 +21,7 @@ fn node_serves_a_camera_that_goes_away_and_a_new_one() {
     let truth_sub = reliable_sub::<Skeleton3DArray>(&mut listener, "/ground_truth/skeletons");
     let diag_sub = reliable_sub::<DiagnosticArray>(&mut listener, "/diagnostics");
     spin(&mut listener);
-    let mut node = spawn_with("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), domain, &[model.clone()]);
+    let mut node = spawn_with("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), domain, std::slice::from_ref(&model));
 
     let (mut answers, mut truth, mut diags) = (Vec::new(), Vec::new(), Vec::new());
     let mut stamps_of_camera = Vec::new();
