@@ -22,6 +22,8 @@ pub struct NodeAction {
     pub params: Vec<(String, String)>,
     pub params_files: Vec<PathBuf>,
     pub remaps: Vec<(String, String)>,
+    /// `on_exit: shutdown` (as in ROS 2 launch): when this process exits, stop all the others.
+    pub shutdown_on_exit: bool,
 }
 
 impl NodeAction {
@@ -168,6 +170,11 @@ fn node(y: &Yaml, dir: &Path, args: &BTreeMap<String, String>) -> Result<NodeAct
         params: Vec::new(),
         params_files: Vec::new(),
         remaps: Vec::new(),
+        shutdown_on_exit: match sub(&y["on_exit"])?.as_deref() {
+            None => false,
+            Some("shutdown") => true,
+            Some(other) => return Err(bad(format!("{exec}: on_exit {other:?}: only `shutdown` is supported"))),
+        },
     };
     for p in y["param"].as_vec().map(Vec::as_slice).unwrap_or_default() {
         if let Some(from) = sub(&p["from"])? {

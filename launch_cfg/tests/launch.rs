@@ -111,3 +111,22 @@ fn a_failing_node_stops_the_others_and_the_launch() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing.yaml"));
 }
+
+#[test]
+fn a_node_with_on_exit_shutdown_ends_the_launch_successfully() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("shutdown.launch.yaml");
+    std::fs::write(
+        &file,
+        "launch:\n  - node: {exec: sh, name: server, args: \"-c 'exec sleep 30' sh\"}\n  - node: {exec: sh, name: client, args: \"-c 'sleep 0.2' sh\", on_exit: shutdown}\n",
+    )
+    .unwrap();
+    let t = Instant::now();
+    let out = launcher().arg(&file).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(t.elapsed() < Duration::from_secs(20), "the server was not stopped");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("stopping server"));
+    let bad = "launch:\n  - node: {exec: sh, on_exit: restart}\n";
+    let err = LaunchFile::parse(bad, dir.path(), &BTreeMap::new()).unwrap_err().to_string();
+    assert!(err.contains("on_exit"), "{err}");
+}

@@ -1,6 +1,6 @@
 //! `inn3d_launch FILE [name:=value ...]`: starts every `node` of a ROS 2 YAML launch file as a
 //! process with its `--ros-args`, prefixes their output with the node name, and stops all when
-//! one exits with an error (or when all have exited). Programs are looked up next to this
+//! one exits with an error, or one marked `on_exit: shutdown` exits (or when all have exited). Programs are looked up next to this
 //! binary first (where cargo puts the workspace's binaries), then on PATH.
 
 use std::collections::BTreeMap;
@@ -60,26 +60,30 @@ fn main() -> Result<()> {
         bail!("{file}: no nodes to launch");
     }
     let dir = launch.path.parent().unwrap_or(Path::new(".")).to_path_buf();
-    let mut children: Vec<(String, Child)> = Vec::new();
+    let mut children: Vec<(String, Child, bool)> = Vec::new();
     for node in &launch.nodes {
         match spawn(node, &dir) {
-            Ok(c) => children.push((node.name.clone().unwrap_or_else(|| node.exec.clone()), c)),
+            Ok(c) => children.push((node.name.clone().unwrap_or_else(|| node.exec.clone()), c, node.shutdown_on_exit)),
             Err(e) => {
-                children.iter_mut().for_each(|(_, c)| drop(c.kill()));
+                children.iter_mut().for_each(|(_, c, _)| drop(c.kill()));
                 return Err(e);
             }
         }
     }
-    let mut failure = None;
-    while !children.is_empty() && failure.is_none() {
+    let (mut failure, mut shutdown) = (None, false);
+    while !children.is_empty() && failure.is_none() && !shutdown {
         std::thread::sleep(Duration::from_millis(50));
         let mut i = 0;
         while i < children.len() {
             if let Some(status) = children[i].1.try_wait()? {
-                let (name, _) = children.remove(i);
+                let (name, _, shutdown_on_exit) = children.remove(i);
                 eprintln!("[inn3d_launch] {name} exited: {status}");
                 if !status.success() {
                     failure = Some((name, status));
+                    break;
+                }
+                if shutdown_on_exit {
+                    shutdown = true;
                     break;
                 }
             } else {
@@ -87,7 +91,7 @@ fn main() -> Result<()> {
             }
         }
     }
-    for (name, mut c) in children {
+    for (name, mut c, _) in children {
         eprintln!("[inn3d_launch] stopping {name}");
         let _ = c.kill();
         let _ = c.wait();

@@ -1,0 +1,111 @@
+//! Image → skeleton latency through the real DDS path: this process publishes 640×480 rgb8
+//! images with 1 or 4 detections, `inn3d_node` (a separate process, the bundled chair model)
+//! answers, and this process takes the time from publishing an image to receiving its
+//! Skeleton3DArray (one clock: both ends are here). Frames go at a rate the node keeps up with,
+//! so the numbers are per-frame latency, not queueing.
+//!
+//! Run inside a loopback-only namespace (DDS multicasts):
+//! `unshare -n bash -c 'ip link set lo up && cargo bench -p inn3d-node --bench dds_latency --offline'`
+
+use std::collections::BTreeMap;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_msgs::builtin_interfaces::Time;
+use inn3d_msgs::inn3d_msgs::Skeleton3DArray;
+use inn3d_msgs::sensor_msgs::Image;
+use inn3d_msgs::std_msgs::Header;
+use inn3d_msgs::vision_msgs::Detection2DArray;
+use inn3d_node::ros;
+use inn3d_node::scene::SceneMaker;
+use ros2_client::dds::{Context, ContextOptions};
+use ros2_client::{NodeName, NodeOptions};
+
+const DOMAIN: u16 = 71;
+const FRAMES: usize = 100;
+const WARMUP: usize = 10;
+const RATE_HZ: f64 = 5.0;
+
+fn main() {
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let model_dir = repo.join("models/chair");
+    let mut node_proc = Command::new(env!("CARGO_BIN_EXE_inn3d_node"))
+        .args(["--ros-args", "-p", &format!("model_dir:={}", model_dir.display()), "-p", "input_depth:=2"])
+        .env("ROS_DOMAIN_ID", DOMAIN.to_string())
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("starting inn3d_node");
+
+    let context = Context::with_options(ContextOptions::new().domain_id(DOMAIN)).expect("DDS context");
+    let mut node = context.new_node(NodeName::new("/", "inn3d_bench").unwrap(), NodeOptions::new()).unwrap();
+    let image_pub = ros::publisher::<Image>(&mut node, "/image", ros::sensor_qos(2)).unwrap();
+    let det_pub = ros::publisher::<Detection2DArray>(&mut node, "/detections", ros::sensor_qos(2)).unwrap();
+    let answers = ros::subscribe::<Skeleton3DArray>(&mut node, "/skeletons", ros::output_qos(50)).unwrap();
+    smol::spawn(node.spinner().unwrap().spin()).detach();
+    std::thread::sleep(Duration::from_secs(3)); // discovery and model loading
+
+    let model = ModelJson::read(&model_dir.join(MODEL_JSON)).unwrap();
+    let mut maker = SceneMaker::new(model, 640, 480, 1, 7000).unwrap();
+    let header = Header { stamp: Time::default(), frame_id: "camera_optical_frame".into() };
+    let scene = maker.next(&header).unwrap();
+
+    println!(
+        "image → skeleton latency over DDS (loopback, 640×480 rgb8, {FRAMES} frames at {RATE_HZ} Hz after {WARMUP} warm-up)"
+    );
+    println!("| objects | answered | p50 ms | p90 ms | p99 ms | max ms |");
+    println!("|---|---|---|---|---|---|");
+    for objects in [1usize, 4] {
+        // The scene's box, and copies shifted across the image for more objects.
+        let mut detections = scene.detections.clone();
+        let first = detections.detections[0].clone();
+        detections.detections = (0..objects)
+            .map(|k| {
+                let mut d = first.clone();
+                d.bbox.center.position.x = 120.0 + 133.0 * k as f64;
+                d.id = format!("{k}");
+                d
+            })
+            .collect();
+        let mut sent: BTreeMap<i64, Instant> = BTreeMap::new();
+        let mut latencies = Vec::new();
+        let start = Instant::now();
+        for i in 0..FRAMES + WARMUP {
+            let stamp = ros::now();
+            let mut image = scene.image.clone();
+            image.header.stamp = stamp;
+            detections.header.stamp = stamp;
+            detections.detections.iter_mut().for_each(|d| d.header.stamp = stamp);
+            let published = Instant::now();
+            det_pub.publish(detections.clone()).unwrap();
+            image_pub.publish(image).unwrap();
+            if i >= WARMUP {
+                sent.insert(stamp.as_nanos(), published);
+            }
+            let next = start + Duration::from_secs_f64((i + 1) as f64 / RATE_HZ);
+            while Instant::now() < next {
+                while let Ok(Some((answer, _))) = answers.take() {
+                    if let Some(t) = sent.remove(&answer.header.stamp.as_nanos()) {
+                        assert_eq!(answer.skeletons.len(), objects);
+                        latencies.push(t.elapsed().as_secs_f64() * 1e3);
+                    }
+                }
+                std::thread::sleep(Duration::from_micros(200));
+            }
+        }
+        latencies.sort_by(f64::total_cmp);
+        let q =
+            |p: f64| latencies.get(((latencies.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN);
+        println!(
+            "| {objects} | {}/{FRAMES} | {:.1} | {:.1} | {:.1} | {:.1} |",
+            latencies.len(),
+            q(0.5),
+            q(0.9),
+            q(0.99),
+            latencies.last().copied().unwrap_or(f64::NAN)
+        );
+    }
+    let _ = node_proc.kill();
+    let _ = node_proc.wait();
+}
