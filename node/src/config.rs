@@ -12,7 +12,30 @@ pub enum ConfigError {
     Type { name: String, expected: &'static str, got: &'static str },
     #[error("parameter {name}: {reason}")]
     Value { name: String, reason: String },
+    #[error("parameter {0}: read at start-up only (set it in the params file or with -p and restart the node)")]
+    ReadOnly(String),
+    #[error("parameter {0}: no such parameter")]
+    Unknown(String),
 }
+
+/// Parameters that `ros2 param set` may change while the node runs: they are read per frame.
+/// The others choose the model, the inference threads and the subscriptions, so they are read
+/// at start-up.
+pub const RUNTIME_PARAMETERS: &[&str] = &[
+    "class_ids",
+    "min_detection_score",
+    "crop_margin",
+    "max_objects",
+    "keypoint_score_threshold",
+    "object_size",
+    "object_size_rel_std",
+    "marker_lifetime",
+    "track_min_iou",
+    "track_timeout",
+    "tf_child_prefix",
+    "debug_image",
+    "diagnostics_period",
+];
 
 /// Delivery of the input subscriptions (outputs are always reliable).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -153,6 +176,22 @@ impl NodeConfig {
     }
 }
 
+/// The configuration after setting `name` to `value` in `params` (the node's current values): a
+/// runtime parameter with a valid value, or a start-up one set to the value it already has.
+pub fn check_update(
+    params: &BTreeMap<String, ParamValue>,
+    name: &str,
+    value: &ParamValue,
+) -> Result<NodeConfig, ConfigError> {
+    let current = params.get(name).ok_or_else(|| ConfigError::Unknown(name.into()))?;
+    if !RUNTIME_PARAMETERS.contains(&name) && current != value {
+        return Err(ConfigError::ReadOnly(name.into()));
+    }
+    let mut updated = params.clone();
+    updated.insert(name.into(), value.clone());
+    NodeConfig::from_params(&updated)
+}
+
 struct Reader<'a>(&'a BTreeMap<String, ParamValue>);
 
 impl Reader<'_> {
@@ -208,5 +247,25 @@ mod tests {
         p.insert("use_detections".into(), ParamValue::String("yes".into()));
         let e = NodeConfig::from_params(&p).unwrap_err().to_string();
         assert!(e.contains("expected boolean, got string"), "{e}");
+    }
+
+    #[test]
+    fn runtime_updates_are_checked() {
+        let p = NodeConfig::defaults();
+        let c = check_update(&p, "min_detection_score", &ParamValue::Double(0.5)).unwrap();
+        assert_eq!(c.min_detection_score, 0.5);
+        let e = check_update(&p, "model_dir", &ParamValue::String("other".into())).unwrap_err();
+        assert!(matches!(e, ConfigError::ReadOnly(_)), "{e}");
+        // A start-up parameter set to its current value is no change (ros2-client checks every
+        // declared value this way when the node starts).
+        check_update(&p, "model_dir", &ParamValue::String("".into())).unwrap();
+        let e = check_update(&p, "crop_margin", &ParamValue::Double(-1.0)).unwrap_err().to_string();
+        assert!(e.contains("crop_margin"), "{e}");
+        let e = check_update(&p, "max_objects", &ParamValue::String("many".into())).unwrap_err().to_string();
+        assert!(e.contains("expected integer"), "{e}");
+        assert!(matches!(check_update(&p, "nope", &ParamValue::Bool(true)), Err(ConfigError::Unknown(_))));
+        for name in RUNTIME_PARAMETERS {
+            assert!(p.contains_key(*name), "{name} is a parameter");
+        }
     }
 }

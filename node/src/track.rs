@@ -28,6 +28,11 @@ impl Tracker {
         Self { tracks: Vec::new(), next_id: 0, min_iou, timeout, last_stamp: None }
     }
 
+    /// New matching limits (a runtime parameter change); the tracks stay.
+    pub fn set_limits(&mut self, min_iou: f64, timeout: f64) {
+        (self.min_iou, self.timeout) = (min_iou, timeout);
+    }
+
     /// The track id of each `(class_id, box)` of the frame stamped `stamp` (seconds).
     pub fn assign(&mut self, stamp: f64, objects: &[(&str, BoxXywh)]) -> Vec<u32> {
         // Time going backwards (a bag played again, a restarted camera): start over.

@@ -14,7 +14,7 @@ use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::tf2_msgs::TFMessage;
 use inn3d_msgs::vision_msgs::{Detection2DArray, Detection3DArray};
 use inn3d_msgs::visualization_msgs::MarkerArray;
-use inn3d_node::config::{InputReliability, NodeConfig};
+use inn3d_node::config::{self, InputReliability, NodeConfig};
 use inn3d_node::diagnostics::Stats;
 use inn3d_node::image::{RgbFrame, decode, encode_rgb8};
 use inn3d_node::pipeline::{DetectionInput, Pipeline};
@@ -56,7 +56,24 @@ fn main() -> Result<()> {
 
     let context = ros::context_from_env()?;
     let (ns, name) = fqn.rsplit_once('/').unwrap_or(("", NODE_NAME));
-    let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
+    // `ros2 param set`: ros2-client's services call the validator, then the set action, which
+    // hands the change to the main loop.
+    let (param_tx, param_rx) = std::sync::mpsc::channel::<(String, ParamValue)>();
+    let startup = params.clone();
+    let mut options = NodeOptions::new()
+        .enable_rosout(true)
+        .start_parameter_services(true)
+        .parameter_validator(Box::new(move |name, value| {
+            let value = param_value(value).ok_or_else(|| format!("parameter {name}: unsupported type"))?;
+            config::check_update(&startup, name, &value).map(|_| ()).map_err(|e| e.to_string())
+        }))
+        .parameter_set_action(Box::new(move |name, value| {
+            if let Some(value) = param_value(value) {
+                let _ = param_tx.send((name.to_string(), value));
+            }
+            Ok(())
+        }));
+    let mut params = params;
     for (k, v) in &params {
         options = options.declare_parameter(k, ros_value(v));
     }
@@ -90,9 +107,24 @@ fn main() -> Result<()> {
     let mut intrinsics: Option<Intrinsics> = None;
     let mut events = Vec::new();
     let mut last_diagnostics = Instant::now();
-    let period = Duration::from_secs_f64(config.diagnostics_period);
+    let mut period = Duration::from_secs_f64(config.diagnostics_period);
     loop {
         let mut busy = false;
+        for (name, value) in param_rx.try_iter() {
+            if params.get(&name) == Some(&value) {
+                continue;
+            }
+            match config::check_update(&params, &name, &value) {
+                Ok(updated) => {
+                    tracing::info!(parameter = %name, value = ?value, "parameter set");
+                    params.insert(name, value);
+                    tracker.set_limits(updated.track_min_iou, updated.track_timeout);
+                    period = Duration::from_secs_f64(updated.diagnostics_period);
+                    pipeline.config = updated;
+                }
+                Err(e) => tracing::warn!(error = %e, "parameter change refused"),
+            }
+        }
         busy |= take_all(&info_sub, &mut stats, "camera_info_decode", |info, stats| {
             intrinsics = Intrinsics::from_camera_info(&info);
             if intrinsics.is_none() {
@@ -232,6 +264,21 @@ fn take_all<M: RosMessage + 'static>(
         }
     }
     any
+}
+
+/// A ROS parameter value as ours; None for types no parameter of ours has (byte arrays, unset).
+fn param_value(v: &ParameterValue) -> Option<ParamValue> {
+    Some(match v.clone() {
+        ParameterValue::Boolean(b) => ParamValue::Bool(b),
+        ParameterValue::Integer(i) => ParamValue::Integer(i),
+        ParameterValue::Double(d) => ParamValue::Double(d),
+        ParameterValue::String(s) => ParamValue::String(s),
+        ParameterValue::BooleanArray(a) => ParamValue::BoolArray(a),
+        ParameterValue::IntegerArray(a) => ParamValue::IntegerArray(a),
+        ParameterValue::DoubleArray(a) => ParamValue::DoubleArray(a),
+        ParameterValue::StringArray(a) => ParamValue::StringArray(a),
+        _ => return None,
+    })
 }
 
 fn ros_value(v: &ParamValue) -> ParameterValue {
