@@ -9,11 +9,12 @@ use std::time::Instant;
 use inn3d_model::crop::{BoxXywh, CropWindow};
 use inn3d_model::infer::Backend;
 use inn3d_model::predict::{Prediction, Predictor};
-use inn3d_msgs::vision_msgs::Detection2D;
+use inn3d_msgs::sensor_msgs::Image;
+use inn3d_msgs::vision_msgs::{Detection2D, Detection2DArray};
 use nalgebra::Matrix2xX;
 
 use crate::config::NodeConfig;
-use crate::image::RgbFrame;
+use crate::image::{ImageError, RgbFrame, decode};
 use crate::pose::{CameraPose, Intrinsics, camera_pose};
 
 /// One lifted object.
@@ -107,6 +108,23 @@ impl Pipeline {
     }
 
     /// Lifts every acceptable detection of `frame` in one batch.
+    /// A received image (with its detections; none: the whole image is the object) through the
+    /// pipeline, as the live node and bag evaluation both run it.
+    pub fn process_message(
+        &mut self,
+        image: &Image,
+        detections: Option<&Detection2DArray>,
+        intrinsics: Option<Intrinsics>,
+    ) -> Result<(RgbFrame, FrameResult), ImageError> {
+        let frame = decode(image)?;
+        let inputs: Vec<DetectionInput> = match detections {
+            Some(d) => d.detections.iter().map(DetectionInput::from_msg).collect(),
+            None => vec![DetectionInput::whole_image(&frame, self.category())],
+        };
+        let result = self.process(&frame, &inputs, intrinsics);
+        Ok((frame, result))
+    }
+
     pub fn process(
         &mut self,
         frame: &RgbFrame,

@@ -9,7 +9,7 @@ use inn3d_model::render::{RenderConfig, Renderer};
 use inn3d_model::synth::SynthConfig;
 use inn3d_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, Quaternion};
 use inn3d_msgs::inn3d_msgs::{ObjectKeypoints, ObjectKeypointsArray, Skeleton3D, Skeleton3DArray};
-use inn3d_msgs::sensor_msgs::Image;
+use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
 use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::vision_msgs::{
     BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D,
@@ -140,5 +140,21 @@ impl SceneMaker {
             keypoints: ObjectKeypointsArray { header: header.clone(), objects: keypoints },
             skeletons: Skeleton3DArray { header: header.clone(), skeletons },
         })
+    }
+}
+
+/// A pinhole CameraInfo with focal length `f` pixels and the principal point at the centre.
+pub fn camera_info(header: Header, width: usize, height: usize, f: f64) -> CameraInfo {
+    let (cx, cy) = (width as f64 / 2.0, height as f64 / 2.0);
+    CameraInfo {
+        header,
+        height: height as u32,
+        width: width as u32,
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.0; 5],
+        k: [f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [f, 0.0, cx, 0.0, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+        ..CameraInfo::default()
     }
 }

@@ -35,6 +35,15 @@ impl<I, D> ApproximateSync<I, D> {
         }
     }
 
+    /// Messages waiting for a partner.
+    pub fn len(&self) -> usize {
+        self.images.len() + self.detections.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     pub fn push_image(&mut self, stamp_ns: i64, image: I, out: &mut Vec<SyncEvent<I, D>>) {
         self.images.push_back((stamp_ns, image));
         self.settle(out);

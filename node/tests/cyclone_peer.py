@@ -29,29 +29,16 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.base import Nodetype
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "msgs/tests"))
+from ros_types import typestore  # noqa: E402
 BASE = {
     "bool": bool, "byte": t.uint8, "char": t.uint8, "int8": t.int8, "uint8": t.uint8,
     "int16": t.int16, "uint16": t.uint16, "int32": t.int32, "uint32": t.uint32,
     "int64": t.int64, "uint64": t.uint64, "float32": t.float32, "float64": t.float64, "string": str,
 }
-
-
-def typestore(distro):
-    store = get_typestore({"jazzy": Stores.ROS2_JAZZY, "humble": Stores.ROS2_HUMBLE}[distro])
-    extra = {}
-    for path in sorted((REPO / "msgs/tests/vision_msgs").glob("*.msg")):
-        extra.update(get_types_from_msg(path.read_text(), f"vision_msgs/msg/{path.stem}"))
-    for path in sorted((REPO / "msgs/ros/inn3d_msgs/msg").glob("*.msg")):
-        # Same-package names are relative in a .msg file; the parser wants them qualified.
-        text = path.read_text().replace("ObjectKeypoints[]", "inn3d_msgs/ObjectKeypoints[]")
-        text = text.replace("Skeleton3D[]", "inn3d_msgs/Skeleton3D[]")
-        extra.update(get_types_from_msg(text, f"inn3d_msgs/msg/{path.stem}"))
-    store.register(extra)
-    return store
 
 
 class IdlTypes:

@@ -16,8 +16,8 @@ use inn3d_msgs::vision_msgs::{Detection2DArray, Detection3DArray};
 use inn3d_msgs::visualization_msgs::MarkerArray;
 use inn3d_node::config::{self, InputReliability, NodeConfig};
 use inn3d_node::diagnostics::Stats;
-use inn3d_node::image::{RgbFrame, decode, encode_rgb8};
-use inn3d_node::pipeline::{DetectionInput, Pipeline};
+use inn3d_node::image::encode_rgb8;
+use inn3d_node::pipeline::Pipeline;
 use inn3d_node::pose::Intrinsics;
 use inn3d_node::sync::{ApproximateSync, SyncEvent};
 use inn3d_node::track::Tracker;
@@ -193,15 +193,10 @@ fn handle_frame(
     intrinsics: Option<Intrinsics>,
     Frame { image, detections, received }: Frame,
 ) {
-    let frame: RgbFrame = match decode(&image) {
-        Ok(f) => f,
+    let (frame, mut result) = match pipeline.process_message(&image, detections.as_ref(), intrinsics) {
+        Ok(r) => r,
         Err(e) => return stats.error(e.kind(), &e),
     };
-    let inputs: Vec<DetectionInput> = match &detections {
-        Some(d) => d.detections.iter().map(DetectionInput::from_msg).collect(),
-        None => vec![DetectionInput::whole_image(&frame, pipeline.category())],
-    };
-    let mut result = pipeline.process(&frame, &inputs, intrinsics);
     let boxes: Vec<(&str, _)> = result.objects.iter().map(|o| (o.class_id.as_str(), o.bbox)).collect();
     let track_ids = tracker.assign(image.header.stamp.as_nanos() as f64 * 1e-9, &boxes);
     for (o, id) in result.objects.iter_mut().zip(track_ids) {

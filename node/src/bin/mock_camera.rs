@@ -21,7 +21,7 @@ use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
 use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::vision_msgs::Detection2DArray;
 use inn3d_node::image_folder::ImageFolder;
-use inn3d_node::scene::SceneMaker;
+use inn3d_node::scene::{SceneMaker, camera_info};
 use inn3d_node::{resolve_model_dir, ros};
 use ros2_client::{NodeName, NodeOptions};
 
@@ -154,19 +154,4 @@ fn main() -> Result<()> {
     // Let reliable samples drain before the participant goes away.
     std::thread::sleep(Duration::from_millis(300));
     Ok(())
-}
-
-fn camera_info(header: Header, width: usize, height: usize, f: f64) -> CameraInfo {
-    let (cx, cy) = (width as f64 / 2.0, height as f64 / 2.0);
-    CameraInfo {
-        header,
-        height: height as u32,
-        width: width as u32,
-        distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
-        k: [f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0],
-        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        p: [f, 0.0, cx, 0.0, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
-        ..CameraInfo::default()
-    }
 }

@@ -1,0 +1,305 @@
+//! `inn3d_bag eval`: a recorded bag through the live node's pipeline, message by message in the
+//! bag's order (the same decoding, time sync, crops, batched inference and output messages), with
+//! the answers scored against the ground truth topics when the bag has them. Every message that
+//! cannot be used is counted by reason in the report; nothing stops the evaluation but a bag
+//! that cannot be opened.
+
+use std::collections::BTreeMap;
+
+use inn3d_model::metrics;
+use inn3d_msgs::RosMessage;
+use inn3d_msgs::inn3d_msgs::{ObjectKeypoints, ObjectKeypointsArray, Skeleton3D, Skeleton3DArray};
+use inn3d_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use inn3d_msgs::vision_msgs::Detection2DArray;
+use nalgebra::{Matrix2xX, Matrix3xX, Quaternion, UnitQuaternion};
+use serde::Serialize;
+
+use crate::bag::{Bag, BagMessage, ReadSummary, Storage};
+use crate::image::encode_rgb8;
+use crate::outputs;
+use crate::pipeline::Pipeline;
+use crate::pose::Intrinsics;
+use crate::sync::{ApproximateSync, SyncEvent};
+
+/// The topics evaluation reads (absolute names, as rosbag2 records them).
+#[derive(Debug, Clone)]
+pub struct EvalTopics {
+    /// sensor_msgs/Image or sensor_msgs/CompressedImage (jpeg, png).
+    pub image: String,
+    pub detections: String,
+    pub camera_info: String,
+    pub truth_keypoints: String,
+    pub truth_skeletons: String,
+}
+
+impl Default for EvalTopics {
+    fn default() -> Self {
+        Self {
+            image: "/image".into(),
+            detections: "/detections".into(),
+            camera_info: "/camera_info".into(),
+            truth_keypoints: "/ground_truth/keypoints".into(),
+            truth_skeletons: "/ground_truth/skeletons".into(),
+        }
+    }
+}
+
+/// One object's answer, and its scores where the bag has ground truth.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObjectReport {
+    pub detection_id: String,
+    pub keypoints: Vec<[f64; 2]>,
+    pub scores: Vec<f32>,
+    pub points_3d: Vec<[f64; 3]>,
+    pub orientation_xyzw: [f64; 4],
+    pub confidence: f32,
+    pub pck: Option<f64>,
+    pub rmse_aligned: Option<f64>,
+    pub rotation_error_deg: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameReport {
+    pub stamp_ns: i64,
+    pub frame_id: String,
+    pub objects: Vec<ObjectReport>,
+}
+
+/// Means over the objects that have ground truth.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Metrics {
+    pub objects_with_truth: usize,
+    pub pck_0_1: Option<f64>,
+    pub rmse_aligned: Option<f64>,
+    pub rotation_within_30deg: Option<f64>,
+    pub rotation_median_deg: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalReport {
+    pub bag: String,
+    pub storage: Storage,
+    pub model: String,
+    pub backend: String,
+    pub read: ReadSummary,
+    pub images: u64,
+    pub frames: usize,
+    pub objects: usize,
+    /// Messages and detections not used, by reason (`unused_topic:<name>` for topics not read).
+    pub skipped: BTreeMap<String, u64>,
+    pub metrics: Metrics,
+    pub frame_reports: Vec<FrameReport>,
+}
+
+/// Runs `bag` through `pipeline`; `progress` is called with the message count so far.
+pub fn evaluate(
+    bag: &Bag,
+    bag_name: &str,
+    pipeline: &mut Pipeline,
+    topics: &EvalTopics,
+    use_detections: bool,
+    mut progress: impl FnMut(u64),
+) -> Result<EvalReport, crate::bag::BagError> {
+    let mut state = State {
+        sync: ApproximateSync::new(pipeline.config.sync_slop, pipeline.config.sync_queue_size),
+        intrinsics: None,
+        images: 0,
+        last_image_stamp: None,
+        skipped: BTreeMap::new(),
+        answers: Vec::new(),
+        truth_2d: BTreeMap::new(),
+        truth_3d: BTreeMap::new(),
+    };
+    let read = bag.read(|m| {
+        state.message(m, pipeline, topics, use_detections);
+        progress(1);
+    })?;
+    let pending = state.sync.len();
+    if pending > 0 {
+        state.skip("unpaired_at_end", pending as u64);
+    }
+    let frame_reports: Vec<FrameReport> = state.answers.iter().map(|(k, s)| state.score(k, s)).collect();
+    let scored: Vec<&ObjectReport> =
+        frame_reports.iter().flat_map(|f| &f.objects).filter(|o| o.pck.is_some()).collect();
+    Ok(EvalReport {
+        bag: bag_name.into(),
+        storage: bag.storage,
+        model: pipeline.predictor.model.category.clone(),
+        backend: pipeline.predictor.backend().into(),
+        read,
+        images: state.images,
+        frames: frame_reports.len(),
+        objects: frame_reports.iter().map(|f| f.objects.len()).sum(),
+        skipped: state.skipped,
+        metrics: metrics_of(&scored),
+        frame_reports,
+    })
+}
+
+struct State {
+    sync: ApproximateSync<Image, Detection2DArray>,
+    intrinsics: Option<Intrinsics>,
+    images: u64,
+    last_image_stamp: Option<i64>,
+    skipped: BTreeMap<String, u64>,
+    answers: Vec<(ObjectKeypointsArray, Skeleton3DArray)>,
+    truth_2d: BTreeMap<i64, ObjectKeypointsArray>,
+    truth_3d: BTreeMap<i64, Skeleton3DArray>,
+}
+
+impl State {
+    fn skip(&mut self, reason: &str, n: u64) {
+        *self.skipped.entry(reason.to_string()).or_default() += n;
+    }
+
+    /// Decodes `m` as `M` when it is of that type; a wrong type or bad CDR is counted.
+    fn decode<M: RosMessage>(&mut self, m: &BagMessage<'_>, what: &str) -> Option<M> {
+        if m.type_name != M::TYPE_NAME {
+            self.skip(&format!("unsupported_type:{}:{}", m.topic, m.type_name), 1);
+            return None;
+        }
+        M::from_cdr(m.data).map_err(|_| self.skip(&format!("corrupt_cdr:{what}"), 1)).ok()
+    }
+
+    fn message(&mut self, m: BagMessage<'_>, pipeline: &mut Pipeline, topics: &EvalTopics, use_detections: bool) {
+        let mut events = Vec::new();
+        if m.topic == topics.image {
+            let image = if m.type_name == CompressedImage::TYPE_NAME {
+                self.decode::<CompressedImage>(&m, "image").and_then(|c| self.decompress(c))
+            } else {
+                self.decode::<Image>(&m, "image")
+            };
+            let Some(image) = image else { return };
+            self.images += 1;
+            let stamp = image.header.stamp.as_nanos();
+            if self.last_image_stamp.is_some_and(|last| stamp < last) {
+                self.skip("out_of_order_image", 1);
+            }
+            self.last_image_stamp = Some(stamp);
+            if use_detections {
+                self.sync.push_image(stamp, image, &mut events);
+            } else {
+                self.frame(pipeline, &image, None);
+            }
+        } else if m.topic == topics.detections {
+            if let Some(d) = self.decode::<Detection2DArray>(&m, "detections")
+                && use_detections
+            {
+                self.sync.push_detections(d.header.stamp.as_nanos(), d, &mut events);
+            }
+        } else if m.topic == topics.camera_info {
+            if let Some(info) = self.decode::<CameraInfo>(&m, "camera_info") {
+                self.intrinsics = Intrinsics::from_camera_info(&info);
+                if self.intrinsics.is_none() {
+                    self.skip("camera_info_invalid", 1);
+                }
+            }
+        } else if m.topic == topics.truth_keypoints {
+            if let Some(t) = self.decode::<ObjectKeypointsArray>(&m, "ground_truth") {
+                self.truth_2d.insert(t.header.stamp.as_nanos(), t);
+            }
+        } else if m.topic == topics.truth_skeletons {
+            if let Some(t) = self.decode::<Skeleton3DArray>(&m, "ground_truth") {
+                self.truth_3d.insert(t.header.stamp.as_nanos(), t);
+            }
+        } else {
+            self.skip(&format!("unused_topic:{}", m.topic), 1);
+        }
+        for event in events {
+            match event {
+                SyncEvent::Pair(image, detections) => self.frame(pipeline, &image, Some(&detections)),
+                SyncEvent::UnmatchedImage(_) => self.skip("image_without_detections", 1),
+                SyncEvent::UnmatchedDetections(_) => self.skip("detections_without_image", 1),
+            }
+        }
+    }
+
+    fn decompress(&mut self, c: CompressedImage) -> Option<Image> {
+        match image::load_from_memory(&c.data) {
+            Ok(img) => {
+                let rgb = img.into_rgb8();
+                let (w, h) = rgb.dimensions();
+                Some(encode_rgb8(c.header, w as usize, h as usize, rgb.into_raw()))
+            }
+            Err(_) => {
+                self.skip(&format!("compressed_image_undecodable:{}", c.format), 1);
+                None
+            }
+        }
+    }
+
+    fn frame(&mut self, pipeline: &mut Pipeline, image: &Image, detections: Option<&Detection2DArray>) {
+        let result = match pipeline.process_message(image, detections, self.intrinsics) {
+            Ok((_, result)) => result,
+            Err(e) => return self.skip(e.kind(), 1),
+        };
+        for (reason, n) in &result.skipped {
+            self.skip(reason, *n);
+        }
+        let (config, skeleton) = (&pipeline.config, &pipeline.predictor.skeleton);
+        let header = &image.header;
+        let keypoints = outputs::keypoints(header, skeleton, &result.objects, config.keypoint_score_threshold);
+        self.answers.push((keypoints, outputs::skeletons(header, skeleton, &result.objects)));
+    }
+
+    fn score(&self, keypoints: &ObjectKeypointsArray, skeletons: &Skeleton3DArray) -> FrameReport {
+        let stamp = keypoints.header.stamp.as_nanos();
+        let truth_2d = self.truth_2d.get(&stamp);
+        let truth_3d = self.truth_3d.get(&stamp);
+        let find_2d = |id: &str| truth_2d.and_then(|t| t.objects.iter().find(|o| o.detection_id == id));
+        let find_3d = |id: &str| truth_3d.and_then(|t| t.skeletons.iter().find(|o| o.detection_id == id));
+        let objects = keypoints
+            .objects
+            .iter()
+            .zip(&skeletons.skeletons)
+            .map(|(k, s)| {
+                let q = &s.pose.pose.orientation;
+                let (rmse, rotation) = find_3d(&k.detection_id).map(|t| score_3d(s, t)).unzip();
+                ObjectReport {
+                    detection_id: k.detection_id.clone(),
+                    keypoints: k.points.iter().map(|p| [p.x, p.y]).collect(),
+                    scores: k.scores.clone(),
+                    points_3d: s.points.iter().map(|p| [p.x, p.y, p.z]).collect(),
+                    orientation_xyzw: [q.x, q.y, q.z, q.w],
+                    confidence: s.confidence,
+                    pck: find_2d(&k.detection_id).map(|t| pck(k, t)),
+                    rmse_aligned: rmse,
+                    rotation_error_deg: rotation,
+                }
+            })
+            .collect();
+        FrameReport { stamp_ns: stamp, frame_id: keypoints.header.frame_id.clone(), objects }
+    }
+}
+
+/// PCK@0.1 of the bounding box of the true keypoints (the paper's 2D metric).
+pub fn pck(answer: &ObjectKeypoints, truth: &ObjectKeypoints) -> f64 {
+    let m = |o: &ObjectKeypoints| Matrix2xX::from_fn(o.points.len(), |r, c| [o.points[c].x, o.points[c].y][r]);
+    let gt = m(truth);
+    let extent = |r: usize| gt.row(r).max() - gt.row(r).min();
+    metrics::pck(&m(answer), &gt, &vec![true; gt.ncols()], [extent(0), extent(1)], 0.1)
+}
+
+/// Similarity-aligned 3D keypoint RMSE and rotation error in degrees.
+fn score_3d(answer: &Skeleton3D, truth: &Skeleton3D) -> (f64, f64) {
+    let m =
+        |s: &Skeleton3D| Matrix3xX::from_fn(s.points.len(), |r, c| [s.points[c].x, s.points[c].y, s.points[c].z][r]);
+    let q = |s: &Skeleton3D| {
+        let o = &s.pose.pose.orientation;
+        UnitQuaternion::from_quaternion(Quaternion::new(o.w, o.x, o.y, o.z))
+    };
+    (metrics::keypoint_rmse_aligned(&m(answer), &m(truth)), q(answer).angle_to(&q(truth)).to_degrees())
+}
+
+fn metrics_of(scored: &[&ObjectReport]) -> Metrics {
+    let mean = |v: Vec<f64>| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let mut rotations: Vec<f64> = scored.iter().filter_map(|o| o.rotation_error_deg).collect();
+    rotations.sort_by(f64::total_cmp);
+    Metrics {
+        objects_with_truth: scored.len(),
+        pck_0_1: mean(scored.iter().filter_map(|o| o.pck).collect()),
+        rmse_aligned: mean(scored.iter().filter_map(|o| o.rmse_aligned).collect()),
+        rotation_within_30deg: mean(rotations.iter().map(|&r| f64::from(u8::from(r <= 30.0))).collect()),
+        rotation_median_deg: rotations.get(rotations.len() / 2).copied(),
+    }
+}
