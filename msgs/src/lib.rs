@@ -8,6 +8,8 @@ pub mod builtin_interfaces;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod inn3d_msgs;
+pub mod rosgraph_msgs;
+pub mod schema;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod tf2_msgs;
@@ -57,6 +59,7 @@ macro_rules! ros_message {
 ros_message! {
     builtin_interfaces::Time => "builtin_interfaces/msg/Time",
     builtin_interfaces::Duration => "builtin_interfaces/msg/Duration",
+    rosgraph_msgs::Clock => "rosgraph_msgs/msg/Clock",
     std_msgs::Header => "std_msgs/msg/Header",
     std_msgs::ColorRGBA => "std_msgs/msg/ColorRGBA",
     sensor_msgs::Image => "sensor_msgs/msg/Image",

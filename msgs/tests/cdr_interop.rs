@@ -205,6 +205,7 @@ fn cases() -> Vec<(&'static str, serde_json::Value, Vec<u8>)> {
         case(ObjectKeypointsArray { header: header(9), objects: vec![keypoints(), keypoints()] }),
         case(skeleton()),
         case(Skeleton3DArray { header: header(9), skeletons: vec![skeleton()] }),
+        case(inn3d_msgs::rosgraph_msgs::Clock { clock: Time { sec: 12, nanosec: 34 } }),
     ]
 }
 
@@ -251,4 +252,20 @@ fn truncated_or_garbage_cdr_is_a_typed_error() {
     assert!(err.to_string().contains("visualization_msgs/msg/Marker"), "{err}");
     assert!(Image::from_cdr(&[0, 1, 0, 0, 0xff, 0xff, 0xff, 0xff]).is_err());
     assert_eq!(Image::dds_type_name(), "sensor_msgs::msg::dds_::Image_");
+}
+
+#[test]
+fn recorded_schemas_are_current_with_the_msg_files() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let status = Command::new(root.join("../.venv/bin/python3"))
+        .arg(root.join("tests/gen_schemas.py"))
+        .arg("--check")
+        .status()
+        .unwrap();
+    assert!(status.success(), "msgs/ros/schemas is stale: run msgs/tests/gen_schemas.py");
+    for t in ["sensor_msgs/msg/Image", "inn3d_msgs/msg/Skeleton3DArray", "rosgraph_msgs/msg/Clock"] {
+        let schema = inn3d_msgs::schema::ros2msg(t).unwrap();
+        assert!(schema.contains("MSG: builtin_interfaces/Time"), "{t}: dependencies included");
+    }
+    assert!(inn3d_msgs::schema::ros2msg("std_msgs/msg/String").is_none());
 }

@@ -4,12 +4,15 @@
 //! sqlite3 plugin (tables `topics` and `messages`) is ours.
 
 mod mcap_file;
+pub mod record;
 mod metadata;
 mod sqlite_file;
+mod writer;
 
 use std::path::{Path, PathBuf};
 
 pub use metadata::{BagMetadata, TopicInfo};
+pub use writer::BagWriter;
 
 #[derive(Debug, thiserror::Error)]
 pub enum BagError {

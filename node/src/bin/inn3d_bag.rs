@@ -2,17 +2,20 @@
 //!
 //! `inn3d_bag eval BAG [--model-dir models/chair] [--json report.json]`: replays the bag through
 //! the node's pipeline and scores the answers against the bag's ground truth topics.
+//! `inn3d_bag record OUT [--topic /keypoints ...] [--duration S]`: records topics from DDS to an
+//! MCAP bag with ROS 2 schemas (opens in Foxglove and `ros2 bag info`); Ctrl-C ends it cleanly.
 
 use std::path::PathBuf;
 
 use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
 use inn3d_launch::{ParamValue, RosArgs};
-use inn3d_node::bag::Bag;
+use inn3d_node::bag::record::{PIPELINE_TOPICS, TopicReader, pipeline_type};
+use inn3d_node::bag::{Bag, BagWriter};
 use inn3d_node::bag_eval::{EvalTopics, evaluate};
 use inn3d_node::config::NodeConfig;
 use inn3d_node::pipeline::Pipeline;
-use inn3d_node::resolve_model_dir;
+use inn3d_node::{resolve_model_dir, ros};
 
 #[derive(Parser)]
 #[command(name = "inn3d_bag", version, about = "rosbag2 bags (MCAP, sqlite3) with inn3d")]
@@ -48,6 +51,18 @@ enum Command {
         #[arg(long, default_value = "/ground_truth")]
         ground_truth_prefix: String,
     },
+    /// Record topics from DDS (ROS_DOMAIN_ID) to an MCAP bag directory.
+    Record {
+        /// The bag directory to create.
+        out: PathBuf,
+        /// `NAME` (a topic of the inn3d pipeline) or `NAME:pkg/msg/Type`; repeatable. Default:
+        /// every pipeline topic (inputs, ground truth, outputs).
+        #[arg(long = "topic")]
+        topics: Vec<String>,
+        /// Stop after this many seconds (default: at Ctrl-C or SIGTERM).
+        #[arg(long)]
+        duration: Option<f64>,
+    },
 }
 
 fn main() -> Result<()> {
@@ -58,6 +73,7 @@ fn main() -> Result<()> {
         .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
+        Command::Record { out, topics, duration } => record(&out, &topics, duration),
         Command::Eval {
             bag,
             model_dir,
@@ -133,4 +149,49 @@ fn main() -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn record(out: &std::path::Path, topics: &[String], duration: Option<f64>) -> Result<()> {
+    let wanted: Vec<(String, String)> = if topics.is_empty() {
+        PIPELINE_TOPICS.iter().map(|(t, ty)| (t.to_string(), ty.to_string())).collect()
+    } else {
+        topics
+            .iter()
+            .map(|t| match t.split_once(':') {
+                Some((name, ty)) => Ok((name.to_string(), ty.to_string())),
+                None => pipeline_type(t)
+                    .map(|ty| (t.clone(), ty.to_string()))
+                    .with_context(|| format!("{t}: not a pipeline topic; give its type as {t}:pkg/msg/Type")),
+            })
+            .collect::<Result<_>>()?
+    };
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::SeqCst))?;
+
+    let context = ros::context_from_env()?;
+    let mut node = context.new_node(ros2_client::NodeName::new("/", "inn3d_bag_record")?, ros2_client::NodeOptions::new())?;
+    let mut readers = wanted
+        .iter()
+        .map(|(t, ty)| TopicReader::new(&mut node, t, ty).map_err(anyhow::Error::msg))
+        .collect::<Result<Vec<_>>>()?;
+    smol::spawn(node.spinner()?.spin()).detach();
+    let mut writer = BagWriter::create(out)?;
+    tracing::info!(bag = %out.display(), topics = wanted.len(), domain = context.domain_id(), "recording");
+    let start = std::time::Instant::now();
+    let (mut received, mut unreadable) = (Vec::new(), 0u64);
+    while !stop.load(std::sync::atomic::Ordering::SeqCst) && duration.is_none_or(|d| start.elapsed().as_secs_f64() < d) {
+        for r in &mut readers {
+            unreadable += r.take(&mut received);
+        }
+        for (topic, type_name, data) in received.drain(..) {
+            let now = ros::now().as_nanos().max(0) as u64;
+            writer.write(&topic, type_name, now, &data)?;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let messages = writer.messages();
+    let dir = writer.finish()?;
+    println!("recorded {messages} messages to {} ({unreadable} unreadable samples skipped)", dir.display());
+    Ok(())
 }

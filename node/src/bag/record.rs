@@ -1,0 +1,87 @@
+//! Recording topics from DDS: a typed subscription per topic whose messages are stored as the
+//! CDR that ros2-client decoded them from (re-encoded: byte-identical, `msgs/tests/cdr_interop.rs`).
+
+use inn3d_msgs::RosMessage;
+use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
+use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
+use inn3d_msgs::rosgraph_msgs::Clock;
+use inn3d_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use inn3d_msgs::tf2_msgs::TFMessage;
+use inn3d_msgs::vision_msgs::{Detection2DArray, Detection3DArray};
+use inn3d_msgs::visualization_msgs::MarkerArray;
+use ros2_client::dds::{Node, Subscription};
+
+use crate::ros;
+
+/// The topics of the inn3d pipeline and their types (what `inn3d_bag record` takes by default).
+pub const PIPELINE_TOPICS: &[(&str, &str)] = &[
+    ("/image", Image::TYPE_NAME),
+    ("/detections", Detection2DArray::TYPE_NAME),
+    ("/camera_info", CameraInfo::TYPE_NAME),
+    ("/ground_truth/keypoints", ObjectKeypointsArray::TYPE_NAME),
+    ("/ground_truth/skeletons", Skeleton3DArray::TYPE_NAME),
+    ("/keypoints", ObjectKeypointsArray::TYPE_NAME),
+    ("/skeletons", Skeleton3DArray::TYPE_NAME),
+    ("/detections_3d", Detection3DArray::TYPE_NAME),
+    ("/markers", MarkerArray::TYPE_NAME),
+    ("/diagnostics", DiagnosticArray::TYPE_NAME),
+    ("/tf", TFMessage::TYPE_NAME),
+];
+
+/// One message as it arrived: topic, type, CDR bytes.
+pub type Received = (String, &'static str, Vec<u8>);
+
+/// Takes every waiting message of one topic; errors (undecodable samples) are counted.
+pub struct TopicReader {
+    pub topic: String,
+    take: Box<dyn FnMut(&mut Vec<Received>) -> u64>,
+}
+
+impl TopicReader {
+    /// Subscribes `topic` as `type_name` (best effort, so it matches every publisher).
+    pub fn new(node: &mut Node, topic: &str, type_name: &str) -> Result<TopicReader, String> {
+        fn typed<M: RosMessage + 'static>(node: &mut Node, topic: &str) -> Result<TopicReader, String> {
+            let sub: Subscription<M> =
+                ros::subscribe::<M>(node, topic, ros::input_qos(false, 100)).map_err(|e| e.to_string())?;
+            let name = topic.to_string();
+            let take = Box::new(move |out: &mut Vec<Received>| {
+                let mut errors = 0;
+                loop {
+                    match sub.take() {
+                        Ok(Some((m, _))) => match m.to_cdr() {
+                            Ok(bytes) => out.push((name.clone(), M::TYPE_NAME, bytes)),
+                            Err(_) => errors += 1,
+                        },
+                        Ok(None) => return errors,
+                        Err(_) => errors += 1,
+                    }
+                }
+            });
+            Ok(TopicReader { topic: topic.into(), take })
+        }
+        match type_name {
+            t if t == Image::TYPE_NAME => typed::<Image>(node, topic),
+            t if t == CompressedImage::TYPE_NAME => typed::<CompressedImage>(node, topic),
+            t if t == CameraInfo::TYPE_NAME => typed::<CameraInfo>(node, topic),
+            t if t == Detection2DArray::TYPE_NAME => typed::<Detection2DArray>(node, topic),
+            t if t == Detection3DArray::TYPE_NAME => typed::<Detection3DArray>(node, topic),
+            t if t == MarkerArray::TYPE_NAME => typed::<MarkerArray>(node, topic),
+            t if t == DiagnosticArray::TYPE_NAME => typed::<DiagnosticArray>(node, topic),
+            t if t == TFMessage::TYPE_NAME => typed::<TFMessage>(node, topic),
+            t if t == ObjectKeypointsArray::TYPE_NAME => typed::<ObjectKeypointsArray>(node, topic),
+            t if t == Skeleton3DArray::TYPE_NAME => typed::<Skeleton3DArray>(node, topic),
+            t if t == Clock::TYPE_NAME => typed::<Clock>(node, topic),
+            other => Err(format!("{topic}: type {other} is not one inn3d records")),
+        }
+    }
+
+    /// Appends what arrived to `out`; returns how many samples could not be read.
+    pub fn take(&mut self, out: &mut Vec<Received>) -> u64 {
+        (self.take)(out)
+    }
+}
+
+/// The type of `topic` in the pipeline's table.
+pub fn pipeline_type(topic: &str) -> Option<&'static str> {
+    PIPELINE_TOPICS.iter().find(|(t, _)| *t == topic).map(|(_, ty)| *ty)
+}
