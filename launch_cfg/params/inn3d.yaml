@@ -46,5 +46,7 @@
     diagnostics_period: 1.0
     # Render debug_image (overlay) while it has subscribers.
     debug_image: true
-    # Accepted for launch compatibility; bag playback with /clock comes with inn3d_bag.
+    # Take the node's clock (the stamps of /diagnostics) from /clock (rosgraph_msgs/Clock), as
+    # `inn3d_bag play --clock` or `ros2 bag play --clock` publish it. Outputs always carry their
+    # input's stamp.
     use_sim_time: false

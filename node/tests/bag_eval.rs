@@ -2,7 +2,8 @@
 //! `rosbags`): an MCAP bag (Jazzy typestore, PNG CompressedImage) and a sqlite3 bag (Humble
 //! typestore, raw Image) of the same rendered frames give identical reports, equal to what the
 //! live node answers over DDS for those frames; a bag with bad messages and truncated bags are
-//! evaluated as far as they go, with what was skipped in the report.
+//! evaluated as far as they go, with what was skipped in the report; `inn3d_bag play --clock`
+//! feeds a live node on `use_sim_time`.
 
 mod common;
 
@@ -167,6 +168,52 @@ fn bad_messages_and_truncated_bags_are_counted_not_fatal() {
         );
     }
     std::fs::remove_dir_all(&root).ok();
+}
+
+#[test]
+fn a_played_bag_is_answered_by_a_live_node_on_sim_time() {
+    let domain = 74;
+    let root = std::env::temp_dir().join(format!("inn3d-play-{}", std::process::id()));
+    let frames_dir = root.join("frames");
+    write_frames(&frames_dir);
+    let bag = root.join("bag");
+    write_bag(&frames_dir, &bag, &["--storage", "sqlite3"]);
+
+    let (_ctx, mut listener) = test_node(domain, "inn3d_test_play");
+    let answers_sub = reliable_sub::<ObjectKeypointsArray>(&mut listener, "/keypoints");
+    let diag_sub = reliable_sub::<inn3d_msgs::diagnostic_msgs::DiagnosticArray>(&mut listener, "/diagnostics");
+    spin(&mut listener);
+    let params = [
+        ("model_dir", bundled_model().display().to_string()),
+        ("use_sim_time", "true".into()),
+        ("input_reliability", "reliable".into()),
+        ("diagnostics_period", "0.2".into()),
+    ];
+    let _node = spawn_with("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), domain, &params);
+    let play = Command::new(env!("CARGO_BIN_EXE_inn3d_bag"))
+        .arg("play")
+        .arg(&bag)
+        .args(["--clock", "--rate", "2.0", "--start-delay", "3.0"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&play.stdout);
+    assert!(play.status.success(), "{text}{}", String::from_utf8_lossy(&play.stderr));
+    let (mut answers, mut diags) = (Vec::new(), Vec::new());
+    poll_until(Duration::from_secs(5), || {
+        drain(&answers_sub, &mut answers);
+        drain(&diag_sub, &mut diags);
+        answers.len() >= FRAMES
+    });
+    std::fs::remove_dir_all(&root).ok();
+    eprintln!("{text}");
+    let stamps: Vec<i64> = answers.iter().map(|a| a.header.stamp.as_nanos()).collect();
+    let expected: Vec<i64> = (0..FRAMES as i64).map(|i| (100 + i) * 1_000_000_000 + 5).collect();
+    assert_eq!(stamps, expected, "every played frame answered, in order, with its recorded stamp");
+    // On sim time the node's own clock is the bag's: write_bag.py logs from t = 1 s on.
+    let sim = diags.iter().map(|d| d.header.stamp.as_nanos()).filter(|&s| s > 0).collect::<Vec<_>>();
+    assert!(!sim.is_empty(), "diagnostics stamped with /clock time");
+    assert!(sim.iter().all(|&s| s < 10_000_000_000), "diagnostics stamps {sim:?} are not the bag's clock");
 }
 
 /// Publishes `frames` over DDS to a live inn3d_node and returns its keypoint answers.

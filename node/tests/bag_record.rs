@@ -34,7 +34,11 @@ fn a_recorded_bag_reads_independently_and_evaluates() {
     assert!(done, "inn3d_bag record did not stop after --duration");
     assert!(bag.join("metadata.yaml").exists());
 
-    let out = Command::new(repo().join(".venv/bin/python3")).arg(repo().join("node/tests/read_bag.py")).arg(&bag).output().unwrap();
+    let out = Command::new(repo().join(".venv/bin/python3"))
+        .arg(repo().join("node/tests/read_bag.py"))
+        .arg(&bag)
+        .output()
+        .unwrap();
     assert!(out.status.success(), "rosbags could not read the bag: {}", String::from_utf8_lossy(&out.stderr));
     let topics: Value = serde_json::from_slice(&out.stdout).unwrap();
     eprintln!("rosbags read: {topics}");
@@ -63,7 +67,11 @@ fn a_recorded_bag_reads_independently_and_evaluates() {
     let report: Value = serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
     let images = topics["/image"]["count"].as_u64().unwrap();
     assert_eq!(report["frames"].as_u64().unwrap(), images, "every recorded image evaluated: {}", report["skipped"]);
-    assert_eq!(report["metrics"]["objects_with_truth"].as_u64().unwrap(), images, "ground truth recorded with each frame");
+    assert_eq!(
+        report["metrics"]["objects_with_truth"].as_u64().unwrap(),
+        images,
+        "ground truth recorded with each frame"
+    );
     assert!(report["skipped"]["unused_topic:/keypoints"].as_u64().unwrap() >= 1, "the node's own answers are not read");
     let pck = report["metrics"]["pck_0_1"].as_f64().unwrap();
     assert!(pck >= 0.15, "PCK@0.1 {pck}");

@@ -3,8 +3,8 @@
 //! readers use the `mcap` crate and `rusqlite` (bundled SQLite); only the schema of rosbag2's
 //! sqlite3 plugin (tables `topics` and `messages`) is ours.
 
+pub mod dds;
 mod mcap_file;
-pub mod record;
 mod metadata;
 mod sqlite_file;
 mod writer;

@@ -40,15 +40,7 @@ impl BagWriter {
             .library(concat!("inn3d_bag ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
             .map_err(|e| err(e.to_string()))?;
-        Ok(BagWriter {
-            dir: dir.into(),
-            file_name,
-            mcap,
-            channels: BTreeMap::new(),
-            first: None,
-            last: 0,
-            messages: 0,
-        })
+        Ok(BagWriter { dir: dir.into(), file_name, mcap, channels: BTreeMap::new(), first: None, last: 0, messages: 0 })
     }
 
     /// Appends one CDR message (with its encapsulation header) received at `log_time` ns.
@@ -64,10 +56,16 @@ impl BagWriter {
             self.channels.insert(topic.into(), Channel { id, type_name: type_name.into(), count: 0 });
         }
         let channel = self.channels.get_mut(topic).expect("added above");
-        let header =
-            mcap::records::MessageHeader { channel_id: channel.id, sequence: channel.count as u32, log_time, publish_time: log_time };
+        let header = mcap::records::MessageHeader {
+            channel_id: channel.id,
+            sequence: channel.count as u32,
+            log_time,
+            publish_time: log_time,
+        };
         channel.count += 1;
-        self.mcap.write_to_known_channel(&header, data).map_err(|e| BagError::Open { path: self.dir.clone(), reason: e.to_string() })?;
+        self.mcap
+            .write_to_known_channel(&header, data)
+            .map_err(|e| BagError::Open { path: self.dir.clone(), reason: e.to_string() })?;
         self.first = Some(self.first.map_or(log_time, |f| f.min(log_time)));
         self.last = self.last.max(log_time);
         self.messages += 1;

@@ -4,13 +4,15 @@
 //! the node's pipeline and scores the answers against the bag's ground truth topics.
 //! `inn3d_bag record OUT [--topic /keypoints ...] [--duration S]`: records topics from DDS to an
 //! MCAP bag with ROS 2 schemas (opens in Foxglove and `ros2 bag info`); Ctrl-C ends it cleanly.
+//! `inn3d_bag play BAG [--rate 1.0] [--clock]`: publishes a bag's topics over DDS at the recorded
+//! pace, with `/clock` (rosgraph_msgs/Clock) for nodes on `use_sim_time`.
 
 use std::path::PathBuf;
 
 use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
 use inn3d_launch::{ParamValue, RosArgs};
-use inn3d_node::bag::record::{PIPELINE_TOPICS, TopicReader, pipeline_type};
+use inn3d_node::bag::dds::{PIPELINE_TOPICS, TopicReader, TopicWriter, pipeline_type};
 use inn3d_node::bag::{Bag, BagWriter};
 use inn3d_node::bag_eval::{EvalTopics, evaluate};
 use inn3d_node::config::NodeConfig;
@@ -51,6 +53,20 @@ enum Command {
         #[arg(long, default_value = "/ground_truth")]
         ground_truth_prefix: String,
     },
+    /// Publish a bag's topics over DDS (ROS_DOMAIN_ID) at the recorded pace.
+    Play {
+        /// A bag directory (metadata.yaml) or a .mcap / .db3 file.
+        bag: PathBuf,
+        /// Playback speed: 2.0 plays twice as fast.
+        #[arg(long, default_value_t = 1.0)]
+        rate: f64,
+        /// Publish /clock (rosgraph_msgs/Clock) with each message's recorded time.
+        #[arg(long)]
+        clock: bool,
+        /// Seconds to wait after creating the publishers, for subscribers to match.
+        #[arg(long, default_value_t = 2.0)]
+        start_delay: f64,
+    },
     /// Record topics from DDS (ROS_DOMAIN_ID) to an MCAP bag directory.
     Record {
         /// The bag directory to create.
@@ -74,6 +90,7 @@ fn main() -> Result<()> {
         .init();
     match Cli::parse().command {
         Command::Record { out, topics, duration } => record(&out, &topics, duration),
+        Command::Play { bag, rate, clock, start_delay } => play(&bag, rate, clock, start_delay),
         Command::Eval {
             bag,
             model_dir,
@@ -170,7 +187,8 @@ fn record(out: &std::path::Path, topics: &[String], duration: Option<f64>) -> Re
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::SeqCst))?;
 
     let context = ros::context_from_env()?;
-    let mut node = context.new_node(ros2_client::NodeName::new("/", "inn3d_bag_record")?, ros2_client::NodeOptions::new())?;
+    let mut node =
+        context.new_node(ros2_client::NodeName::new("/", "inn3d_bag_record")?, ros2_client::NodeOptions::new())?;
     let mut readers = wanted
         .iter()
         .map(|(t, ty)| TopicReader::new(&mut node, t, ty).map_err(anyhow::Error::msg))
@@ -180,7 +198,8 @@ fn record(out: &std::path::Path, topics: &[String], duration: Option<f64>) -> Re
     tracing::info!(bag = %out.display(), topics = wanted.len(), domain = context.domain_id(), "recording");
     let start = std::time::Instant::now();
     let (mut received, mut unreadable) = (Vec::new(), 0u64);
-    while !stop.load(std::sync::atomic::Ordering::SeqCst) && duration.is_none_or(|d| start.elapsed().as_secs_f64() < d) {
+    while !stop.load(std::sync::atomic::Ordering::SeqCst) && duration.is_none_or(|d| start.elapsed().as_secs_f64() < d)
+    {
         for r in &mut readers {
             unreadable += r.take(&mut received);
         }
@@ -193,5 +212,74 @@ fn record(out: &std::path::Path, topics: &[String], duration: Option<f64>) -> Re
     let messages = writer.messages();
     let dir = writer.finish()?;
     println!("recorded {messages} messages to {} ({unreadable} unreadable samples skipped)", dir.display());
+    Ok(())
+}
+
+fn play(path: &std::path::Path, rate: f64, clock: bool, start_delay: f64) -> Result<()> {
+    anyhow::ensure!(rate.is_finite() && rate > 0.0, "--rate must be positive");
+    let bag = Bag::open(path)?;
+    // The topics and their types: from metadata.yaml, else from a first pass over the file.
+    let mut topics: std::collections::BTreeMap<String, String> = match &bag.metadata {
+        Some(m) => m.topics.iter().map(|t| (t.name.clone(), t.type_name.clone())).collect(),
+        None => Default::default(),
+    };
+    if topics.is_empty() {
+        bag.read(|m| {
+            topics.entry(m.topic.to_string()).or_insert_with(|| m.type_name.to_string());
+        })?;
+    }
+    let context = ros::context_from_env()?;
+    let mut node =
+        context.new_node(ros2_client::NodeName::new("/", "inn3d_bag_play")?, ros2_client::NodeOptions::new())?;
+    let mut writers = std::collections::BTreeMap::new();
+    for (topic, type_name) in &topics {
+        match TopicWriter::new(&mut node, topic, type_name) {
+            Ok(w) => {
+                writers.insert(topic.clone(), w);
+            }
+            Err(e) => tracing::warn!(error = %e, "topic not played"),
+        }
+    }
+    let clock_writer = if clock {
+        Some(TopicWriter::new(&mut node, "/clock", "rosgraph_msgs/msg/Clock").map_err(anyhow::Error::msg)?)
+    } else {
+        None
+    };
+    smol::spawn(node.spinner()?.spin()).detach();
+    std::thread::sleep(std::time::Duration::from_secs_f64(start_delay.max(0.0)));
+
+    let start = std::time::Instant::now();
+    let mut first: Option<u64> = None;
+    let (mut published, mut failed) = (0u64, std::collections::BTreeMap::<String, u64>::new());
+    let summary = bag.read(|m| {
+        let Some(writer) = writers.get(m.topic) else { return };
+        let first = *first.get_or_insert(m.log_time);
+        let due = std::time::Duration::from_secs_f64(m.log_time.saturating_sub(first) as f64 * 1e-9 / rate);
+        if let Some(wait) = due.checked_sub(start.elapsed()) {
+            std::thread::sleep(wait);
+        }
+        if let Some(clock) = &clock_writer {
+            let time = inn3d_msgs::builtin_interfaces::Time::from_nanos(m.log_time as i64);
+            let data = inn3d_msgs::RosMessage::to_cdr(&inn3d_msgs::rosgraph_msgs::Clock { clock: time })
+                .expect("Clock encodes");
+            let _ = clock.publish(&data);
+        }
+        match writer.publish(m.data) {
+            Ok(()) => published += 1,
+            Err(e) => {
+                tracing::debug!(topic = m.topic, error = %e, "not published");
+                *failed.entry(m.topic.to_string()).or_default() += 1;
+            }
+        }
+    })?;
+    // Let reliable samples drain before the participant goes away.
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    println!("played {published} of {} messages from {}", summary.messages, path.display());
+    for (topic, n) in failed {
+        println!("  {topic}: {n} not published (undecodable or send window full)");
+    }
+    if let Some(stopped) = summary.stopped {
+        println!("stopped early: {stopped}");
+    }
     Ok(())
 }

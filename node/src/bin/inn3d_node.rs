@@ -9,6 +9,7 @@ use inn3d_launch::{ParamValue, RosArgs};
 use inn3d_msgs::RosMessage;
 use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
 use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
+use inn3d_msgs::rosgraph_msgs::Clock;
 use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
 use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::tf2_msgs::TFMessage;
@@ -84,7 +85,15 @@ fn main() -> Result<()> {
     let input_qos = ros::input_qos(config.input_reliability == InputReliability::Reliable, config.input_depth);
     let image_sub = ros::subscribe::<Image>(&mut node, args.remap("image"), input_qos.clone())?;
     let detections_sub = ros::subscribe::<Detection2DArray>(&mut node, args.remap("detections"), input_qos.clone())?;
-    let info_sub = ros::subscribe::<CameraInfo>(&mut node, args.remap("camera_info"), input_qos)?;
+    let info_sub = ros::subscribe::<CameraInfo>(&mut node, args.remap("camera_info"), input_qos.clone())?;
+    // use_sim_time: the node's clock is /clock (rosgraph_msgs/Clock, as `ros2 bag play --clock` and
+    // `inn3d_bag play --clock` publish it). ros2-client's own sim time listens for another type.
+    let clock_sub = if config.use_sim_time {
+        Some(ros::subscribe::<Clock>(&mut node, "/clock", ros::input_qos(false, 1))?)
+    } else {
+        None
+    };
+    let mut sim_now: Option<inn3d_msgs::builtin_interfaces::Time> = None;
     let out_qos = ros::output_qos(10);
     let mut outputs = Outputs {
         keypoints: ros::publisher(&mut node, args.remap("keypoints"), out_qos.clone())?,
@@ -166,9 +175,13 @@ fn main() -> Result<()> {
                 SyncEvent::UnmatchedDetections(_) => stats.count("detections_without_image", 1),
             }
         }
+        if let Some(sub) = &clock_sub {
+            busy |= take_all(sub, &mut stats, "clock_decode", |c, _| sim_now = Some(c.clock));
+        }
         if last_diagnostics.elapsed() >= period {
             last_diagnostics = Instant::now();
-            let header = Header { stamp: ros::now(), frame_id: String::new() };
+            let stamp = if config.use_sim_time { sim_now.unwrap_or_default() } else { ros::now() };
+            let header = Header { stamp, frame_id: String::new() };
             publish("diagnostics", &outputs.diagnostics, stats.to_msg(header, &fqn));
         }
         if !busy {

@@ -1,5 +1,7 @@
-//! Recording topics from DDS: a typed subscription per topic whose messages are stored as the
-//! CDR that ros2-client decoded them from (re-encoded: byte-identical, `msgs/tests/cdr_interop.rs`).
+//! Bags to and from DDS. Recording: a typed subscription per topic whose messages are stored as
+//! the CDR that ros2-client decoded them from (re-encoded: byte-identical,
+//! `msgs/tests/cdr_interop.rs`). Playback: a typed publisher per topic that decodes the stored
+//! CDR and publishes it. ros2-client publishes and takes typed messages only, hence the decode.
 
 use inn3d_msgs::RosMessage;
 use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
@@ -9,7 +11,7 @@ use inn3d_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use inn3d_msgs::tf2_msgs::TFMessage;
 use inn3d_msgs::vision_msgs::{Detection2DArray, Detection3DArray};
 use inn3d_msgs::visualization_msgs::MarkerArray;
-use ros2_client::dds::{Node, Subscription};
+use ros2_client::dds::{Node, Publisher, Subscription};
 
 use crate::ros;
 
@@ -27,6 +29,26 @@ pub const PIPELINE_TOPICS: &[(&str, &str)] = &[
     ("/diagnostics", DiagnosticArray::TYPE_NAME),
     ("/tf", TFMessage::TYPE_NAME),
 ];
+
+/// Calls `$f::<M>($args)` for the message type `M` named `$type_name`.
+macro_rules! dispatch {
+    ($type_name:expr, $f:ident, $node:expr, $topic:expr) => {
+        match $type_name {
+            t if t == Image::TYPE_NAME => $f::<Image>($node, $topic),
+            t if t == CompressedImage::TYPE_NAME => $f::<CompressedImage>($node, $topic),
+            t if t == CameraInfo::TYPE_NAME => $f::<CameraInfo>($node, $topic),
+            t if t == Detection2DArray::TYPE_NAME => $f::<Detection2DArray>($node, $topic),
+            t if t == Detection3DArray::TYPE_NAME => $f::<Detection3DArray>($node, $topic),
+            t if t == MarkerArray::TYPE_NAME => $f::<MarkerArray>($node, $topic),
+            t if t == DiagnosticArray::TYPE_NAME => $f::<DiagnosticArray>($node, $topic),
+            t if t == TFMessage::TYPE_NAME => $f::<TFMessage>($node, $topic),
+            t if t == ObjectKeypointsArray::TYPE_NAME => $f::<ObjectKeypointsArray>($node, $topic),
+            t if t == Skeleton3DArray::TYPE_NAME => $f::<Skeleton3DArray>($node, $topic),
+            t if t == Clock::TYPE_NAME => $f::<Clock>($node, $topic),
+            other => Err(format!("{}: type {other} is not one inn3d records or plays", $topic)),
+        }
+    };
+}
 
 /// One message as it arrived: topic, type, CDR bytes.
 pub type Received = (String, &'static str, Vec<u8>);
@@ -59,25 +81,39 @@ impl TopicReader {
             });
             Ok(TopicReader { topic: topic.into(), take })
         }
-        match type_name {
-            t if t == Image::TYPE_NAME => typed::<Image>(node, topic),
-            t if t == CompressedImage::TYPE_NAME => typed::<CompressedImage>(node, topic),
-            t if t == CameraInfo::TYPE_NAME => typed::<CameraInfo>(node, topic),
-            t if t == Detection2DArray::TYPE_NAME => typed::<Detection2DArray>(node, topic),
-            t if t == Detection3DArray::TYPE_NAME => typed::<Detection3DArray>(node, topic),
-            t if t == MarkerArray::TYPE_NAME => typed::<MarkerArray>(node, topic),
-            t if t == DiagnosticArray::TYPE_NAME => typed::<DiagnosticArray>(node, topic),
-            t if t == TFMessage::TYPE_NAME => typed::<TFMessage>(node, topic),
-            t if t == ObjectKeypointsArray::TYPE_NAME => typed::<ObjectKeypointsArray>(node, topic),
-            t if t == Skeleton3DArray::TYPE_NAME => typed::<Skeleton3DArray>(node, topic),
-            t if t == Clock::TYPE_NAME => typed::<Clock>(node, topic),
-            other => Err(format!("{topic}: type {other} is not one inn3d records")),
-        }
+        dispatch!(type_name, typed, node, topic)
     }
 
     /// Appends what arrived to `out`; returns how many samples could not be read.
     pub fn take(&mut self, out: &mut Vec<Received>) -> u64 {
         (self.take)(out)
+    }
+}
+
+/// Publishes stored CDR messages of one topic.
+pub struct TopicWriter {
+    pub topic: String,
+    publish: Box<dyn Fn(&[u8]) -> Result<(), String>>,
+}
+
+impl TopicWriter {
+    /// A publisher of `topic` as `type_name`: reliable, keep last 10 (matches every subscriber).
+    pub fn new(node: &mut Node, topic: &str, type_name: &str) -> Result<TopicWriter, String> {
+        fn typed<M: RosMessage + 'static>(node: &mut Node, topic: &str) -> Result<TopicWriter, String> {
+            let publisher: Publisher<M> =
+                ros::publisher::<M>(node, topic, ros::output_qos(10)).map_err(|e| e.to_string())?;
+            let publish = Box::new(move |data: &[u8]| {
+                let m = M::from_cdr(data).map_err(|e| e.to_string())?;
+                publisher.publish(m).map(|_| ()).map_err(|_| "publish failed: the send window is full".to_string())
+            });
+            Ok(TopicWriter { topic: topic.into(), publish })
+        }
+        dispatch!(type_name, typed, node, topic)
+    }
+
+    /// Decodes and publishes one stored message.
+    pub fn publish(&self, data: &[u8]) -> Result<(), String> {
+        (self.publish)(data)
     }
 }
 
