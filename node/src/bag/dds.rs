@@ -52,11 +52,15 @@ macro_rules! dispatch {
 
 /// One message as it arrived: topic, type, CDR bytes.
 pub type Received = (String, &'static str, Vec<u8>);
+/// Appends a topic's waiting messages; returns how many could not be read.
+type TakeFn = dyn FnMut(&mut Vec<Received>) -> u64;
+/// Decodes and publishes one stored message.
+type PublishFn = dyn Fn(&[u8]) -> Result<(), String>;
 
 /// Takes every waiting message of one topic; errors (undecodable samples) are counted.
 pub struct TopicReader {
     pub topic: String,
-    take: Box<dyn FnMut(&mut Vec<Received>) -> u64>,
+    take: Box<TakeFn>,
 }
 
 impl TopicReader {
@@ -93,7 +97,7 @@ impl TopicReader {
 /// Publishes stored CDR messages of one topic.
 pub struct TopicWriter {
     pub topic: String,
-    publish: Box<dyn Fn(&[u8]) -> Result<(), String>>,
+    publish: Box<PublishFn>,
 }
 
 impl TopicWriter {
