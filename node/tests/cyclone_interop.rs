@@ -127,7 +127,7 @@ fn cyclone_dds_peer_and_node_understand_each_other() {
         inn3d_node::ROS_DISTRO,
         cyclone_skeletons.len()
     );
-    // The bound of mock_camera_to_node (the shipped chair model measures 0.105 there).
+    // The bound of mock_camera_to_node (the shipped chair model measures 0.098 there).
     assert!(rmse <= 0.15, "mean similarity-aligned 3D RMSE {rmse:.4} against the ground truth");
 }
 

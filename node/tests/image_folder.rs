@@ -120,7 +120,7 @@ fn a_folder_with_boxes_and_a_folder_of_centred_objects_are_lifted() {
     assert!(answers.len() + 1 >= FILES, "{} of {FILES} frames with boxes answered", answers.len());
     assert!(answers_whole.len() + 1 >= FILES, "{} of {FILES} whole images answered", answers_whole.len());
     // The same six objects both ways, and the box crop of a scene equals the whole crop-sized
-    // image: the two paths must agree. The shipped chair model measures 0.250 on both (0.43 on
+    // image: the two paths must agree. The shipped chair model measures 0.333 on both (0.48 on
     // the larger sample of mock_camera_to_node); an untrained estimator gives about 0.04.
     assert!((boxes - whole).abs() <= 0.05, "PCK@0.1 with boxes {boxes:.3}, whole images {whole:.3}");
     assert!(boxes >= 0.15, "PCK@0.1 {boxes:.3} against the ground truth");
