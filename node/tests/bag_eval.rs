@@ -61,11 +61,14 @@ fn write_bag(frames: &Path, out: &Path, args: &[&str]) {
 }
 
 /// Runs `inn3d_bag eval` and returns (success, stdout + stderr, the JSON report when written).
+/// The model comes as `--model-dir <models> --category chair` (the directory of all models).
 fn eval(bag: &Path, report: &Path) -> (bool, String, Option<Value>) {
+    let model = bundled_model();
+    let (models, category) = (model.parent().unwrap(), model.file_name().unwrap().to_str().unwrap());
     let out = Command::new(env!("CARGO_BIN_EXE_inn3d_bag"))
         .arg("eval")
         .arg(bag)
-        .args(["--model-dir", &bundled_model().display().to_string(), "--json"])
+        .args(["--model-dir", &models.display().to_string(), "--category", category, "--json"])
         .arg(report)
         .output()
         .unwrap();

@@ -32,9 +32,13 @@ enum Command {
     Eval {
         /// A bag directory (metadata.yaml) or a .mcap / .db3 file.
         bag: PathBuf,
-        /// Exported model directory (default: the bundled chair model).
+        /// Exported model directory, or a directory of them (`models`) to take `--category` from
+        /// (default: the bundled chair model).
         #[arg(long)]
         model_dir: Option<PathBuf>,
+        /// With `--model-dir` holding one model per category: which one.
+        #[arg(long, default_value = "chair")]
+        category: String,
         /// Write the report (metrics, skipped messages by reason, every frame's answers) here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -94,6 +98,7 @@ fn main() -> Result<()> {
         Command::Eval {
             bag,
             model_dir,
+            category,
             json,
             params_file,
             no_detections,
@@ -109,6 +114,8 @@ fn main() -> Result<()> {
             let args = RosArgs::parse(ros_args)?;
             let mut params = args.resolve_parameters("/inn3d_node", NodeConfig::defaults())?;
             if let Some(dir) = &model_dir {
+                // `models/` (one directory per category) or one model directory.
+                let dir = if dir.join("model.json").exists() { dir.clone() } else { dir.join(&category) };
                 params.insert("model_dir".into(), ParamValue::String(dir.display().to_string()));
             }
             let config = NodeConfig::from_params(&params)?;
