@@ -1,1 +1,3 @@
-//! Placeholder crate: see ARCHITECTURE.md for what this crate will hold and which issue fills it.
+//! Cross-package tests. The multi-process ROS 2 tests (mock camera → node → subscriber, bad input,
+//! Cyclone DDS interop, bags) live in `node/tests/`, where cargo gives them the paths of the
+//! node's binaries; see ARCHITECTURE.md.
