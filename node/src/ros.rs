@@ -32,6 +32,14 @@ pub fn context_from_env() -> Result<Context, RosError> {
         .map_err(|e| RosError::Dds { what: format!("DDS participant on domain {domain}"), reason: e.to_string() })
 }
 
+/// The NodeName of a fully qualified node name (`/ns/name`, as `RosArgs::fully_qualified_name`
+/// gives it).
+pub fn node_name(fully_qualified: &str) -> Result<ros2_client::NodeName, RosError> {
+    let (ns, name) = fully_qualified.rsplit_once('/').unwrap_or(("", fully_qualified));
+    ros2_client::NodeName::new(if ns.is_empty() { "/" } else { ns }, name)
+        .map_err(|e| RosError::Name { name: fully_qualified.into(), reason: format!("{e:?}") })
+}
+
 /// Sensor-data style input QoS: best effort (or reliable), keep last `depth`.
 pub fn input_qos(reliable: bool, depth: usize) -> QosProfile {
     let base = if reliable { QosProfile::publisher_default() } else { QosProfile::subscription_default() };

@@ -13,7 +13,7 @@ use inn3d_model::metrics;
 use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
 use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
 use inn3d_msgs::visualization_msgs::{Marker, MarkerArray};
-use nalgebra::{Matrix2xX, Matrix3xX, Quaternion, UnitQuaternion};
+use nalgebra::{Matrix3xX, Quaternion, UnitQuaternion};
 
 const FRAMES: usize = 30;
 
@@ -87,11 +87,7 @@ fn node_lifts_mock_camera_objects_close_to_ground_truth() {
             assert_eq!(o.detection_id, g.detection_id);
             assert_eq!(o.header, answer.header);
             assert_eq!(o.names, g.names);
-            let pred = Matrix2xX::from_fn(o.points.len(), |r, c| if r == 0 { o.points[c].x } else { o.points[c].y });
-            let truth = Matrix2xX::from_fn(g.points.len(), |r, c| if r == 0 { g.points[c].x } else { g.points[c].y });
-            let extent = |m: &Matrix2xX<f64>, r: usize| m.row(r).max() - m.row(r).min();
-            let all = vec![true; g.points.len()];
-            pck.push(metrics::pck(&pred, &truth, &all, [extent(&truth, 0), extent(&truth, 1)], 0.1));
+            pck.push(inn3d_node::bag_eval::pck(o, g));
         }
     }
     let mut rmse = Vec::new();

@@ -10,14 +10,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result};
 use inn3d_launch::{ParamValue, RosArgs};
-use inn3d_model::metrics;
 use inn3d_msgs::RosMessage;
 use inn3d_msgs::inn3d_msgs::{ObjectKeypoints, ObjectKeypointsArray, Skeleton3DArray};
 use inn3d_msgs::sensor_msgs::Image;
+use inn3d_node::bag_eval::pck;
 use inn3d_node::ros;
-use nalgebra::Matrix2xX;
+use ros2_client::NodeOptions;
 use ros2_client::dds::Subscription;
-use ros2_client::{NodeName, NodeOptions};
 
 fn defaults() -> BTreeMap<String, ParamValue> {
     use ParamValue::*;
@@ -52,8 +51,7 @@ fn main() -> Result<()> {
     }
 
     let context = ros::context_from_env()?;
-    let (ns, name) = fqn.rsplit_once('/').unwrap_or(("", "inn3d_echo"));
-    let mut node = context.new_node(NodeName::new(if ns.is_empty() { "/" } else { ns }, name)?, NodeOptions::new())?;
+    let mut node = context.new_node(ros::node_name(&fqn)?, NodeOptions::new())?;
     let qos = ros::output_qos(50);
     let keypoints_sub = ros::subscribe::<ObjectKeypointsArray>(&mut node, args.remap("keypoints"), qos.clone())?;
     let skeletons_sub = ros::subscribe::<Skeleton3DArray>(&mut node, args.remap("skeletons"), qos.clone())?;
@@ -142,7 +140,7 @@ fn print_frame(index: usize, answer: &Answer) -> Vec<(f64, usize)> {
     for (k, s) in keypoints.objects.iter().zip(&skeletons.skeletons) {
         let visible = k.visible.iter().filter(|&&v| v).count();
         let mean_score = k.scores.iter().map(|&s| s as f64).sum::<f64>() / k.scores.len().max(1) as f64;
-        let pck = truth.get(k.detection_id.as_str()).map(|t| pck_of(k, t));
+        let pck = truth.get(k.detection_id.as_str()).map(|t| pck(k, t));
         pcks.extend(pck.map(|p| (p, 1)));
         let p = &s.pose.pose.position;
         let q = &s.pose.pose.orientation;
@@ -164,11 +162,4 @@ fn print_frame(index: usize, answer: &Answer) -> Vec<(f64, usize)> {
         );
     }
     pcks
-}
-
-fn pck_of(answer: &ObjectKeypoints, truth: &ObjectKeypoints) -> f64 {
-    let m = |o: &ObjectKeypoints| Matrix2xX::from_fn(o.points.len(), |r, c| [o.points[c].x, o.points[c].y][r]);
-    let gt = m(truth);
-    let extent = |r: usize| gt.row(r).max() - gt.row(r).min();
-    metrics::pck(&m(answer), &gt, &vec![true; gt.ncols()], [extent(0), extent(1)], 0.1)
 }

@@ -24,7 +24,7 @@ use inn3d_node::sync::{ApproximateSync, SyncEvent};
 use inn3d_node::track::Tracker;
 use inn3d_node::{outputs, overlay, resolve_model_dir, ros};
 use ros2_client::dds::{Node, Publisher, Subscription};
-use ros2_client::{NodeName, NodeOptions, ParameterValue};
+use ros2_client::{NodeOptions, ParameterValue};
 
 const NODE_NAME: &str = "inn3d_node";
 
@@ -48,7 +48,7 @@ fn main() -> Result<()> {
         )
         .init();
     let fqn = args.fully_qualified_name(NODE_NAME);
-    let params = args.resolve_parameters(&fqn, NodeConfig::defaults())?;
+    let mut params = args.resolve_parameters(&fqn, NodeConfig::defaults())?;
     let config = NodeConfig::from_params(&params)?;
     let model_dir = resolve_model_dir(config.model_dir.as_deref());
     let mut pipeline = Pipeline::new(&model_dir, config.clone())
@@ -56,7 +56,6 @@ fn main() -> Result<()> {
     tracing::info!(model = %model_dir.display(), category = pipeline.category(), backend = pipeline.predictor.backend(), "model loaded");
 
     let context = ros::context_from_env()?;
-    let (ns, name) = fqn.rsplit_once('/').unwrap_or(("", NODE_NAME));
     // `ros2 param set`: ros2-client's services call the validator, then the set action, which
     // hands the change to the main loop.
     let (param_tx, param_rx) = std::sync::mpsc::channel::<(String, ParamValue)>();
@@ -74,11 +73,10 @@ fn main() -> Result<()> {
             }
             Ok(())
         }));
-    let mut params = params;
     for (k, v) in &params {
         options = options.declare_parameter(k, ros_value(v));
     }
-    let node_name = NodeName::new(if ns.is_empty() { "/" } else { ns }, name)?;
+    let node_name = ros::node_name(&fqn)?;
     let mut node = context.new_node(node_name, options)?;
     tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
 

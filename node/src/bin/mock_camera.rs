@@ -23,7 +23,7 @@ use inn3d_msgs::vision_msgs::Detection2DArray;
 use inn3d_node::image_folder::ImageFolder;
 use inn3d_node::scene::{SceneMaker, camera_info};
 use inn3d_node::{resolve_model_dir, ros};
-use ros2_client::{NodeName, NodeOptions};
+use ros2_client::NodeOptions;
 
 /// What one published frame carries.
 struct Frame {
@@ -110,8 +110,7 @@ fn main() -> Result<()> {
     let focal = num("focal_length")?;
 
     let context = ros::context_from_env()?;
-    let (ns, name) = fqn.rsplit_once('/').unwrap_or(("", "mock_camera"));
-    let mut node = context.new_node(NodeName::new(if ns.is_empty() { "/" } else { ns }, name)?, NodeOptions::new())?;
+    let mut node = context.new_node(ros::node_name(&fqn)?, NodeOptions::new())?;
     let sensor = ros::sensor_qos(5);
     let image_pub = ros::publisher::<Image>(&mut node, args.remap("image"), sensor.clone())?;
     let det_pub = ros::publisher::<Detection2DArray>(&mut node, args.remap("detections"), sensor.clone())?;
