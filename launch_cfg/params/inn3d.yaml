@@ -50,3 +50,11 @@
     # `inn3d_bag play --clock` or `ros2 bag play --clock` publish it. Outputs always carry their
     # input's stamp.
     use_sim_time: false
+    # Where frames come from: dds (the image topic) or iceoryx2 (shared memory on this host,
+    # read in place; detections and camera_info still come over DDS, paired by stamp).
+    image_transport: dds
+    # The iceoryx2 service of the frames; "" is inn3d/<image topic> (inn3d/image by default).
+    iceoryx2_image_service: ""
+    # Republish each processed frame with its results (object records, then the pixels) on this
+    # iceoryx2 service for consumers on this host; "" publishes none. Layout: README, "Zero-copy".
+    iceoryx2_results_service: ""

@@ -81,14 +81,17 @@ impl CropWindow {
         )
     }
 
-    /// Samples the window from a row-major RGB8 image into planar `[3, out_h, out_w]` floats in
-    /// [0, 1] (appended to `out`): bilinear, averaging `n × n` samples per output pixel when
-    /// shrinking by `n` or more, zeros outside the image.
+    /// Samples the window from a packed row-major RGB8 image (see [`CropWindow::sample`]).
     pub fn sample_rgb8(&self, rgb: &[u8], image: [usize; 2], out_size: [usize; 2], out: &mut Vec<f32>) -> Result<()> {
-        let [iw, ih] = image;
-        if rgb.len() < iw * ih * 3 {
-            return Err(ModelError::InvalidInput(format!("{} bytes for a {iw}x{ih} RGB image", rgb.len())));
-        }
+        self.sample(&Interleaved8::packed_rgb(rgb, image[0], image[1])?, out_size, out)
+    }
+
+    /// Samples the window from an 8-bit image as it lies in memory (rows of `step` bytes, any
+    /// channel order: a received message or a shared-memory frame, read in place) into planar
+    /// `[3, out_h, out_w]` floats in [0, 1] (appended to `out`): bilinear, averaging `n × n`
+    /// samples per output pixel when shrinking by `n` or more, zeros outside the image.
+    pub fn sample(&self, image: &Interleaved8<'_>, out_size: [usize; 2], out: &mut Vec<f32>) -> Result<()> {
+        let (iw, ih) = (image.width, image.height);
         let [ow, oh] = out_size;
         let step = self.region.width / ow as f64;
         let n = step.floor().clamp(1.0, 4.0) as usize;
@@ -96,11 +99,12 @@ impl CropWindow {
         let start = out.len();
         out.resize(start + 3 * ow * oh, 0.0);
         let planes = &mut out[start..];
+        let (data, row_step, bpp, rgb) = (image.data, image.step, image.bytes_per_pixel, image.rgb_offsets);
         let texel = |x: i64, y: i64, c: usize| -> f32 {
             if x < 0 || y < 0 || x >= iw as i64 || y >= ih as i64 {
                 0.0
             } else {
-                rgb[3 * (y as usize * iw + x as usize) + c] as f32
+                data[y as usize * row_step + x as usize * bpp + rgb[c]] as f32
             }
         };
         let norm = 1.0 / (255.0 * (n * n) as f32);
@@ -128,5 +132,63 @@ impl CropWindow {
             }
         }
         Ok(())
+    }
+}
+
+/// An 8-bit interleaved image where it lies in memory: `height` rows of `step` bytes, each
+/// pixel `bytes_per_pixel` bytes with red, green and blue at `rgb_offsets` (all three equal for
+/// grey). Borrowed, so a crop reads a frame without copying it first.
+#[derive(Debug, Clone, Copy)]
+pub struct Interleaved8<'a> {
+    pub data: &'a [u8],
+    pub width: usize,
+    pub height: usize,
+    pub step: usize,
+    pub bytes_per_pixel: usize,
+    pub rgb_offsets: [usize; 3],
+}
+
+impl<'a> Interleaved8<'a> {
+    /// Checks that `data` holds the rows the geometry says (the last row may end after its
+    /// pixels, without the padding).
+    pub fn new(
+        data: &'a [u8],
+        [width, height]: [usize; 2],
+        step: usize,
+        bytes_per_pixel: usize,
+        rgb_offsets: [usize; 3],
+    ) -> Result<Interleaved8<'a>> {
+        let bad = |m: String| Err(ModelError::InvalidInput(m));
+        if width == 0 || height == 0 {
+            return bad(format!("empty {width}x{height} image"));
+        }
+        if bytes_per_pixel == 0 || rgb_offsets.iter().any(|&o| o >= bytes_per_pixel) {
+            return bad(format!("channel offsets {rgb_offsets:?} outside a {bytes_per_pixel}-byte pixel"));
+        }
+        if step < width * bytes_per_pixel {
+            return bad(format!("step {step} is less than width {width} x {bytes_per_pixel} bytes"));
+        }
+        let needed = step * (height - 1) + width * bytes_per_pixel;
+        if data.len() < needed {
+            return bad(format!("{} bytes for a {width}x{height} image with step {step}", data.len()));
+        }
+        Ok(Interleaved8 { data, width, height, step, bytes_per_pixel, rgb_offsets })
+    }
+
+    /// Packed RGB8 without row padding.
+    pub fn packed_rgb(rgb: &'a [u8], width: usize, height: usize) -> Result<Interleaved8<'a>> {
+        Interleaved8::new(rgb, [width, height], 3 * width, 3, [0, 1, 2])
+    }
+
+    /// The pixels as packed RGB8 (a copy: for drawing overlays and saving).
+    pub fn to_packed_rgb(&self) -> Vec<u8> {
+        let mut rgb = Vec::with_capacity(self.width * self.height * 3);
+        for y in 0..self.height {
+            let row = &self.data[y * self.step..y * self.step + self.width * self.bytes_per_pixel];
+            for px in row.chunks_exact(self.bytes_per_pixel) {
+                rgb.extend(self.rgb_offsets.iter().map(|&o| px[o]));
+            }
+        }
+        rgb
     }
 }

@@ -230,7 +230,7 @@ impl State {
 
     fn frame(&mut self, pipeline: &mut Pipeline, image: &Image, detections: Option<&Detection2DArray>) {
         let result = match pipeline.process_message(image, detections, self.intrinsics) {
-            Ok((_, result)) => result,
+            Ok(result) => result,
             Err(e) => return self.skip(e.kind(), 1),
         };
         for (reason, n) in &result.skipped {

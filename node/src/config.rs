@@ -37,6 +37,15 @@ pub const RUNTIME_PARAMETERS: &[&str] = &[
     "diagnostics_period",
 ];
 
+/// Where the node takes its frames from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImageTransport {
+    /// The `image` topic (sensor_msgs/Image over DDS).
+    Dds,
+    /// An iceoryx2 service on the same host (zero-copy; `shm`).
+    Iceoryx2,
+}
+
 /// Delivery of the input subscriptions (outputs are always reliable).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum InputReliability {
@@ -81,6 +90,11 @@ pub struct NodeConfig {
     pub diagnostics_period: f64,
     pub debug_image: bool,
     pub use_sim_time: bool,
+    pub image_transport: ImageTransport,
+    /// The iceoryx2 service frames come from ("": `inn3d/<image topic>`).
+    pub iceoryx2_image_service: String,
+    /// The iceoryx2 service processed frames with their results go to ("": none).
+    pub iceoryx2_results_service: String,
 }
 
 impl NodeConfig {
@@ -111,6 +125,9 @@ impl NodeConfig {
             ("diagnostics_period", Double(1.0)),
             ("debug_image", Bool(true)),
             ("use_sim_time", Bool(false)),
+            ("image_transport", String("dds".into())),
+            ("iceoryx2_image_service", String("".into())),
+            ("iceoryx2_results_service", String("".into())),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
@@ -126,6 +143,16 @@ impl NodeConfig {
                 return Err(ConfigError::Value {
                     name: "input_reliability".into(),
                     reason: format!("{other:?}: expected best_effort or reliable"),
+                });
+            }
+        };
+        let image_transport = match r.string("image_transport")?.as_str() {
+            "dds" => ImageTransport::Dds,
+            "iceoryx2" => ImageTransport::Iceoryx2,
+            other => {
+                return Err(ConfigError::Value {
+                    name: "image_transport".into(),
+                    reason: format!("{other:?}: expected dds or iceoryx2"),
                 });
             }
         };
@@ -154,6 +181,9 @@ impl NodeConfig {
             diagnostics_period: r.double("diagnostics_period")?,
             debug_image: r.bool("debug_image")?,
             use_sim_time: r.bool("use_sim_time")?,
+            image_transport,
+            iceoryx2_image_service: r.string("iceoryx2_image_service")?,
+            iceoryx2_results_service: r.string("iceoryx2_results_service")?,
         };
         for (name, v) in [
             ("crop_margin", config.crop_margin),

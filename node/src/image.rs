@@ -1,5 +1,6 @@
 //! sensor_msgs/Image → packed RGB8, with every way a message can be malformed named.
 
+use inn3d_model::crop::Interleaved8;
 use inn3d_msgs::sensor_msgs::Image;
 
 /// Why a frame was refused (each kind is counted in diagnostics).
@@ -36,7 +37,7 @@ pub struct RgbFrame {
 }
 
 /// Bytes per pixel and the byte offsets of R, G, B (mono: all 0).
-fn layout(encoding: &str) -> Option<(u32, [usize; 3])> {
+pub fn layout(encoding: &str) -> Option<(u32, [usize; 3])> {
     Some(match encoding {
         "rgb8" => (3, [0, 1, 2]),
         "bgr8" => (3, [2, 1, 0]),
@@ -47,27 +48,46 @@ fn layout(encoding: &str) -> Option<(u32, [usize; 3])> {
     })
 }
 
-/// Checks the geometry and converts to RGB8.
+/// The pixels of a sensor_msgs/Image in place, checked.
+pub fn view(image: &Image) -> Result<Interleaved8<'_>, ImageError> {
+    view_bytes(&image.data, image.width, image.height, image.step, &image.encoding)
+}
+
+/// Rows of `step` bytes in `encoding` (a message's data or a shared-memory frame), checked:
+/// `data` must hold `step × height` bytes, as sensor_msgs/Image defines it.
+pub fn view_bytes<'a>(
+    data: &'a [u8],
+    width: u32,
+    height: u32,
+    step: u32,
+    encoding: &str,
+) -> Result<Interleaved8<'a>, ImageError> {
+    let (bpp, offsets) = layout(encoding).ok_or_else(|| ImageError::Encoding(encoding.to_string()))?;
+    if width == 0 || height == 0 {
+        return Err(ImageError::Empty { width, height });
+    }
+    if (step as u64) < width as u64 * bpp as u64 {
+        return Err(ImageError::Step { step, width, bytes_per_pixel: bpp });
+    }
+    let expected = step as usize * height as usize;
+    if data.len() < expected {
+        return Err(ImageError::Size { got: data.len(), step, height, expected });
+    }
+    let geometry = [width as usize, height as usize];
+    // The checks above are the ones Interleaved8::new makes, so this cannot fail.
+    Interleaved8::new(data, geometry, step as usize, bpp as usize, offsets)
+        .map_err(|_| ImageError::Size { got: data.len(), step, height, expected })
+}
+
+/// Checks the geometry and converts to packed RGB8 (a copy; crops read [`view`] in place).
 pub fn decode(image: &Image) -> Result<RgbFrame, ImageError> {
-    let (bpp, offsets) = layout(&image.encoding).ok_or_else(|| ImageError::Encoding(image.encoding.clone()))?;
-    if image.width == 0 || image.height == 0 {
-        return Err(ImageError::Empty { width: image.width, height: image.height });
+    Ok(RgbFrame::from_view(&view(image)?))
+}
+
+impl RgbFrame {
+    pub fn from_view(view: &Interleaved8<'_>) -> RgbFrame {
+        RgbFrame { width: view.width, height: view.height, rgb: view.to_packed_rgb() }
     }
-    if (image.step as u64) < image.width as u64 * bpp as u64 {
-        return Err(ImageError::Step { step: image.step, width: image.width, bytes_per_pixel: bpp });
-    }
-    let expected = image.step as usize * image.height as usize;
-    if image.data.len() < expected {
-        return Err(ImageError::Size { got: image.data.len(), step: image.step, height: image.height, expected });
-    }
-    let (w, h) = (image.width as usize, image.height as usize);
-    let mut rgb = Vec::with_capacity(w * h * 3);
-    for row in image.data.chunks_exact(image.step as usize).take(h) {
-        for px in row[..w * bpp as usize].chunks_exact(bpp as usize) {
-            rgb.extend(offsets.iter().map(|&o| px[o]));
-        }
-    }
-    Ok(RgbFrame { width: w, height: h, rgb })
 }
 
 /// A packed RGB8 frame as a sensor_msgs/Image (for the debug overlay and the mock camera).

@@ -6,7 +6,8 @@
 //! markers, a debug overlay, `/diagnostics` and optionally `/tf`. `mock_camera` publishes
 //! rendered scenes of known objects with their ground truth. Data flows one way:
 //! frames (`image`) → pairs (`sync`) → crops and inference (`pipeline`) → camera frame
-//! (`pose`) → messages (`outputs`, `overlay`, `diagnostics`).
+//! (`pose`) → messages (`outputs`, `overlay`, `diagnostics`). Frames may also come, and
+//! processed frames go, over iceoryx2 shared memory on the same host (`shm`).
 
 #[cfg(all(feature = "jazzy", feature = "humble"))]
 compile_error!(
@@ -22,6 +23,7 @@ pub mod bag;
 pub mod bag_eval;
 pub mod config;
 pub mod diagnostics;
+pub mod frame_input;
 pub mod image;
 pub mod image_folder;
 pub mod outputs;
@@ -30,6 +32,7 @@ pub mod pipeline;
 pub mod pose;
 pub mod ros;
 pub mod scene;
+pub mod shm;
 pub mod sync;
 pub mod track;
 

@@ -4,12 +4,12 @@
 use inn3d_model::draw;
 use inn3d_model::skeleton::Skeleton;
 
-use crate::image::RgbFrame;
+use inn3d_model::crop::Interleaved8;
 use crate::pipeline::ObjectResult;
 
 /// RGB8 overlay of `frame` (same size).
-pub fn render(frame: &RgbFrame, skeleton: &Skeleton, objects: &[ObjectResult]) -> Option<Vec<u8>> {
-    let mut pixmap = draw::pixmap_from_rgb(&frame.rgb, frame.width as u32, frame.height as u32).ok()?;
+pub fn render(frame: &Interleaved8<'_>, skeleton: &Skeleton, objects: &[ObjectResult]) -> Option<Vec<u8>> {
+    let mut pixmap = draw::pixmap_from_rgb(&frame.to_packed_rgb(), frame.width as u32, frame.height as u32).ok()?;
     let width = (frame.width.max(frame.height) as f32 / 300.0).max(1.5);
     for o in objects {
         draw::draw_skeleton_2d(

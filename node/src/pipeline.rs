@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
 
-use inn3d_model::crop::{BoxXywh, CropWindow};
+use inn3d_model::crop::{BoxXywh, CropWindow, Interleaved8};
 use inn3d_model::infer::Backend;
 use inn3d_model::predict::{Prediction, Predictor};
 use inn3d_msgs::sensor_msgs::Image;
@@ -14,7 +14,7 @@ use inn3d_msgs::vision_msgs::{Detection2D, Detection2DArray};
 use nalgebra::Matrix2xX;
 
 use crate::config::NodeConfig;
-use crate::image::{ImageError, RgbFrame, decode};
+use crate::image::{ImageError, view};
 use crate::pose::{CameraPose, Intrinsics, camera_pose};
 
 /// One lifted object.
@@ -84,7 +84,7 @@ impl DetectionInput {
     }
 
     /// The whole image as one detection (mode without detections).
-    pub fn whole_image(frame: &RgbFrame, category: &str) -> DetectionInput {
+    pub fn whole_image(frame: &Interleaved8<'_>, category: &str) -> DetectionInput {
         let (w, h) = (frame.width as f64, frame.height as f64);
         DetectionInput {
             id: "0".into(),
@@ -107,7 +107,6 @@ impl Pipeline {
         &self.predictor.model.category
     }
 
-    /// Lifts every acceptable detection of `frame` in one batch.
     /// A received image (with its detections; none: the whole image is the object) through the
     /// pipeline, as the live node and bag evaluation both run it.
     pub fn process_message(
@@ -115,19 +114,28 @@ impl Pipeline {
         image: &Image,
         detections: Option<&Detection2DArray>,
         intrinsics: Option<Intrinsics>,
-    ) -> Result<(RgbFrame, FrameResult), ImageError> {
-        let frame = decode(image)?;
-        let inputs: Vec<DetectionInput> = match detections {
-            Some(d) => d.detections.iter().map(DetectionInput::from_msg).collect(),
-            None => vec![DetectionInput::whole_image(&frame, self.category())],
-        };
-        let result = self.process(&frame, &inputs, intrinsics);
-        Ok((frame, result))
+    ) -> Result<FrameResult, ImageError> {
+        Ok(self.process_frame(&view(image)?, detections, intrinsics))
     }
 
+    /// A frame read in place (a message's data or a shared-memory sample) with its detections.
+    pub fn process_frame(
+        &mut self,
+        frame: &Interleaved8<'_>,
+        detections: Option<&Detection2DArray>,
+        intrinsics: Option<Intrinsics>,
+    ) -> FrameResult {
+        let inputs: Vec<DetectionInput> = match detections {
+            Some(d) => d.detections.iter().map(DetectionInput::from_msg).collect(),
+            None => vec![DetectionInput::whole_image(frame, self.category())],
+        };
+        self.process(frame, &inputs, intrinsics)
+    }
+
+    /// Lifts every acceptable detection of `frame` in one batch.
     pub fn process(
         &mut self,
-        frame: &RgbFrame,
+        frame: &Interleaved8<'_>,
         detections: &[DetectionInput],
         intrinsics: Option<Intrinsics>,
     ) -> FrameResult {
@@ -157,7 +165,7 @@ impl Pipeline {
                     continue;
                 }
             };
-            if window.sample_rgb8(&frame.rgb, [frame.width, frame.height], input, &mut self.crops).is_err() {
+            if window.sample(frame, input, &mut self.crops).is_err() {
                 result.skip("bad_image", 1);
                 continue;
             }

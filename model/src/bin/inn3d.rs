@@ -71,6 +71,12 @@ enum Command {
     /// Evaluations.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// Store a model directory's large weights as float16 (half the file size; the graphs still
+    /// compute in float32) and say so in its model.json.
+    Fp16 {
+        #[arg(long)]
+        model: PathBuf,
+    },
     /// Build or check the skeleton assets.
     #[command(subcommand)]
     Assets(AssetsCommand),
@@ -288,6 +294,26 @@ fn main() -> Result<()> {
         .init();
     let cli = Cli::parse();
     match cli.command {
+        Command::Fp16 { model } => {
+            let json_path = model.join(MODEL_JSON);
+            let mut json = ModelJson::read(&json_path)?;
+            let files = std::iter::once(&json.graphs.interpreter).chain(&json.graphs.keypoints);
+            for file in files.map(|g| g.file.clone()).collect::<Vec<_>>() {
+                let path = model.join(&file);
+                let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+                let (converted, report) = inn3d_model::export::fp16::weights_to_fp16(&bytes)?;
+                std::fs::write(&path, converted).with_context(|| format!("writing {}", path.display()))?;
+                let mb = |b: usize| b as f64 / 1e6;
+                println!(
+                    "{file}: {} tensors to float16, {:.2} MB -> {:.2} MB",
+                    report.converted,
+                    mb(report.bytes_before),
+                    mb(report.bytes_after)
+                );
+            }
+            json.weights = "float16".into();
+            json.write(&json_path)?;
+        }
         Command::Train { category, stage, preset, out, interpreter, overrides } => {
             let preset_name = format!("{preset:?}").to_lowercase();
             let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{category}-{stage}-{preset_name}")));

@@ -2,6 +2,7 @@
 //! contract `model.json` (DESIGN.md). The projection layer stays out of the graphs: the node
 //! computes it from the predicted parameters with `camera::project`.
 
+pub mod fp16;
 pub mod graph;
 pub mod interpreter;
 pub mod keypoint_net;

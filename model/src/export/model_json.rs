@@ -13,6 +13,10 @@ use crate::skeleton::{ParamRanges, Skeleton};
 pub const FORMAT: &str = "inn3d-model";
 pub const FORMAT_VERSION: u32 = 1;
 
+fn float32() -> String {
+    "float32".into()
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelJson {
     pub format: String,
@@ -30,6 +34,10 @@ pub struct ModelJson {
     pub crop: Crop,
     pub camera: Camera,
     pub graphs: Graphs,
+    /// How the graphs store their weights: `float32`, or `float16` (large initializers as
+    /// FLOAT16, widened by Cast nodes: the graphs still compute in float32; `export::fp16`).
+    #[serde(default = "float32")]
+    pub weights: String,
     /// How the weights were made: command, seed, data, steps, wall time.
     pub training: serde_json::Value,
     /// Metrics measured on the exported model.
@@ -154,6 +162,7 @@ impl ModelJson {
                 translation_units: "input pixels".into(),
             },
             graphs,
+            weights: float32(),
             training: serde_json::Value::Null,
             metrics: serde_json::Value::Null,
         }

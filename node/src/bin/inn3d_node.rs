@@ -15,11 +15,13 @@ use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::tf2_msgs::TFMessage;
 use inn3d_msgs::vision_msgs::{Detection2DArray, Detection3DArray};
 use inn3d_msgs::visualization_msgs::MarkerArray;
-use inn3d_node::config::{self, InputReliability, NodeConfig};
+use inn3d_node::config::{self, ImageTransport, InputReliability, NodeConfig};
 use inn3d_node::diagnostics::Stats;
+use inn3d_node::frame_input::InputFrame;
 use inn3d_node::image::encode_rgb8;
 use inn3d_node::pipeline::Pipeline;
 use inn3d_node::pose::Intrinsics;
+use inn3d_node::shm::{self, frames::FrameSubscriber, results::ResultsPublisher};
 use inn3d_node::sync::{ApproximateSync, SyncEvent};
 use inn3d_node::track::Tracker;
 use inn3d_node::{outputs, overlay, resolve_model_dir, ros};
@@ -36,6 +38,8 @@ struct Outputs {
     debug_image: Publisher<Image>,
     diagnostics: Publisher<DiagnosticArray>,
     tf: Option<Publisher<TFMessage>>,
+    /// Processed frames with their results, over iceoryx2.
+    shm_results: Option<ResultsPublisher>,
 }
 
 fn main() -> Result<()> {
@@ -81,7 +85,18 @@ fn main() -> Result<()> {
     tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
 
     let input_qos = ros::input_qos(config.input_reliability == InputReliability::Reliable, config.input_depth);
-    let image_sub = ros::subscribe::<Image>(&mut node, args.remap("image"), input_qos.clone())?;
+    let (image_sub, shm_frames) = match config.image_transport {
+        ImageTransport::Dds => (Some(ros::subscribe::<Image>(&mut node, args.remap("image"), input_qos.clone())?), None),
+        ImageTransport::Iceoryx2 => {
+            let service = match config.iceoryx2_image_service.as_str() {
+                "" => shm::service_for_topic(args.remap("image")),
+                name => name.to_string(),
+            };
+            let frames = FrameSubscriber::new(NODE_NAME, &service).context("subscribing to frames over iceoryx2")?;
+            tracing::info!(service, "frames from iceoryx2");
+            (None, Some(frames))
+        }
+    };
     let detections_sub = ros::subscribe::<Detection2DArray>(&mut node, args.remap("detections"), input_qos.clone())?;
     let info_sub = ros::subscribe::<CameraInfo>(&mut node, args.remap("camera_info"), input_qos.clone())?;
     // use_sim_time: the node's clock is /clock (rosgraph_msgs/Clock, as `ros2 bag play --clock` and
@@ -101,7 +116,14 @@ fn main() -> Result<()> {
         debug_image: ros::publisher(&mut node, args.remap("debug_image"), ros::output_qos(2))?,
         diagnostics: ros::publisher(&mut node, args.remap("/diagnostics"), out_qos.clone())?,
         tf: None,
+        shm_results: None,
     };
+    if !config.iceoryx2_results_service.is_empty() {
+        let service = &config.iceoryx2_results_service;
+        let publisher = ResultsPublisher::new(NODE_NAME, service).context("publishing results over iceoryx2")?;
+        tracing::info!(service, "processed frames to iceoryx2");
+        outputs.shm_results = Some(publisher);
+    }
     if config.publish_tf {
         outputs.tf = Some(ros::publisher(&mut node, args.remap("/tf"), out_qos)?);
     }
@@ -109,8 +131,15 @@ fn main() -> Result<()> {
 
     let mut tracker = Tracker::new(config.track_min_iou, config.track_timeout);
     let mut stats = Stats::new(pipeline.predictor.backend(), &pipeline.predictor.model.category);
-    let mut sync: ApproximateSync<(Image, Instant), Detection2DArray> =
-        ApproximateSync::new(config.sync_slop, config.sync_queue_size);
+    // A frame in shared memory stays borrowed while it waits for its detections, and a
+    // subscriber may hold only so many.
+    let queue_size = match config.image_transport {
+        ImageTransport::Dds => config.sync_queue_size,
+        ImageTransport::Iceoryx2 => config.sync_queue_size.min(shm::SUBSCRIBER_BORROWED - 1),
+    };
+    let mut sync: ApproximateSync<(InputFrame, Instant), Detection2DArray> =
+        ApproximateSync::new(config.sync_slop, queue_size);
+    let mut incoming: Vec<InputFrame> = Vec::new();
     let mut intrinsics: Option<Intrinsics> = None;
     let mut events = Vec::new();
     let mut last_diagnostics = Instant::now();
@@ -148,24 +177,33 @@ fn main() -> Result<()> {
                 sync.push_detections(d.header.stamp.as_nanos(), d, &mut events);
             }
         });
-        busy |= take_all(&image_sub, &mut stats, "image_decode", |img, stats| {
+        if let Some(sub) = &image_sub {
+            busy |= take_all(sub, &mut stats, "image_decode", |img, stats| {
+                incoming.push(InputFrame::Dds(img, stats.images_in + incoming.len() as u64));
+            });
+        }
+        if let Some(frames) = &shm_frames {
+            busy |= receive_frames(frames, &mut stats, &mut incoming);
+        }
+        for image in incoming.drain(..) {
             if stats.images_in == 0 {
-                tracing::info!(width = img.width, height = img.height, encoding = %img.encoding, "first image");
+                let (width, height, encoding) = image.describe();
+                tracing::info!(width, height, encoding, "first image");
             }
             stats.image_in();
+            let received = Instant::now();
             if config.use_detections {
-                sync.push_image(img.header.stamp.as_nanos(), (img, Instant::now()), &mut events);
+                sync.push_image(image.stamp_ns(), (image, received), &mut events);
             } else {
-                let received = Instant::now();
-                let frame = Frame { image: img, detections: None, received };
-                handle_frame(&mut pipeline, &mut tracker, &node, &outputs, stats, intrinsics, frame);
+                let frame = Frame { image, detections: None, received };
+                handle_frame(&mut pipeline, &mut tracker, &node, &mut outputs, &mut stats, intrinsics, frame);
             }
-        });
+        }
         for event in events.drain(..) {
             match event {
                 SyncEvent::Pair((image, received), dets) => {
                     let frame = Frame { image, detections: Some(dets), received };
-                    handle_frame(&mut pipeline, &mut tracker, &node, &outputs, &mut stats, intrinsics, frame)
+                    handle_frame(&mut pipeline, &mut tracker, &node, &mut outputs, &mut stats, intrinsics, frame)
                 }
                 SyncEvent::UnmatchedImage(_) => {
                     stats.error("image_without_detections", &"no detections within sync_slop")
@@ -190,7 +228,7 @@ fn main() -> Result<()> {
 
 /// An image with its detections (none: the whole image is the object), as received.
 struct Frame {
-    image: Image,
+    image: InputFrame,
     detections: Option<Detection2DArray>,
     received: Instant,
 }
@@ -199,26 +237,28 @@ fn handle_frame(
     pipeline: &mut Pipeline,
     tracker: &mut Tracker,
     node: &Node,
-    outputs: &Outputs,
+    outputs: &mut Outputs,
     stats: &mut Stats,
     intrinsics: Option<Intrinsics>,
     Frame { image, detections, received }: Frame,
 ) {
-    let (frame, mut result) = match pipeline.process_message(&image, detections.as_ref(), intrinsics) {
-        Ok(r) => r,
+    let frame = match image.view() {
+        Ok(view) => view,
         Err(e) => return stats.error(e.kind(), &e),
     };
+    let mut result = pipeline.process_frame(&frame, detections.as_ref(), intrinsics);
+    let header = image.header();
     let boxes: Vec<(&str, _)> = result.objects.iter().map(|o| (o.class_id.as_str(), o.bbox)).collect();
-    let track_ids = tracker.assign(image.header.stamp.as_nanos() as f64 * 1e-9, &boxes);
+    let track_ids = tracker.assign(header.stamp.as_nanos() as f64 * 1e-9, &boxes);
     for (o, id) in result.objects.iter_mut().zip(track_ids) {
         o.track_id = id;
     }
     for (reason, n) in &result.skipped {
-        stats.errors_of(reason, *n, &format!("{n} detection(s) in the frame stamped {:?}", image.header.stamp));
+        stats.errors_of(reason, *n, &format!("{n} detection(s) in the frame stamped {:?}", header.stamp));
     }
     // The pipeline holds the node's parameters and the model's skeleton; borrow both.
     let (config, skeleton) = (&pipeline.config, &pipeline.predictor.skeleton);
-    let header = &image.header;
+    let header = &header;
     let objects = &result.objects;
     let threshold = config.keypoint_score_threshold;
     publish("keypoints", &outputs.keypoints, outputs::keypoints(header, skeleton, objects, threshold));
@@ -236,7 +276,31 @@ fn handle_frame(
     {
         publish("debug_image", &outputs.debug_image, encode_rgb8(header.clone(), frame.width, frame.height, rgb));
     }
+    if let Some(results) = &mut outputs.shm_results {
+        let records: Vec<_> = objects.iter().map(|o| shm::results::object_record(o, threshold)).collect();
+        let sent = image.shm_parts().and_then(|(frame_header, rows)| {
+            results.publish(frame_header, rows, &skeleton.category, &records, result.inference_ms)
+        });
+        if let Err(e) = sent {
+            stats.error("iceoryx2_publish", &e);
+        }
+    }
     stats.frame_out(objects.len(), result.inference_ms, received.elapsed().as_secs_f64() * 1e3);
+}
+
+/// Takes every frame waiting in shared memory (bounded, like `take_all`); true when any came.
+fn receive_frames(frames: &FrameSubscriber, stats: &mut Stats, incoming: &mut Vec<InputFrame>) -> bool {
+    for _ in 0..shm::SUBSCRIBER_BUFFER {
+        match frames.receive() {
+            Ok(Some(frame)) => incoming.push(InputFrame::Shm(frame)),
+            Ok(None) => break,
+            Err(e) => {
+                stats.error("iceoryx2_receive", &e);
+                break;
+            }
+        }
+    }
+    !incoming.is_empty()
 }
 
 /// Publishes `msg`; a failure (no space in a reliable writer's window) is logged, never fatal.

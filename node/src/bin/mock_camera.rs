@@ -9,6 +9,8 @@
 //!
 //! `mock_camera --ros-args -p model_dir:=models/chair -p rate:=5.0 -p frames:=0`
 //! `mock_camera --ros-args -p image_dir:=photos -p frames:=0` (frames 0: forever; a folder loops)
+//! `mock_camera --ros-args -p transport:=iceoryx2` sends the images over iceoryx2 shared memory
+//! (service `iceoryx2_service`, default `inn3d/<image topic>`); the rest stays on DDS.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -22,6 +24,7 @@ use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::vision_msgs::Detection2DArray;
 use inn3d_node::image_folder::ImageFolder;
 use inn3d_node::scene::{SceneMaker, camera_info};
+use inn3d_node::shm::{self, frames::FramePublisher};
 use inn3d_node::{resolve_model_dir, ros};
 use ros2_client::NodeOptions;
 
@@ -79,6 +82,8 @@ fn defaults() -> BTreeMap<String, ParamValue> {
         ("focal_length", Double(525.0)),
         ("start_delay", Double(0.0)),
         ("image_dir", String("".into())),
+        ("transport", String("dds".into())),
+        ("iceoryx2_service", String("".into())),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))
@@ -113,6 +118,21 @@ fn main() -> Result<()> {
     let mut node = context.new_node(ros::node_name(&fqn)?, NodeOptions::new())?;
     let sensor = ros::sensor_qos(5);
     let image_pub = ros::publisher::<Image>(&mut node, args.remap("image"), sensor.clone())?;
+    let mut shm_pub = match p["transport"].as_str() {
+        Some("dds") => None,
+        Some("iceoryx2") => {
+            let service = match p["iceoryx2_service"].as_str().unwrap_or_default() {
+                "" => shm::service_for_topic(args.remap("image")),
+                name => name.to_string(),
+            };
+            let mut publisher = FramePublisher::new("mock_camera", &service)?;
+            // Room for this size now: a /dev/shm that is too small is an error at start-up.
+            publisher.reserve(width * height * 3)?;
+            tracing::info!(service, "images over iceoryx2");
+            Some(publisher)
+        }
+        other => bail!("parameter transport must be dds or iceoryx2 (got {other:?})"),
+    };
     let det_pub = ros::publisher::<Detection2DArray>(&mut node, args.remap("detections"), sensor.clone())?;
     let info_pub = ros::publisher::<CameraInfo>(&mut node, args.remap("camera_info"), sensor)?;
     let gt_kp_pub =
@@ -143,7 +163,16 @@ fn main() -> Result<()> {
         if let Some(detections) = frame.detections {
             let _ = det_pub.publish(detections);
         }
-        let _ = image_pub.publish(frame.image);
+        match &mut shm_pub {
+            Some(publisher) => {
+                if let Err(e) = publisher.publish(&frame.image) {
+                    tracing::warn!(error = %e, "frame not sent over iceoryx2");
+                }
+            }
+            None => {
+                let _ = image_pub.publish(frame.image);
+            }
+        }
         i += 1;
         let next = start + period * i as u32;
         if let Some(wait) = next.checked_duration_since(Instant::now()) {

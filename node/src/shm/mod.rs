@@ -1,0 +1,237 @@
+//! Same-host zero-copy transport over iceoryx2 (DESIGN.md, "iceoryx2"): camera frames in, and
+//! frames with their results out, as `[u8]` samples with a `#[repr(C)]` user header
+//! ([`layout`]). A subscriber reads a frame where the publisher wrote it (shared memory under
+//! `/dev/shm`); the crop samples it in place.
+//!
+//! Every inn3d service is created and opened with the settings below, so whichever process
+//! comes first (camera or node) creates it and the other one fits. At start-up a process removes
+//! what dead processes left behind (their ports, nodes and shared memory), and a publisher checks
+//! that `/dev/shm` has room for its samples: a tmpfs that is too small would fail later, with a
+//! SIGBUS in the middle of a write.
+
+pub mod frames;
+pub mod layout;
+pub mod results;
+
+use std::fmt::Debug;
+
+use iceoryx2::node::NodeView;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+/// Subscribers a service admits; samples each may queue and hold at once. A node holds a frame
+/// until its detections arrive (the sync queue), hence more than one borrowed sample.
+pub const MAX_SUBSCRIBERS: usize = 4;
+pub const SUBSCRIBER_BUFFER: usize = 2;
+pub const SUBSCRIBER_BORROWED: usize = 4;
+pub const MAX_PUBLISHERS: usize = 2;
+/// Where POSIX shared memory lives on Linux.
+pub const SHM_DIR: &str = "/dev/shm";
+
+/// Samples a publisher's data segment holds (iceoryx2: subscribers × (buffer + borrowed) +
+/// history + the publisher's own loan).
+pub const SAMPLES_PER_PUBLISHER: usize = MAX_SUBSCRIBERS * (SUBSCRIBER_BUFFER + SUBSCRIBER_BORROWED) + 1;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ShmError {
+    #[error(
+        "{dir} has {free_mib:.1} MiB free, but publishing {service:?} over iceoryx2 needs {needed_mib:.1} MiB \
+         ({samples} samples of {sample_kib:.0} KiB): enlarge it (docker run --shm-size=…, or \
+         mount -o remount,size=… {dir}) or send smaller frames"
+    )]
+    ShmTooSmall { dir: String, service: String, free_mib: f64, needed_mib: f64, samples: usize, sample_kib: f64 },
+    #[error("iceoryx2: {what} {service:?}: {error}")]
+    Iceoryx { what: &'static str, service: String, error: String },
+    #[error("frame_id {0:?} does not fit the frame header (63 bytes at most)")]
+    FrameIdTooLong(String),
+    #[error("encoding {0:?} cannot be sent over iceoryx2 (rgb8, bgr8, rgba8, bgra8, mono8)")]
+    Encoding(String),
+    #[error("{got} bytes of pixels for {height} rows of {step} bytes")]
+    Size { got: usize, step: u32, height: u32 },
+}
+
+fn iceoryx(what: &'static str, service: &str, error: impl Debug) -> ShmError {
+    ShmError::Iceoryx { what, service: service.to_string(), error: format!("{error:?}") }
+}
+
+/// An iceoryx2 node named `name`, after removing the stale resources of dead nodes (a crashed
+/// camera or node). iceoryx2's own signal handling is off: the process keeps its usual Ctrl-C.
+pub fn open_node(name: &str) -> Result<Node<ipc::Service>, ShmError> {
+    // Warn would print that no iceoryx2 config file exists (defaults are what we want).
+    set_log_level_from_env_or(LogLevel::Error);
+    let node_name = NodeName::new(name).map_err(|e| iceoryx("node name", name, e))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| iceoryx("creating node", name, e))?;
+    let cleanup = node.try_cleanup_dead_nodes();
+    if cleanup.cleanups > 0 {
+        tracing::info!(nodes = cleanup.cleanups, "removed the iceoryx2 resources of dead processes");
+    }
+    if cleanup.failed_cleanups > 0 {
+        tracing::warn!(nodes = cleanup.failed_cleanups, "could not remove the iceoryx2 resources of dead processes");
+    }
+    Ok(node)
+}
+
+/// Process ids of the dead processes whose iceoryx2 nodes are still registered (their
+/// resources not yet removed).
+pub fn dead_processes() -> Vec<i32> {
+    let mut dead = Vec::new();
+    let listed = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state
+            && let Some(details) = view.details()
+        {
+            dead.push(details.process_id().value());
+        }
+        CallbackProgression::Continue
+    });
+    if let Err(e) = listed {
+        tracing::debug!(error = ?e, "listing iceoryx2 nodes failed");
+    }
+    dead
+}
+
+type Factory<H> = PubSubFactory<ipc::Service, [u8], H>;
+
+/// Opens (or creates) the publish-subscribe service `name` with a user header `H`.
+fn service<H: Debug + ZeroCopySend>(node: &Node<ipc::Service>, name: &str) -> Result<Factory<H>, ShmError> {
+    let service_name = ServiceName::new(name).map_err(|e| iceoryx("service name", name, e))?;
+    node.service_builder(&service_name)
+        .publish_subscribe::<[u8]>()
+        .user_header::<H>()
+        .payload_alignment(Alignment::new(8).expect("8 is a power of two"))
+        .max_publishers(MAX_PUBLISHERS)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+        .subscriber_max_borrowed_samples(SUBSCRIBER_BORROWED)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| iceoryx("opening service", name, e))
+}
+
+/// Free bytes of `dir` (None where it cannot be asked).
+fn free_bytes(dir: &str) -> Option<u64> {
+    let path = std::ffi::CString::new(dir).ok()?;
+    let mut stat: libc::statvfs = unsafe { std::mem::zeroed() };
+    // SAFETY: `path` is a NUL-terminated string and `stat` a valid, writable statvfs.
+    let rc = unsafe { libc::statvfs(path.as_ptr(), &mut stat) };
+    (rc == 0).then(|| stat.f_bavail as u64 * stat.f_frsize as u64)
+}
+
+/// Errors when `dir` cannot hold a publisher's samples of `sample_bytes` each.
+pub fn check_space(dir: &str, service: &str, sample_bytes: usize) -> Result<(), ShmError> {
+    let Some(free) = free_bytes(dir) else { return Ok(()) };
+    // Each sample also carries iceoryx2's header and our user header.
+    let needed = (SAMPLES_PER_PUBLISHER * (sample_bytes + 512)) as u64;
+    if needed > free {
+        let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
+        return Err(ShmError::ShmTooSmall {
+            dir: dir.to_string(),
+            service: service.to_string(),
+            free_mib: mib(free),
+            needed_mib: mib(needed),
+            samples: SAMPLES_PER_PUBLISHER,
+            sample_kib: sample_bytes as f64 / 1024.0,
+        });
+    }
+    Ok(())
+}
+
+/// A publisher of `[u8]` samples with header `H` that grows with its payloads: a payload larger
+/// than the current samples makes a new publisher port (subscribers reconnect by themselves).
+pub struct ShmPublisher<H: Debug + ZeroCopySend + Copy + Default + 'static> {
+    service_name: String,
+    factory: Factory<H>,
+    publisher: Option<Publisher<ipc::Service, [u8], H>>,
+    capacity: usize,
+    _node: Node<ipc::Service>,
+}
+
+impl<H: Debug + ZeroCopySend + Copy + Default + 'static> ShmPublisher<H> {
+    pub fn new(node_name: &str, service_name: &str) -> Result<Self, ShmError> {
+        let node = open_node(node_name)?;
+        let factory = service::<H>(&node, service_name)?;
+        Ok(ShmPublisher { service_name: service_name.to_string(), factory, publisher: None, capacity: 0, _node: node })
+    }
+
+    pub fn service_name(&self) -> &str {
+        &self.service_name
+    }
+
+    /// Subscribers connected now.
+    pub fn subscribers(&self) -> usize {
+        self.factory.dynamic_config().number_of_subscribers()
+    }
+
+    /// Makes room for payloads of `len` bytes.
+    pub fn reserve(&mut self, len: usize) -> Result<(), ShmError> {
+        if self.publisher.is_some() && len <= self.capacity {
+            return Ok(());
+        }
+        check_space(SHM_DIR, &self.service_name, len)?;
+        self.publisher = None;
+        let publisher = self
+            .factory
+            .publisher_builder()
+            .initial_max_slice_len(len.max(1))
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| iceoryx("creating publisher", &self.service_name, e))?;
+        self.publisher = Some(publisher);
+        self.capacity = len;
+        Ok(())
+    }
+
+    /// Loans `len` bytes (zeroed) in shared memory, lets `fill` write the payload and return the
+    /// header, and sends the sample.
+    pub fn publish(&mut self, len: usize, fill: impl FnOnce(&mut [u8]) -> H) -> Result<(), ShmError> {
+        self.reserve(len)?;
+        let publisher = self.publisher.as_ref().expect("reserved");
+        let mut sample = publisher.loan_slice(len).map_err(|e| iceoryx("loaning a sample of", &self.service_name, e))?;
+        let header = fill(sample.payload_mut());
+        *sample.user_header_mut() = header;
+        sample.send().map_err(|e| iceoryx("sending on", &self.service_name, e))?;
+        Ok(())
+    }
+}
+
+/// A subscriber of `[u8]` samples with header `H`.
+pub struct ShmSubscriber<H: Debug + ZeroCopySend + 'static> {
+    service_name: String,
+    subscriber: Subscriber<ipc::Service, [u8], H>,
+    _factory: Factory<H>,
+    _node: Node<ipc::Service>,
+}
+
+impl<H: Debug + ZeroCopySend + 'static> ShmSubscriber<H> {
+    pub fn new(node_name: &str, service_name: &str) -> Result<Self, ShmError> {
+        let node = open_node(node_name)?;
+        let factory = service::<H>(&node, service_name)?;
+        let subscriber = factory
+            .subscriber_builder()
+            .buffer_size(SUBSCRIBER_BUFFER)
+            .create()
+            .map_err(|e| iceoryx("creating subscriber", service_name, e))?;
+        Ok(ShmSubscriber { service_name: service_name.to_string(), subscriber, _factory: factory, _node: node })
+    }
+
+    pub fn service_name(&self) -> &str {
+        &self.service_name
+    }
+
+    /// The next waiting sample, read in place; None when there is none.
+    pub fn receive(&self) -> Result<Option<Sample<ipc::Service, [u8], H>>, ShmError> {
+        self.subscriber.receive().map_err(|e| iceoryx("receiving from", &self.service_name, e))
+    }
+}
+
+/// The default service name of a topic: `inn3d/` and the topic without its leading slash.
+pub fn service_for_topic(topic: &str) -> String {
+    format!("inn3d/{}", topic.trim_start_matches('/'))
+}
