@@ -1,7 +1,8 @@
 //! Frame handoff between two processes on one host, DDS (ros2-client, sensor_msgs/Image) vs
 //! iceoryx2 (shared memory, `inn3d_node::shm::frames`): this process publishes rgb8 frames
 //! stamped with the wall clock at sending, a child process (this binary again) receives them,
-//! reads the first and last pixel byte, and takes `now − stamp`. CPU per frame is each process's
+//! reads the first and last pixel byte, and takes `now − stamp`. Both subscribers block until a
+//! sample is there (ros2-client's async take; iceoryx2's wake-up event), neither polls. CPU per frame is each process's
 //! user + system time (getrusage) over the run, divided by the frames. Frames go at a rate both
 //! transports keep up with, so the numbers are per-frame cost, not queueing.
 //!
@@ -83,12 +84,14 @@ fn subscriber(transport: &str, width: usize, service_name: &str) {
             println!("ready");
             cpu_start = cpu_seconds();
             while got.count < FRAMES + WARMUP && last_frame.elapsed() < Duration::from_secs(3) {
-                match sub.take() {
-                    Ok(Some((img, _))) => {
-                        got.record(img.header.stamp.as_nanos(), img.data[0], img.data[img.data.len() - 1]);
-                        last_frame = Instant::now();
-                    }
-                    _ => std::thread::sleep(Duration::from_micros(50)),
+                // Blocks until the reader has a sample (ros2-client's async take), at most 1 s.
+                let next = smol::block_on(smol::future::or(async { Some(sub.async_take().await) }, async {
+                    smol::Timer::after(Duration::from_secs(1)).await;
+                    None
+                }));
+                if let Some(Ok((img, _))) = next {
+                    got.record(img.header.stamp.as_nanos(), img.data[0], img.data[img.data.len() - 1]);
+                    last_frame = Instant::now();
                 }
             }
         }
@@ -103,7 +106,10 @@ fn subscriber(transport: &str, width: usize, service_name: &str) {
                         got.record(frame.header().stamp.as_nanos(), bytes[0], bytes[bytes.len() - 1]);
                         last_frame = Instant::now();
                     }
-                    None => std::thread::sleep(Duration::from_micros(50)),
+                    // Blocks until the publisher's wake-up event, at most 1 s.
+                    None => {
+                        sub.wait(Duration::from_secs(1)).unwrap();
+                    }
                 }
             }
         }
@@ -132,7 +138,8 @@ fn run(transport: &str, width: usize, height: usize) -> Row {
     let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
     assert_eq!(lines.next().unwrap().unwrap(), "ready");
 
-    let image = encode_rgb8(Header::default(), width, height, (0..width * height * 3).map(|i| (i % 251) as u8).collect());
+    let image =
+        encode_rgb8(Header::default(), width, height, (0..width * height * 3).map(|i| (i % 251) as u8).collect());
     let period = Duration::from_secs_f64(1.0 / RATE_HZ);
     let mut send: Box<dyn FnMut(&Image)> = match transport {
         "dds" => {

@@ -22,7 +22,8 @@ fn main() -> Result<()> {
     let mut seen = 0;
     while frames == 0 || seen < frames {
         let Some(sample) = results.receive()? else {
-            std::thread::sleep(Duration::from_millis(1));
+            // Block until the node announces the next frame (no polling).
+            results.wait(Duration::from_secs(1))?;
             continue;
         };
         seen += 1;
@@ -44,7 +45,8 @@ fn main() -> Result<()> {
         );
         for o in objects {
             let [x, y] = o.keypoints_2d[0];
-            let (px, py) = (x.round().clamp(0.0, image.width as f64 - 1.0), y.round().clamp(0.0, image.height as f64 - 1.0));
+            let (px, py) =
+                (x.round().clamp(0.0, image.width as f64 - 1.0), y.round().clamp(0.0, image.height as f64 - 1.0));
             let at = py as usize * image.step + px as usize * image.bytes_per_pixel;
             let rgb = image.rgb_offsets.map(|c| image.data[at + c]);
             let [tx, ty, tz] = o.position;

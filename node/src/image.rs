@@ -75,8 +75,12 @@ pub fn view_bytes<'a>(
     }
     let geometry = [width as usize, height as usize];
     // The checks above are the ones Interleaved8::new makes, so this cannot fail.
-    Interleaved8::new(data, geometry, step as usize, bpp as usize, offsets)
-        .map_err(|_| ImageError::Size { got: data.len(), step, height, expected })
+    Interleaved8::new(data, geometry, step as usize, bpp as usize, offsets).map_err(|_| ImageError::Size {
+        got: data.len(),
+        step,
+        height,
+        expected,
+    })
 }
 
 /// Checks the geometry and converts to packed RGB8 (a copy; crops read [`view`] in place).

@@ -4,8 +4,8 @@
 use inn3d_model::draw;
 use inn3d_model::skeleton::Skeleton;
 
-use inn3d_model::crop::Interleaved8;
 use crate::pipeline::ObjectResult;
+use inn3d_model::crop::Interleaved8;
 
 /// RGB8 overlay of `frame` (same size).
 pub fn render(frame: &Interleaved8<'_>, skeleton: &Skeleton, objects: &[ObjectResult]) -> Option<Vec<u8>> {

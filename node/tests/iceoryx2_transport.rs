@@ -234,7 +234,8 @@ fn a_dev_shm_too_small_for_the_frames_is_a_clear_error() {
     let exe = cmd.get_program().to_string_lossy().into_owned();
     let args: Vec<String> = cmd.get_args().map(|a| format!("'{}'", a.to_string_lossy())).collect();
     let script = format!("mount -t tmpfs -o size=2m tmpfs /dev/shm && exec {exe} {}", args.join(" "));
-    let output = Command::new("unshare").args(["-m", "bash", "-c", &script]).env("ROS_DOMAIN_ID", "76").output().unwrap();
+    let output =
+        Command::new("unshare").args(["-m", "bash", "-c", &script]).env("ROS_DOMAIN_ID", "76").output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success(), "mock_camera started with a 2 MiB /dev/shm: {stderr}");
     assert!(stderr.contains("/dev/shm has") && stderr.contains("MiB free") && stderr.contains("shm-size"), "{stderr}");

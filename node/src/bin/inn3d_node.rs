@@ -86,7 +86,9 @@ fn main() -> Result<()> {
 
     let input_qos = ros::input_qos(config.input_reliability == InputReliability::Reliable, config.input_depth);
     let (image_sub, shm_frames) = match config.image_transport {
-        ImageTransport::Dds => (Some(ros::subscribe::<Image>(&mut node, args.remap("image"), input_qos.clone())?), None),
+        ImageTransport::Dds => {
+            (Some(ros::subscribe::<Image>(&mut node, args.remap("image"), input_qos.clone())?), None)
+        }
         ImageTransport::Iceoryx2 => {
             let service = match config.iceoryx2_image_service.as_str() {
                 "" => shm::service_for_topic(args.remap("image")),

@@ -60,10 +60,7 @@ impl FramePublisher {
         }
         let sequence = self.sequence;
         let header = frame_header(&image.header, image, sequence)?;
-        self.inner.publish(expected, |payload| {
-            payload.copy_from_slice(&image.data[..expected]);
-            header
-        })?;
+        self.inner.publish_copy(header, &image.data[..expected])?;
         self.sequence += 1;
         Ok(sequence)
     }
@@ -117,6 +114,11 @@ impl FrameSubscriber {
 
     pub fn service_name(&self) -> &str {
         self.inner.service_name()
+    }
+
+    /// Blocks until a frame is announced or `timeout` passes.
+    pub fn wait(&self, timeout: std::time::Duration) -> Result<bool, ShmError> {
+        self.inner.wait(timeout)
     }
 
     pub fn receive(&self) -> Result<Option<ShmFrame>, ShmError> {

@@ -3,6 +3,9 @@
 //! ([`layout`]). A subscriber reads a frame where the publisher wrote it (shared memory under
 //! `/dev/shm`); the crop samples it in place.
 //!
+//! Each publisher also notifies an event service of the same name after every sample, so a
+//! reader can block until a sample is there ([`ShmSubscriber::wait`]) instead of polling.
+//!
 //! Every inn3d service is created and opened with the settings below, so whichever process
 //! comes first (camera or node) creates it and the other one fits. At start-up a process removes
 //! what dead processes left behind (their ports, nodes and shared memory), and a publisher checks
@@ -16,6 +19,8 @@ pub mod results;
 use std::fmt::Debug;
 
 use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -115,6 +120,15 @@ fn service<H: Debug + ZeroCopySend>(node: &Node<ipc::Service>, name: &str) -> Re
         .map_err(|e| iceoryx("opening service", name, e))
 }
 
+/// The event service of the same name (wake-ups after each sample).
+fn event_service(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, ShmError> {
+    let service_name = ServiceName::new(name).map_err(|e| iceoryx("service name", name, e))?;
+    node.service_builder(&service_name).event().open_or_create().map_err(|e| iceoryx("opening event service", name, e))
+}
+
 /// Free bytes of `dir` (None where it cannot be asked).
 fn free_bytes(dir: &str) -> Option<u64> {
     let path = std::ffi::CString::new(dir).ok()?;
@@ -150,6 +164,7 @@ pub struct ShmPublisher<H: Debug + ZeroCopySend + Copy + Default + 'static> {
     factory: Factory<H>,
     publisher: Option<Publisher<ipc::Service, [u8], H>>,
     capacity: usize,
+    notifier: Notifier<ipc::Service>,
     _node: Node<ipc::Service>,
 }
 
@@ -157,7 +172,18 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> ShmPublisher<H> {
     pub fn new(node_name: &str, service_name: &str) -> Result<Self, ShmError> {
         let node = open_node(node_name)?;
         let factory = service::<H>(&node, service_name)?;
-        Ok(ShmPublisher { service_name: service_name.to_string(), factory, publisher: None, capacity: 0, _node: node })
+        let notifier = event_service(&node, service_name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| iceoryx("creating notifier", service_name, e))?;
+        Ok(ShmPublisher {
+            service_name: service_name.to_string(),
+            factory,
+            publisher: None,
+            capacity: 0,
+            notifier,
+            _node: node,
+        })
     }
 
     pub fn service_name(&self) -> &str {
@@ -188,16 +214,36 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> ShmPublisher<H> {
         Ok(())
     }
 
+    /// Sends a copy of `payload` with `header`: one copy, straight into the loaned sample.
+    pub fn publish_copy(&mut self, header: H, payload: &[u8]) -> Result<(), ShmError> {
+        self.reserve(payload.len())?;
+        let publisher = self.publisher.as_ref().expect("reserved");
+        let mut sample = publisher
+            .loan_slice_uninit(payload.len())
+            .map_err(|e| iceoryx("loaning a sample of", &self.service_name, e))?;
+        *sample.user_header_mut() = header;
+        let sample = sample.write_from_slice(payload);
+        self.send(sample)
+    }
+
+    fn send(&self, sample: iceoryx2::sample_mut::SampleMut<ipc::Service, [u8], H>) -> Result<(), ShmError> {
+        sample.send().map_err(|e| iceoryx("sending on", &self.service_name, e))?;
+        if let Err(e) = self.notifier.notify() {
+            tracing::debug!(service = %self.service_name, error = ?e, "wake-up not sent");
+        }
+        Ok(())
+    }
+
     /// Loans `len` bytes (zeroed) in shared memory, lets `fill` write the payload and return the
     /// header, and sends the sample.
     pub fn publish(&mut self, len: usize, fill: impl FnOnce(&mut [u8]) -> H) -> Result<(), ShmError> {
         self.reserve(len)?;
         let publisher = self.publisher.as_ref().expect("reserved");
-        let mut sample = publisher.loan_slice(len).map_err(|e| iceoryx("loaning a sample of", &self.service_name, e))?;
+        let mut sample =
+            publisher.loan_slice(len).map_err(|e| iceoryx("loaning a sample of", &self.service_name, e))?;
         let header = fill(sample.payload_mut());
         *sample.user_header_mut() = header;
-        sample.send().map_err(|e| iceoryx("sending on", &self.service_name, e))?;
-        Ok(())
+        self.send(sample)
     }
 }
 
@@ -205,6 +251,7 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> ShmPublisher<H> {
 pub struct ShmSubscriber<H: Debug + ZeroCopySend + 'static> {
     service_name: String,
     subscriber: Subscriber<ipc::Service, [u8], H>,
+    listener: Listener<ipc::Service>,
     _factory: Factory<H>,
     _node: Node<ipc::Service>,
 }
@@ -218,11 +265,28 @@ impl<H: Debug + ZeroCopySend + 'static> ShmSubscriber<H> {
             .buffer_size(SUBSCRIBER_BUFFER)
             .create()
             .map_err(|e| iceoryx("creating subscriber", service_name, e))?;
-        Ok(ShmSubscriber { service_name: service_name.to_string(), subscriber, _factory: factory, _node: node })
+        let listener = event_service(&node, service_name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| iceoryx("creating listener", service_name, e))?;
+        Ok(ShmSubscriber {
+            service_name: service_name.to_string(),
+            subscriber,
+            listener,
+            _factory: factory,
+            _node: node,
+        })
     }
 
     pub fn service_name(&self) -> &str {
         &self.service_name
+    }
+
+    /// Blocks until a publisher announces a sample or `timeout` passes; true when one did.
+    pub fn wait(&self, timeout: std::time::Duration) -> Result<bool, ShmError> {
+        let woken =
+            self.listener.timed_wait(|_| {}, timeout).map_err(|e| iceoryx("waiting on", &self.service_name, e))?;
+        Ok(woken > 0)
     }
 
     /// The next waiting sample, read in place; None when there is none.

@@ -126,7 +126,12 @@ impl ResultsSample {
         let bytes = self.sample.payload();
         let end = n * size_of::<ObjectRecord>();
         if h.record_size as usize != size_of::<ObjectRecord>() || bytes.len() < end {
-            return Err(ImageError::Size { got: bytes.len(), step: h.record_size, height: h.num_objects, expected: end });
+            return Err(ImageError::Size {
+                got: bytes.len(),
+                step: h.record_size,
+                height: h.num_objects,
+                expected: end,
+            });
         }
         bytemuck::try_cast_slice(&bytes[..end]).map_err(|_| ImageError::Size {
             got: bytes.len(),
@@ -164,6 +169,11 @@ pub struct ResultsSubscriber {
 impl ResultsSubscriber {
     pub fn new(node_name: &str, service_name: &str) -> Result<ResultsSubscriber, ShmError> {
         Ok(ResultsSubscriber { inner: ShmSubscriber::new(node_name, service_name)? })
+    }
+
+    /// Blocks until a processed frame is announced or `timeout` passes.
+    pub fn wait(&self, timeout: std::time::Duration) -> Result<bool, ShmError> {
+        self.inner.wait(timeout)
     }
 
     pub fn receive(&self) -> Result<Option<ResultsSample>, ShmError> {
