@@ -271,3 +271,28 @@ fn the_model_contract_is_enough_to_run_a_shipped_model_from_python() {
         assert!(rmse < 0.15, "sample {i}: 3D RMSE {rmse}");
     }
 }
+
+/// Issue 4's limits on what the repository ships: each model directory at most 15 MB, all of
+/// them at most 60 MB; a model.json that says `float16` has float16 weights in its graphs.
+#[test]
+fn shipped_models_fit_the_size_limits_and_say_how_their_weights_are_stored() {
+    use inn3d_model::export::onnx::{ModelProto, tensor_proto::DataType};
+    use prost::Message;
+
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let mut total = 0u64;
+    for entry in std::fs::read_dir(&models).unwrap() {
+        let dir = entry.unwrap().path();
+        let Ok(json) = ModelJson::read(&dir.join(MODEL_JSON)) else { continue };
+        let size: u64 = std::fs::read_dir(&dir).unwrap().map(|f| f.unwrap().metadata().unwrap().len()).sum();
+        assert!(size <= 15_000_000, "{}: {size} bytes", dir.display());
+        total += size;
+        let graphs = std::iter::once(&json.graphs.interpreter).chain(&json.graphs.keypoints);
+        for g in graphs {
+            let model = ModelProto::decode(std::fs::read(dir.join(&g.file)).unwrap().as_slice()).unwrap();
+            let half = model.graph.unwrap().initializer.iter().any(|t| t.data_type == Some(DataType::Float16 as i32));
+            assert_eq!(half, json.weights == "float16", "{}/{}: weights {:?}", dir.display(), g.file, json.weights);
+        }
+    }
+    assert!(total <= 60_000_000, "all models: {total} bytes");
+}
