@@ -5,13 +5,16 @@
 //! that cannot be opened.
 
 use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use inn3d_model::metrics;
+use inn3d_model::plot::{LinePlot, Series};
 use inn3d_msgs::RosMessage;
 use inn3d_msgs::inn3d_msgs::{ObjectKeypoints, ObjectKeypointsArray, Skeleton3D, Skeleton3DArray};
 use inn3d_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use inn3d_msgs::vision_msgs::Detection2DArray;
-use nalgebra::{Matrix2xX, Matrix3xX, Quaternion, UnitQuaternion};
+use nalgebra::{Matrix2xX, Matrix3xX, Quaternion, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::bag::{Bag, BagMessage, ReadSummary, Storage};
@@ -56,6 +59,9 @@ pub struct ObjectReport {
     pub pck: Option<f64>,
     pub rmse_aligned: Option<f64>,
     pub rotation_error_deg: Option<f64>,
+    /// How far the object's front is turned about its up axis from the truth's (the paper's
+    /// azimuth error, from the two orientations).
+    pub azimuth_error_deg: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -73,6 +79,30 @@ pub struct Metrics {
     pub rmse_aligned: Option<f64>,
     pub rotation_within_30deg: Option<f64>,
     pub rotation_median_deg: Option<f64>,
+    /// Mean recall of the aligned 3D RMSE over thresholds 0 … 0.5 (the paper's average recall, %).
+    pub rmse_average_recall: Option<f64>,
+    pub azimuth_within_30deg: Option<f64>,
+    pub azimuth_median_deg: Option<f64>,
+}
+
+/// Processing time per frame (decoding, crops, inference, output messages), milliseconds.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Latency {
+    pub p50_ms: Option<f64>,
+    pub p90_ms: Option<f64>,
+    pub p99_ms: Option<f64>,
+    pub max_ms: Option<f64>,
+    /// In the order of `frame_reports`.
+    pub per_frame_ms: Vec<f64>,
+}
+
+impl Latency {
+    fn of(per_frame_ms: Vec<f64>) -> Latency {
+        let mut sorted = per_frame_ms.clone();
+        sorted.sort_by(f64::total_cmp);
+        let at = |p: f64| (!sorted.is_empty()).then(|| sorted[((sorted.len() - 1) as f64 * p).round() as usize]);
+        Latency { p50_ms: at(0.5), p90_ms: at(0.9), p99_ms: at(0.99), max_ms: sorted.last().copied(), per_frame_ms }
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -88,6 +118,8 @@ pub struct EvalReport {
     /// Messages and detections not used, by reason (`unused_topic:<name>` for topics not read).
     pub skipped: BTreeMap<String, u64>,
     pub metrics: Metrics,
+    /// Wall-clock cost of the frames here (not part of the answers: it differs run to run).
+    pub latency: Latency,
     pub frame_reports: Vec<FrameReport>,
 }
 
@@ -107,6 +139,7 @@ pub fn evaluate(
         last_image_stamp: None,
         skipped: BTreeMap::new(),
         answers: Vec::new(),
+        latency_ms: Vec::new(),
         truth_2d: BTreeMap::new(),
         truth_3d: BTreeMap::new(),
     };
@@ -132,6 +165,7 @@ pub fn evaluate(
         objects: frame_reports.iter().map(|f| f.objects.len()).sum(),
         skipped: state.skipped,
         metrics: metrics_of(&scored),
+        latency: Latency::of(state.latency_ms),
         frame_reports,
     })
 }
@@ -143,6 +177,7 @@ struct State {
     last_image_stamp: Option<i64>,
     skipped: BTreeMap<String, u64>,
     answers: Vec<(ObjectKeypointsArray, Skeleton3DArray)>,
+    latency_ms: Vec<f64>,
     truth_2d: BTreeMap<i64, ObjectKeypointsArray>,
     truth_3d: BTreeMap<i64, Skeleton3DArray>,
 }
@@ -229,6 +264,7 @@ impl State {
     }
 
     fn frame(&mut self, pipeline: &mut Pipeline, image: &Image, detections: Option<&Detection2DArray>) {
+        let start = Instant::now();
         let result = match pipeline.process_message(image, detections, self.intrinsics) {
             Ok(result) => result,
             Err(e) => return self.skip(e.kind(), 1),
@@ -240,6 +276,7 @@ impl State {
         let header = &image.header;
         let keypoints = outputs::keypoints(header, skeleton, &result.objects, config.keypoint_score_threshold);
         self.answers.push((keypoints, outputs::skeletons(header, skeleton, &result.objects)));
+        self.latency_ms.push(start.elapsed().as_secs_f64() * 1e3);
     }
 
     fn score(&self, keypoints: &ObjectKeypointsArray, skeletons: &Skeleton3DArray) -> FrameReport {
@@ -254,7 +291,8 @@ impl State {
             .zip(&skeletons.skeletons)
             .map(|(k, s)| {
                 let q = &s.pose.pose.orientation;
-                let (rmse, rotation) = find_3d(&k.detection_id).map(|t| score_3d(s, t)).unzip();
+                let truth = find_3d(&k.detection_id);
+                let (rmse, rotation) = truth.map(|t| score_3d(s, t)).unzip();
                 ObjectReport {
                     detection_id: k.detection_id.clone(),
                     keypoints: k.points.iter().map(|p| [p.x, p.y]).collect(),
@@ -265,6 +303,7 @@ impl State {
                     pck: find_2d(&k.detection_id).map(|t| pck(k, t)),
                     rmse_aligned: rmse,
                     rotation_error_deg: rotation,
+                    azimuth_error_deg: truth.map(|t| azimuth_error_deg(s, t)),
                 }
             })
             .collect();
@@ -280,26 +319,106 @@ pub fn pck(answer: &ObjectKeypoints, truth: &ObjectKeypoints) -> f64 {
     metrics::pck(&m(answer), &gt, &vec![true; gt.ncols()], [extent(0), extent(1)], 0.1)
 }
 
+fn orientation(s: &Skeleton3D) -> UnitQuaternion<f64> {
+    let o = &s.pose.pose.orientation;
+    UnitQuaternion::from_quaternion(Quaternion::new(o.w, o.x, o.y, o.z))
+}
+
+/// The azimuth error: the truth's front (+z of the object frame: y up, z to the front) seen in
+/// the answer's object frame, and its heading about the up axis. Zero when the two agree up to
+/// a tilt; 180 when the answer faces the other way.
+fn azimuth_error_deg(answer: &Skeleton3D, truth: &Skeleton3D) -> f64 {
+    let front = (orientation(answer).inverse() * orientation(truth)) * Vector3::z();
+    front.x.atan2(front.z).abs().to_degrees()
+}
+
 /// Similarity-aligned 3D keypoint RMSE and rotation error in degrees.
 fn score_3d(answer: &Skeleton3D, truth: &Skeleton3D) -> (f64, f64) {
     let m =
         |s: &Skeleton3D| Matrix3xX::from_fn(s.points.len(), |r, c| [s.points[c].x, s.points[c].y, s.points[c].z][r]);
-    let q = |s: &Skeleton3D| {
-        let o = &s.pose.pose.orientation;
-        UnitQuaternion::from_quaternion(Quaternion::new(o.w, o.x, o.y, o.z))
-    };
-    (metrics::keypoint_rmse_aligned(&m(answer), &m(truth)), q(answer).angle_to(&q(truth)).to_degrees())
+    let rotation = orientation(answer).angle_to(&orientation(truth)).to_degrees();
+    (metrics::keypoint_rmse_aligned(&m(answer), &m(truth)), rotation)
 }
 
 fn metrics_of(scored: &[&ObjectReport]) -> Metrics {
     let mean = |v: Vec<f64>| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
-    let mut rotations: Vec<f64> = scored.iter().filter_map(|o| o.rotation_error_deg).collect();
-    rotations.sort_by(f64::total_cmp);
+    let sorted = |f: fn(&ObjectReport) -> Option<f64>| {
+        let mut v: Vec<f64> = scored.iter().filter_map(|o| f(o)).collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let within_30 = |v: &[f64]| mean(v.iter().map(|&r| f64::from(u8::from(r <= 30.0))).collect());
+    let (rotations, azimuths) = (sorted(|o| o.rotation_error_deg), sorted(|o| o.azimuth_error_deg));
+    let rmse = sorted(|o| o.rmse_aligned);
     Metrics {
         objects_with_truth: scored.len(),
         pck_0_1: mean(scored.iter().filter_map(|o| o.pck).collect()),
-        rmse_aligned: mean(scored.iter().filter_map(|o| o.rmse_aligned).collect()),
-        rotation_within_30deg: mean(rotations.iter().map(|&r| f64::from(u8::from(r <= 30.0))).collect()),
+        rmse_aligned: mean(rmse.clone()),
+        rotation_within_30deg: within_30(&rotations),
         rotation_median_deg: rotations.get(rotations.len() / 2).copied(),
+        rmse_average_recall: (!rmse.is_empty()).then(|| metrics::average_recall(&rmse, &metrics::rmse_thresholds())),
+        azimuth_within_30deg: within_30(&azimuths),
+        azimuth_median_deg: azimuths.get(azimuths.len() / 2).copied(),
     }
+}
+
+/// Writes `errors_over_time.png` (per frame: mean PCK@0.1 and aligned 3D RMSE of its objects
+/// with truth, against the frame's time in the bag), `angles_over_time.png` (rotation and
+/// azimuth error) and `rmse_recall.png` (the RMSE–recall curve) into `dir`; the files written.
+/// A bag without ground truth has nothing to plot.
+pub fn write_plots(report: &EvalReport, dir: &Path) -> Result<Vec<PathBuf>, inn3d_model::ModelError> {
+    std::fs::create_dir_all(dir).map_err(inn3d_model::error::io_error(dir))?;
+    let t0 = report.frame_reports.first().map_or(0, |f| f.stamp_ns);
+    let over_time = |f: fn(&ObjectReport) -> Option<f64>| -> Vec<(f64, f64)> {
+        report
+            .frame_reports
+            .iter()
+            .filter_map(|frame| {
+                let v: Vec<f64> = frame.objects.iter().filter_map(f).collect();
+                (!v.is_empty()).then(|| ((frame.stamp_ns - t0) as f64 * 1e-9, v.iter().sum::<f64>() / v.len() as f64))
+            })
+            .collect()
+    };
+    let series = |name: &str, points: Vec<(f64, f64)>| Series { name: name.into(), points };
+    let mut written = Vec::new();
+    let mut plot = |file: &str, title: &str, x: &str, y: &str, lines: Vec<Series>| {
+        if lines.iter().all(|s| s.points.is_empty()) {
+            return Ok(());
+        }
+        let path = dir.join(file);
+        LinePlot { title, x_label: x, y_label: y, log_y: false, series: &lines }.write_png(&path)?;
+        written.push(path);
+        Ok::<(), inn3d_model::ModelError>(())
+    };
+    plot(
+        "errors_over_time.png",
+        "2D and 3D error per frame",
+        "bag time (s)",
+        "PCK@0.1 / aligned 3D RMSE",
+        vec![series("PCK@0.1", over_time(|o| o.pck)), series("aligned 3D RMSE", over_time(|o| o.rmse_aligned))],
+    )?;
+    plot(
+        "angles_over_time.png",
+        "Orientation error per frame",
+        "bag time (s)",
+        "degrees",
+        vec![
+            series("rotation error", over_time(|o| o.rotation_error_deg)),
+            series("azimuth error", over_time(|o| o.azimuth_error_deg)),
+        ],
+    )?;
+    let rmse: Vec<f64> = report.frame_reports.iter().flat_map(|f| &f.objects).filter_map(|o| o.rmse_aligned).collect();
+    if !rmse.is_empty() {
+        let thresholds = metrics::rmse_thresholds();
+        let recall = metrics::recall_curve(&rmse, &thresholds);
+        let points = thresholds.into_iter().zip(recall).collect();
+        plot(
+            "rmse_recall.png",
+            "3D RMSE-recall",
+            "aligned 3D RMSE threshold",
+            "recall",
+            vec![series("3D-INN", points)],
+        )?;
+    }
+    Ok(written)
 }

@@ -70,6 +70,8 @@ fn eval(bag: &Path, report: &Path) -> (bool, String, Option<Value>) {
         .arg(bag)
         .args(["--model-dir", &models.display().to_string(), "--category", category, "--json"])
         .arg(report)
+        .arg("--plots")
+        .arg(report.with_extension("plots"))
         .output()
         .unwrap();
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
@@ -110,6 +112,18 @@ fn mcap_and_sqlite_bags_evaluate_alike_and_like_the_live_node() {
     let pck = mcap["metrics"]["pck_0_1"].as_f64().unwrap();
     assert_eq!(mcap["metrics"]["objects_with_truth"], 2 * FRAMES);
     assert!(pck >= 0.15, "PCK@0.1 {pck} against the bag's ground truth");
+    let m = &mcap["metrics"];
+    for key in ["rmse_average_recall", "azimuth_within_30deg", "azimuth_median_deg"] {
+        assert!(m[key].as_f64().is_some_and(f64::is_finite), "{key}: {m:#}");
+    }
+    assert!((0.0..=180.0).contains(&m["azimuth_median_deg"].as_f64().unwrap()), "{m:#}");
+    let latency = &mcap["latency"];
+    assert_eq!(latency["per_frame_ms"].as_array().unwrap().len(), FRAMES, "{latency:#}");
+    assert!(latency["p50_ms"].as_f64().unwrap() > 0.0);
+    for plot in ["errors_over_time.png", "angles_over_time.png", "rmse_recall.png"] {
+        let bytes = std::fs::read(root.join("mcap.plots").join(plot)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG"), "{plot} is a PNG");
+    }
 
     // The live path: the same frames over DDS to inn3d_node.
     let live = live_answers(&frames);

@@ -78,3 +78,35 @@ fn a_recorded_bag_reads_independently_and_evaluates() {
     eprintln!("recorded {images} frames; eval PCK@0.1 {pck:.3}");
     std::fs::remove_dir_all(&root).ok();
 }
+
+/// `mock_camera -p bag:=DIR` writes what it sends, ground truth included, as a bag that
+/// `inn3d_bag eval` scores without any DDS in between.
+#[test]
+fn mock_camera_writes_a_bag_with_ground_truth() {
+    let root = std::env::temp_dir().join(format!("inn3d-camera-bag-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let bag = root.join("camera");
+    let camera = Command::new(env!("CARGO_BIN_EXE_mock_camera"))
+        .args(["--ros-args", "-p", "frames:=5", "-p", "rate:=20.0", "-p", "objects:=2"])
+        .args(["-p", &format!("bag:={}", bag.display()), "-p", &format!("model_dir:={}", bundled_model().display())])
+        .env("ROS_DOMAIN_ID", "78")
+        .output()
+        .unwrap();
+    assert!(camera.status.success(), "{}", String::from_utf8_lossy(&camera.stderr));
+    let report_path = root.join("report.json");
+    let eval = Command::new(env!("CARGO_BIN_EXE_inn3d_bag"))
+        .arg("eval")
+        .arg(&bag)
+        .args(["--model-dir", &bundled_model().display().to_string(), "--json"])
+        .arg(&report_path)
+        .output()
+        .unwrap();
+    assert!(eval.status.success(), "{}", String::from_utf8_lossy(&eval.stderr));
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
+    assert_eq!(report["frames"], 5, "{report:#}");
+    assert_eq!(report["metrics"]["objects_with_truth"], 10, "{}", report["metrics"]);
+    assert_eq!(report["skipped"], serde_json::json!({}), "a bag of the camera's own topics skips nothing");
+    eprintln!("mock_camera bag: 5 frames, PCK@0.1 {}", report["metrics"]["pck_0_1"]);
+    std::fs::remove_dir_all(&root).ok();
+}

@@ -42,6 +42,9 @@ enum Command {
         /// Write the report (metrics, skipped messages by reason, every frame's answers) here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Write plots here: errors_over_time.png, angles_over_time.png, rmse_recall.png.
+        #[arg(long)]
+        plots: Option<PathBuf>,
         /// The node's parameters (a ROS 2 params file), e.g. launch_cfg/params/inn3d.yaml.
         #[arg(long)]
         params_file: Option<PathBuf>,
@@ -100,6 +103,7 @@ fn main() -> Result<()> {
             model_dir,
             category,
             json,
+            plots,
             params_file,
             no_detections,
             image_topic,
@@ -149,15 +153,27 @@ fn main() -> Result<()> {
                 "bag {name} ({:?}, {} messages): {} images, {} frames, {} objects",
                 report.storage, report.read.messages, report.images, report.frames, report.objects
             );
-            println!("| objects with truth | PCK@0.1 | aligned 3D RMSE | rotation ≤ 30° | median rotation error ° |");
-            println!("|---|---|---|---|---|");
             println!(
-                "| {} | {} | {} | {} | {} |",
+                "| objects with truth | PCK@0.1 | aligned 3D RMSE | 3D average recall | rotation ≤ 30° | azimuth ≤ 30° | median azimuth error ° |"
+            );
+            println!("|---|---|---|---|---|---|---|");
+            println!(
+                "| {} | {} | {} | {} | {} | {} | {} |",
                 m.objects_with_truth,
                 show(m.pck_0_1),
                 show(m.rmse_aligned),
+                show(m.rmse_average_recall),
                 show(m.rotation_within_30deg),
-                show(m.rotation_median_deg)
+                show(m.azimuth_within_30deg),
+                show(m.azimuth_median_deg)
+            );
+            let l = &report.latency;
+            println!(
+                "latency per frame (ms): p50 {} p90 {} p99 {} max {}",
+                show(l.p50_ms),
+                show(l.p90_ms),
+                show(l.p99_ms),
+                show(l.max_ms)
             );
             for (reason, n) in &report.skipped {
                 println!("skipped {reason}: {n}");
@@ -169,6 +185,11 @@ fn main() -> Result<()> {
                 std::fs::write(&path, serde_json::to_string_pretty(&report)?)
                     .with_context(|| format!("writing {}", path.display()))?;
                 println!("report: {}", path.display());
+            }
+            if let Some(dir) = plots {
+                for path in inn3d_node::bag_eval::write_plots(&report, &dir)? {
+                    println!("plot: {}", path.display());
+                }
             }
             Ok(())
         }

@@ -11,6 +11,8 @@
 //! `mock_camera --ros-args -p image_dir:=photos -p frames:=0` (frames 0: forever; a folder loops)
 //! `mock_camera --ros-args -p transport:=iceoryx2` sends the images over iceoryx2 shared memory
 //! (service `iceoryx2_service`, default `inn3d/<image topic>`); the rest stays on DDS.
+//! `-p bag:=DIR` also writes everything it sends, ground truth included, to an MCAP bag
+//! (`inn3d_bag eval DIR` scores a model on it).
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -18,10 +20,12 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, Result, bail};
 use inn3d_launch::{ParamValue, RosArgs};
 use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_msgs::RosMessage;
 use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
 use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
 use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::vision_msgs::Detection2DArray;
+use inn3d_node::bag::BagWriter;
 use inn3d_node::image_folder::ImageFolder;
 use inn3d_node::scene::{SceneMaker, camera_info};
 use inn3d_node::shm::{self, frames::FramePublisher};
@@ -68,6 +72,18 @@ impl Source {
     }
 }
 
+/// The bag `-p bag:=DIR` writes, if any: each message under its absolute topic name, at its stamp.
+struct Recorder(Option<BagWriter>);
+
+impl Recorder {
+    fn record<M: RosMessage>(&mut self, topic: &str, stamp_ns: i64, msg: &M) -> Result<()> {
+        if let Some(bag) = &mut self.0 {
+            bag.write(topic, M::TYPE_NAME, stamp_ns.max(0) as u64, &msg.to_cdr()?)?;
+        }
+        Ok(())
+    }
+}
+
 fn defaults() -> BTreeMap<String, ParamValue> {
     use ParamValue::*;
     [
@@ -84,6 +100,7 @@ fn defaults() -> BTreeMap<String, ParamValue> {
         ("image_dir", String("".into())),
         ("transport", String("dds".into())),
         ("iceoryx2_service", String("".into())),
+        ("bag", String("".into())),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))
@@ -116,6 +133,18 @@ fn main() -> Result<()> {
 
     let context = ros::context_from_env()?;
     let mut node = context.new_node(ros::node_name(&fqn)?, NodeOptions::new())?;
+    let topic = |name: &str| ros::absolute_name(node.namespace(), args.remap(name));
+    let topics = ["image", "detections", "camera_info", "ground_truth/keypoints", "ground_truth/skeletons"].map(topic);
+    let mut recorder = Recorder(match p["bag"].as_str().unwrap_or_default() {
+        "" => None,
+        dir => Some(BagWriter::create(std::path::Path::new(dir))?),
+    });
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    if recorder.0.is_some() {
+        // Ctrl-C or SIGTERM ends the stream and closes the bag cleanly.
+        let flag = stop.clone();
+        ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::SeqCst))?;
+    }
     let sensor = ros::sensor_qos(5);
     let image_pub = ros::publisher::<Image>(&mut node, args.remap("image"), sensor.clone())?;
     let mut shm_pub = match p["transport"].as_str() {
@@ -150,19 +179,26 @@ fn main() -> Result<()> {
     let period = Duration::from_secs_f64(1.0 / rate);
     let start = Instant::now();
     let mut i = 0i64;
-    while frames <= 0 || i < frames {
+    while (frames <= 0 || i < frames) && !stop.load(std::sync::atomic::Ordering::SeqCst) {
         let header = Header { stamp: ros::now(), frame_id: frame_id.clone() };
         let Some(frame) = source.next(&header, i as usize, frames <= 0)? else { break };
         // Ground truth first, so a subscriber has it when the node's answer arrives.
+        let stamp = header.stamp.as_nanos();
         if let Some((keypoints, skeletons)) = frame.ground_truth {
+            recorder.record(&topics[3], stamp, &keypoints)?;
+            recorder.record(&topics[4], stamp, &skeletons)?;
             let _ = gt_kp_pub.publish(keypoints);
             let _ = gt_sk_pub.publish(skeletons);
         }
         let (w, h) = (frame.image.width as usize, frame.image.height as usize);
-        let _ = info_pub.publish(camera_info(header.clone(), w, h, focal));
+        let info = camera_info(header.clone(), w, h, focal);
+        recorder.record(&topics[2], stamp, &info)?;
+        let _ = info_pub.publish(info);
         if let Some(detections) = frame.detections {
+            recorder.record(&topics[1], stamp, &detections)?;
             let _ = det_pub.publish(detections);
         }
+        recorder.record(&topics[0], stamp, &frame.image)?;
         match &mut shm_pub {
             Some(publisher) => {
                 if let Err(e) = publisher.publish(&frame.image) {
@@ -178,6 +214,11 @@ fn main() -> Result<()> {
         if let Some(wait) = next.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
         }
+    }
+    if let Some(bag) = recorder.0.take() {
+        let messages = bag.messages();
+        let path = bag.finish()?;
+        tracing::info!(bag = %path.display(), messages, "bag written");
     }
     // Let reliable samples drain before the participant goes away.
     std::thread::sleep(Duration::from_millis(300));
