@@ -136,26 +136,12 @@ impl NodeConfig {
 
     pub fn from_params(p: &BTreeMap<String, ParamValue>) -> Result<NodeConfig, ConfigError> {
         let r = Reader(p);
-        let reliability = match r.string("input_reliability")?.as_str() {
-            "best_effort" => InputReliability::BestEffort,
-            "reliable" => InputReliability::Reliable,
-            other => {
-                return Err(ConfigError::Value {
-                    name: "input_reliability".into(),
-                    reason: format!("{other:?}: expected best_effort or reliable"),
-                });
-            }
-        };
-        let image_transport = match r.string("image_transport")?.as_str() {
-            "dds" => ImageTransport::Dds,
-            "iceoryx2" => ImageTransport::Iceoryx2,
-            other => {
-                return Err(ConfigError::Value {
-                    name: "image_transport".into(),
-                    reason: format!("{other:?}: expected dds or iceoryx2"),
-                });
-            }
-        };
+        let reliability = r.choice(
+            "input_reliability",
+            &[("best_effort", InputReliability::BestEffort), ("reliable", InputReliability::Reliable)],
+        )?;
+        let image_transport =
+            r.choice("image_transport", &[("dds", ImageTransport::Dds), ("iceoryx2", ImageTransport::Iceoryx2)])?;
         let model_dir = r.string("model_dir")?;
         let config = NodeConfig {
             model_dir: (!model_dir.is_empty()).then(|| PathBuf::from(model_dir)),
@@ -235,6 +221,15 @@ impl Reader<'_> {
 
     fn string(&self, name: &str) -> Result<String, ConfigError> {
         self.get(name).as_str().map(str::to_string).ok_or_else(|| self.wrong(name, "string"))
+    }
+
+    /// A string parameter that names one of `choices`.
+    fn choice<T: Copy>(&self, name: &str, choices: &[(&str, T)]) -> Result<T, ConfigError> {
+        let value = self.string(name)?;
+        choices.iter().find(|(text, _)| *text == value).map(|(_, v)| *v).ok_or_else(|| {
+            let names: Vec<&str> = choices.iter().map(|(text, _)| *text).collect();
+            ConfigError::Value { name: name.into(), reason: format!("{value:?}: expected {}", names.join(" or ")) }
+        })
     }
 
     fn strings(&self, name: &str) -> Result<Vec<String>, ConfigError> {

@@ -55,16 +55,7 @@ fn a_recorded_bag_reads_independently_and_evaluates() {
     }
     assert!(topics["/image"]["count"].as_u64().unwrap() >= 5, "{topics}");
 
-    let report_path = root.join("report.json");
-    let eval = Command::new(env!("CARGO_BIN_EXE_inn3d_bag"))
-        .arg("eval")
-        .arg(&bag)
-        .args(["--model-dir", &bundled_model().display().to_string(), "--json"])
-        .arg(&report_path)
-        .output()
-        .unwrap();
-    assert!(eval.status.success(), "{}", String::from_utf8_lossy(&eval.stderr));
-    let report: Value = serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
+    let report = eval(&bag, &root.join("report.json"));
     let images = topics["/image"]["count"].as_u64().unwrap();
     assert_eq!(report["frames"].as_u64().unwrap(), images, "every recorded image evaluated: {}", report["skipped"]);
     assert_eq!(
@@ -94,19 +85,23 @@ fn mock_camera_writes_a_bag_with_ground_truth() {
         .output()
         .unwrap();
     assert!(camera.status.success(), "{}", String::from_utf8_lossy(&camera.stderr));
-    let report_path = root.join("report.json");
-    let eval = Command::new(env!("CARGO_BIN_EXE_inn3d_bag"))
-        .arg("eval")
-        .arg(&bag)
-        .args(["--model-dir", &bundled_model().display().to_string(), "--json"])
-        .arg(&report_path)
-        .output()
-        .unwrap();
-    assert!(eval.status.success(), "{}", String::from_utf8_lossy(&eval.stderr));
-    let report: Value = serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
+    let report = eval(&bag, &root.join("report.json"));
     assert_eq!(report["frames"], 5, "{report:#}");
     assert_eq!(report["metrics"]["objects_with_truth"], 10, "{}", report["metrics"]);
     assert_eq!(report["skipped"], serde_json::json!({}), "a bag of the camera's own topics skips nothing");
     eprintln!("mock_camera bag: 5 frames, PCK@0.1 {}", report["metrics"]["pck_0_1"]);
     std::fs::remove_dir_all(&root).ok();
+}
+
+/// `inn3d_bag eval BAG --model-dir <the bundled model> --json REPORT`, which must succeed.
+fn eval(bag: &std::path::Path, report: &std::path::Path) -> Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_inn3d_bag"))
+        .arg("eval")
+        .arg(bag)
+        .args(["--model-dir", &bundled_model().display().to_string(), "--json"])
+        .arg(report)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_str(&std::fs::read_to_string(report).unwrap()).unwrap()
 }

@@ -120,13 +120,23 @@ fn service<H: Debug + ZeroCopySend>(node: &Node<ipc::Service>, name: &str) -> Re
         .map_err(|e| iceoryx("opening service", name, e))
 }
 
-/// The event service of the same name (wake-ups after each sample).
-fn event_service(
-    node: &Node<ipc::Service>,
-    name: &str,
-) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, ShmError> {
-    let service_name = ServiceName::new(name).map_err(|e| iceoryx("service name", name, e))?;
-    node.service_builder(&service_name).event().open_or_create().map_err(|e| iceoryx("opening event service", name, e))
+type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+/// A node named `node_name`, the publish-subscribe service `service_name` and the event
+/// service of the same name (wake-ups after each sample): what both ends of a service open.
+fn open_service<H: Debug + ZeroCopySend>(
+    node_name: &str,
+    service_name: &str,
+) -> Result<(Node<ipc::Service>, Factory<H>, EventFactory), ShmError> {
+    let node = open_node(node_name)?;
+    let factory = service::<H>(&node, service_name)?;
+    let name = ServiceName::new(service_name).map_err(|e| iceoryx("service name", service_name, e))?;
+    let event = node
+        .service_builder(&name)
+        .event()
+        .open_or_create()
+        .map_err(|e| iceoryx("opening event service", service_name, e))?;
+    Ok((node, factory, event))
 }
 
 /// Free bytes of `dir` (None where it cannot be asked).
@@ -170,12 +180,8 @@ pub struct ShmPublisher<H: Debug + ZeroCopySend + Copy + Default + 'static> {
 
 impl<H: Debug + ZeroCopySend + Copy + Default + 'static> ShmPublisher<H> {
     pub fn new(node_name: &str, service_name: &str) -> Result<Self, ShmError> {
-        let node = open_node(node_name)?;
-        let factory = service::<H>(&node, service_name)?;
-        let notifier = event_service(&node, service_name)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| iceoryx("creating notifier", service_name, e))?;
+        let (node, factory, event) = open_service::<H>(node_name, service_name)?;
+        let notifier = event.notifier_builder().create().map_err(|e| iceoryx("creating notifier", service_name, e))?;
         Ok(ShmPublisher {
             service_name: service_name.to_string(),
             factory,
@@ -258,17 +264,13 @@ pub struct ShmSubscriber<H: Debug + ZeroCopySend + 'static> {
 
 impl<H: Debug + ZeroCopySend + 'static> ShmSubscriber<H> {
     pub fn new(node_name: &str, service_name: &str) -> Result<Self, ShmError> {
-        let node = open_node(node_name)?;
-        let factory = service::<H>(&node, service_name)?;
+        let (node, factory, event) = open_service::<H>(node_name, service_name)?;
         let subscriber = factory
             .subscriber_builder()
             .buffer_size(SUBSCRIBER_BUFFER)
             .create()
             .map_err(|e| iceoryx("creating subscriber", service_name, e))?;
-        let listener = event_service(&node, service_name)?
-            .listener_builder()
-            .create()
-            .map_err(|e| iceoryx("creating listener", service_name, e))?;
+        let listener = event.listener_builder().create().map_err(|e| iceoryx("creating listener", service_name, e))?;
         Ok(ShmSubscriber {
             service_name: service_name.to_string(),
             subscriber,
