@@ -162,7 +162,16 @@ pub fn train_keypoints_and_export(
     if from != to {
         std::fs::copy(&from, &to).map_err(io_error(&from))?;
     }
-    json.graphs.keypoints = Some(write_keypoints_graph(&out, &model, &report.spec.network.keypoints)?);
+    let keypoints = write_keypoints_graph(&out, &model, &report.spec.network.keypoints)?;
+    if json.weights == "float16" {
+        // Joining a float16 interpreter: store the new estimator the same way, so model.json's
+        // `weights` holds for both graphs.
+        let path = out.join(&keypoints.file);
+        let bytes = std::fs::read(&path).map_err(io_error(&path))?;
+        let (half, _) = crate::export::fp16::weights_to_fp16(&bytes)?;
+        std::fs::write(&path, half).map_err(io_error(&path))?;
+    }
+    json.graphs.keypoints = Some(keypoints);
     let plane = json.plane_size();
     [json.input.width, json.input.height] = report.spec.network.keypoints.input_size;
     json.crop.plane_size = Some(plane);
