@@ -28,16 +28,8 @@ impl ImageError {
     }
 }
 
-/// A decoded frame: packed RGB8, row-major, no padding.
-#[derive(Debug, Clone)]
-pub struct RgbFrame {
-    pub width: usize,
-    pub height: usize,
-    pub rgb: Vec<u8>,
-}
-
 /// Bytes per pixel and the byte offsets of R, G, B (mono: all 0).
-pub fn layout(encoding: &str) -> Option<(u32, [usize; 3])> {
+fn layout(encoding: &str) -> Option<(u32, [usize; 3])> {
     Some(match encoding {
         "rgb8" => (3, [0, 1, 2]),
         "bgr8" => (3, [2, 1, 0]),
@@ -73,25 +65,16 @@ pub fn view_bytes<'a>(
     if data.len() < expected {
         return Err(ImageError::Size { got: data.len(), step, height, expected });
     }
-    let geometry = [width as usize, height as usize];
-    // The checks above are the ones Interleaved8::new makes, so this cannot fail.
-    Interleaved8::new(data, geometry, step as usize, bpp as usize, offsets).map_err(|_| ImageError::Size {
-        got: data.len(),
-        step,
-        height,
-        expected,
+    // Built directly: the checks above are Interleaved8::new's, each with its own error kind,
+    // and stricter (all `step × height` bytes, as sensor_msgs/Image defines data).
+    Ok(Interleaved8 {
+        data,
+        width: width as usize,
+        height: height as usize,
+        step: step as usize,
+        bytes_per_pixel: bpp as usize,
+        rgb_offsets: offsets,
     })
-}
-
-/// Checks the geometry and converts to packed RGB8 (a copy; crops read [`view`] in place).
-pub fn decode(image: &Image) -> Result<RgbFrame, ImageError> {
-    Ok(RgbFrame::from_view(&view(image)?))
-}
-
-impl RgbFrame {
-    pub fn from_view(view: &Interleaved8<'_>) -> RgbFrame {
-        RgbFrame { width: view.width, height: view.height, rgb: view.to_packed_rgb() }
-    }
 }
 
 /// A packed RGB8 frame as a sensor_msgs/Image (for the debug overlay and the mock camera).

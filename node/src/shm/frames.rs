@@ -28,6 +28,15 @@ pub fn frame_header(header: &Header, image: &Image, sequence: u64) -> Result<Fra
     })
 }
 
+/// `rows` (a frame's payload) as `header` describes them, checked like a sensor_msgs/Image.
+pub fn view_rows<'a>(header: &FrameHeader, rows: &'a [u8]) -> Result<Interleaved8<'a>, ImageError> {
+    let encoding = match header.encoding_name() {
+        "" => return Err(ImageError::Encoding(format!("code {}", header.encoding))),
+        name => name,
+    };
+    view_bytes(rows, header.width, header.height, header.step, encoding)
+}
+
 /// Publishes frames on an iceoryx2 service.
 pub struct FramePublisher {
     inner: ShmPublisher<FrameHeader>,
@@ -88,12 +97,7 @@ impl ShmFrame {
 
     /// The pixels where they lie, checked like a sensor_msgs/Image.
     pub fn view(&self) -> Result<Interleaved8<'_>, ImageError> {
-        let h = self.frame_header();
-        let encoding = match h.encoding_name() {
-            "" => return Err(ImageError::Encoding(format!("code {}", h.encoding))),
-            name => name,
-        };
-        view_bytes(self.sample.payload(), h.width, h.height, h.step, encoding)
+        view_rows(self.frame_header(), self.sample.payload())
     }
 
     /// The raw payload (rows of `step` bytes).

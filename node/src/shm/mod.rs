@@ -54,6 +54,12 @@ pub enum ShmError {
     FrameIdTooLong(String),
     #[error("encoding {0:?} cannot be sent over iceoryx2 (rgb8, bgr8, rgba8, bgra8, mono8)")]
     Encoding(String),
+    #[error(
+        "a results sample with {objects} records of {record_size} bytes in {payload} bytes: not this \
+         version's layout (records of {} bytes)",
+        size_of::<layout::ObjectRecord>()
+    )]
+    Records { objects: u32, record_size: u32, payload: usize },
     #[error("{got} bytes of pixels for {height} rows of {step} bytes")]
     Size { got: usize, step: u32, height: u32 },
 }

@@ -6,11 +6,12 @@ use iceoryx2::prelude::ipc;
 use iceoryx2::sample::Sample;
 use inn3d_model::crop::Interleaved8;
 
+use super::frames::view_rows;
 use super::layout::{
     FrameHeader, MAX_ALPHA, MAX_KEYPOINTS, ObjectRecord, PIXELS_ALIGNMENT, ResultsHeader, fixed_str, read_fixed_str,
 };
 use super::{ShmError, ShmPublisher, ShmSubscriber};
-use crate::image::{ImageError, view_bytes};
+use crate::image::ImageError;
 use crate::pipeline::ObjectResult;
 
 /// The record of one object; keypoints and coefficients past the record's room are left out
@@ -120,25 +121,14 @@ impl ResultsSample {
     }
 
     /// The object records, read in place; an error when the sample's layout is not ours.
-    pub fn objects(&self) -> Result<&[ObjectRecord], ImageError> {
+    pub fn objects(&self) -> Result<&[ObjectRecord], ShmError> {
         let h = self.header();
-        let n = h.num_objects as usize;
         let bytes = self.sample.payload();
-        let end = n * size_of::<ObjectRecord>();
-        if h.record_size as usize != size_of::<ObjectRecord>() || bytes.len() < end {
-            return Err(ImageError::Size {
-                got: bytes.len(),
-                step: h.record_size,
-                height: h.num_objects,
-                expected: end,
-            });
-        }
-        bytemuck::try_cast_slice(&bytes[..end]).map_err(|_| ImageError::Size {
-            got: bytes.len(),
-            step: h.record_size,
-            height: h.num_objects,
-            expected: end,
-        })
+        let records = (h.record_size as usize == size_of::<ObjectRecord>())
+            .then(|| bytes.get(..h.num_objects as usize * size_of::<ObjectRecord>()))
+            .flatten()
+            .and_then(|b| bytemuck::try_cast_slice(b).ok());
+        records.ok_or(ShmError::Records { objects: h.num_objects, record_size: h.record_size, payload: bytes.len() })
     }
 
     /// The frame's raw rows.
@@ -152,12 +142,7 @@ impl ResultsSample {
 
     /// The frame, checked like a sensor_msgs/Image.
     pub fn view(&self) -> Result<Interleaved8<'_>, ImageError> {
-        let f = &self.header().frame;
-        let encoding = match f.encoding_name() {
-            "" => return Err(ImageError::Encoding(format!("code {}", f.encoding))),
-            name => name,
-        };
-        view_bytes(self.pixels(), f.width, f.height, f.step, encoding)
+        view_rows(&self.header().frame, self.pixels())
     }
 }
 
