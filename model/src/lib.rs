@@ -18,17 +18,21 @@
 
 pub mod baseline;
 pub mod camera;
+pub mod coco;
 pub mod crop;
 pub mod draw;
 pub mod error;
 pub mod eval;
 pub mod export;
+pub mod image_objects;
 pub mod infer;
+pub mod lift;
 pub mod metrics;
 pub mod nn;
 pub mod plot;
 pub mod predict;
 pub mod render;
+pub mod retrieve;
 pub mod skeleton;
 pub mod synth;
 pub mod train;

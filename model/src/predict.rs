@@ -31,28 +31,22 @@ pub struct Prediction {
     pub confidence: f32,
 }
 
-/// A loaded model directory.
-pub struct Predictor {
+/// The 3D interpreter of a model directory on its own: heatmaps → parameters → skeleton. Every
+/// model directory has one (also those without a keypoint estimator), so 2D keypoints from
+/// anywhere can be lifted (`inn3d lift`).
+pub struct Interpreter {
     pub model: ModelJson,
     pub skeleton: Skeleton,
-    keypoints: Box<dyn Graph>,
-    interpreter: Box<dyn Graph>,
+    graph: Box<dyn Graph>,
     geometry: HeatmapGeometry,
-    keypoint_outputs: Vec<Vec<f32>>,
-    interpreter_outputs: Vec<Vec<f32>>,
+    outputs: Vec<Vec<f32>>,
 }
 
-impl Predictor {
-    /// Loads `dir/model.json` and both graphs. A directory without a keypoint estimator is an
-    /// error here: it can lift heatmaps (`inn3d eval synthetic`) but not read images.
-    pub fn load(dir: &Path, backend: Backend, threads: usize) -> Result<Predictor> {
+impl Interpreter {
+    /// Loads `dir/model.json` and its interpreter graph.
+    pub fn load(dir: &Path, backend: Backend, threads: usize) -> Result<Interpreter> {
         let model = ModelJson::read(&dir.join(MODEL_JSON))?;
-        let keypoints_io = model.graphs.keypoints.as_ref().ok_or_else(|| ModelError::MalformedAsset {
-            asset: dir.join(MODEL_JSON).display().to_string(),
-            reason: "no keypoint estimator (graphs.keypoints): train one with `inn3d train --stage keypoints`".into(),
-        })?;
-        let keypoints = infer::load(&dir.join(&keypoints_io.file), backend, threads)?;
-        let interpreter = infer::load(&dir.join(&model.graphs.interpreter.file), backend, threads)?;
+        let graph = infer::load(&dir.join(&model.graphs.interpreter.file), backend, threads)?;
         let skeleton = model.skeleton();
         let [pw, ph] = model.plane_size();
         let geometry = HeatmapGeometry {
@@ -60,64 +54,47 @@ impl Predictor {
             height: model.heatmap.height,
             input_size: [pw as u32, ph as u32],
         };
-        let expected_input = 3 * model.input.width * model.input.height;
-        if keypoints.input_values() != expected_input {
-            return Err(ModelError::ShapeMismatch {
-                what: format!("{} input", keypoints_io.file),
-                expected: expected_input,
-                got: keypoints.input_values(),
-            });
-        }
         let heatmap_values = skeleton.num_keypoints() * geometry.cells();
-        if interpreter.input_values() != heatmap_values || keypoints.output_values()[0] != heatmap_values {
+        if graph.input_values() != heatmap_values {
             return Err(ModelError::ShapeMismatch {
-                what: "heatmaps between the two graphs".into(),
+                what: format!("{} input (heatmaps)", model.graphs.interpreter.file),
                 expected: heatmap_values,
-                got: interpreter.input_values(),
+                got: graph.input_values(),
             });
         }
-        Ok(Predictor {
-            model,
-            skeleton,
-            keypoints,
-            interpreter,
-            geometry,
-            keypoint_outputs: Vec::new(),
-            interpreter_outputs: Vec::new(),
-        })
+        Ok(Interpreter { model, skeleton, graph, geometry, outputs: Vec::new() })
     }
 
-    /// Which inference backend runs the graphs (`ort` or `tract`).
+    /// Which inference backend runs the graph (`ort` or `tract`).
     pub fn backend(&self) -> &'static str {
-        self.keypoints.backend()
+        self.graph.backend()
     }
 
-    /// The image input (width, height) a crop is scaled to.
-    pub fn input_size(&self) -> [usize; 2] {
-        [self.model.input.width, self.model.input.height]
+    /// The heatmap cells over the input plane.
+    pub fn geometry(&self) -> HeatmapGeometry {
+        self.geometry
     }
 
-    /// The input plane (width, height) results are expressed in.
-    pub fn plane_size(&self) -> [usize; 2] {
-        self.model.plane_size()
+    /// The heatmaps the interpreter was trained on for keypoints at input-plane positions
+    /// `points` (2×N): a Gaussian of the model's sigma per keypoint, peak 1; an all-zero map where
+    /// `present` is false (what an estimator shows for a keypoint it cannot see).
+    pub fn heatmaps_for(&self, points: &Matrix2xX<f64>, present: &[bool]) -> Vec<f32> {
+        let mut maps = heatmap::render(points, &self.geometry, self.model.heatmap.sigma);
+        let cells = self.geometry.cells();
+        for (k, _) in present.iter().enumerate().filter(|(_, p)| !**p) {
+            maps[k * cells..(k + 1) * cells].fill(0.0);
+        }
+        maps
     }
 
-    /// Values of one crop: `3 · width · height` (planar RGB in [0, 1]).
-    pub fn crop_values(&self) -> usize {
-        self.keypoints.input_values()
-    }
-
-    /// Runs `batch` crops (`[batch, 3, H, W]`, row-major) through both graphs. Per object, an
-    /// error when the network's output is not finite or puts the skeleton behind the camera.
-    pub fn predict(&mut self, crops: &[f32], batch: usize) -> Result<Vec<Result<Prediction>>> {
-        self.keypoint_outputs.resize(self.keypoints.output_names().len(), Vec::new());
-        self.keypoints.run(crops, batch, &mut self.keypoint_outputs)?;
-        let heatmaps = &self.keypoint_outputs[0];
-        self.interpreter_outputs.resize(self.interpreter.output_names().len(), Vec::new());
-        self.interpreter.run(heatmaps, batch, &mut self.interpreter_outputs)?;
-        let per_heatmaps = heatmaps.len() / batch;
-        let params = &self.interpreter_outputs[0];
-        let per_params = params.len() / batch;
+    /// Lifts `batch` stacks of heatmaps (`[batch, K, h, w]`) to predictions. Per object, an error
+    /// when the network's output is not finite or puts the skeleton behind the camera.
+    pub fn lift(&mut self, heatmaps: &[f32], batch: usize) -> Result<Vec<Result<Prediction>>> {
+        self.outputs.resize(self.graph.output_names().len(), Vec::new());
+        self.graph.run(heatmaps, batch, &mut self.outputs)?;
+        let per_heatmaps = heatmaps.len() / batch.max(1);
+        let params = &self.outputs[0];
+        let per_params = params.len() / batch.max(1);
         Ok((0..batch)
             .map(|b| {
                 self.object(&heatmaps[b * per_heatmaps..][..per_heatmaps], &params[b * per_params..][..per_params])
@@ -143,5 +120,80 @@ impl Predictor {
         }
         let confidence = scores.iter().map(|s| s.clamp(0.0, 1.0)).sum::<f32>() / k.max(1) as f32;
         Ok(Prediction { keypoints_2d, scores, params, shape, camera_points, projected, confidence })
+    }
+}
+
+/// A loaded model directory: keypoint estimator and interpreter.
+pub struct Predictor {
+    pub interpreter: Interpreter,
+    keypoints: Box<dyn Graph>,
+    keypoint_outputs: Vec<Vec<f32>>,
+}
+
+impl Predictor {
+    /// Loads `dir/model.json` and both graphs. A directory without a keypoint estimator is an
+    /// error here: it can lift heatmaps ([`Interpreter`]) but not read images.
+    pub fn load(dir: &Path, backend: Backend, threads: usize) -> Result<Predictor> {
+        let interpreter = Interpreter::load(dir, backend, threads)?;
+        let model = &interpreter.model;
+        let keypoints_io = model.graphs.keypoints.as_ref().ok_or_else(|| ModelError::MalformedAsset {
+            asset: dir.join(MODEL_JSON).display().to_string(),
+            reason: "no keypoint estimator (graphs.keypoints): train one with `inn3d train --stage keypoints`".into(),
+        })?;
+        let keypoints = infer::load(&dir.join(&keypoints_io.file), backend, threads)?;
+        let expected_input = 3 * model.input.width * model.input.height;
+        if keypoints.input_values() != expected_input {
+            return Err(ModelError::ShapeMismatch {
+                what: format!("{} input", keypoints_io.file),
+                expected: expected_input,
+                got: keypoints.input_values(),
+            });
+        }
+        if keypoints.output_values()[0] != interpreter.graph.input_values() {
+            return Err(ModelError::ShapeMismatch {
+                what: "heatmaps between the two graphs".into(),
+                expected: interpreter.graph.input_values(),
+                got: keypoints.output_values()[0],
+            });
+        }
+        Ok(Predictor { interpreter, keypoints, keypoint_outputs: Vec::new() })
+    }
+
+    /// The model directory's contract.
+    pub fn model(&self) -> &ModelJson {
+        &self.interpreter.model
+    }
+
+    /// The skeleton this model predicts.
+    pub fn skeleton(&self) -> &Skeleton {
+        &self.interpreter.skeleton
+    }
+
+    /// Which inference backend runs the graphs (`ort` or `tract`).
+    pub fn backend(&self) -> &'static str {
+        self.keypoints.backend()
+    }
+
+    /// The image input (width, height) a crop is scaled to.
+    pub fn input_size(&self) -> [usize; 2] {
+        [self.model().input.width, self.model().input.height]
+    }
+
+    /// The input plane (width, height) results are expressed in.
+    pub fn plane_size(&self) -> [usize; 2] {
+        self.model().plane_size()
+    }
+
+    /// Values of one crop: `3 · width · height` (planar RGB in [0, 1]).
+    pub fn crop_values(&self) -> usize {
+        self.keypoints.input_values()
+    }
+
+    /// Runs `batch` crops (`[batch, 3, H, W]`, row-major) through both graphs. Per object, an
+    /// error when the network's output is not finite or puts the skeleton behind the camera.
+    pub fn predict(&mut self, crops: &[f32], batch: usize) -> Result<Vec<Result<Prediction>>> {
+        self.keypoint_outputs.resize(self.keypoints.output_names().len(), Vec::new());
+        self.keypoints.run(crops, batch, &mut self.keypoint_outputs)?;
+        self.interpreter.lift(&self.keypoint_outputs[0], batch)
     }
 }

@@ -157,7 +157,7 @@ pub fn evaluate(
     Ok(EvalReport {
         bag: bag_name.into(),
         storage: bag.storage,
-        model: pipeline.predictor.model.category.clone(),
+        model: pipeline.predictor.model().category.clone(),
         backend: pipeline.predictor.backend().into(),
         read,
         images: state.images,
@@ -272,7 +272,7 @@ impl State {
         for (reason, n) in &result.skipped {
             self.skip(reason, *n);
         }
-        let (config, skeleton) = (&pipeline.config, &pipeline.predictor.skeleton);
+        let (config, skeleton) = (&pipeline.config, pipeline.predictor.skeleton());
         let header = &image.header;
         let keypoints = outputs::keypoints(header, skeleton, &result.objects, config.keypoint_score_threshold);
         self.answers.push((keypoints, outputs::skeletons(header, skeleton, &result.objects)));

@@ -104,7 +104,7 @@ impl Pipeline {
     }
 
     pub fn category(&self) -> &str {
-        &self.predictor.model.category
+        &self.predictor.model().category
     }
 
     /// A received image (with its detections; none: the whole image is the object) through the

@@ -1,16 +1,21 @@
 //! `inn3d`: the command line of the 3D-INN model core.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use inn3d_model::baseline::BaselineConfig;
+use inn3d_model::coco::CocoFile;
 use inn3d_model::eval::synthetic::{self, Comparison};
 use inn3d_model::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
+use inn3d_model::image_objects::{self, ObjectReport};
 use inn3d_model::infer::{self, Backend};
+use inn3d_model::lift::{self, LiftOptions};
 use inn3d_model::nn::NetworkConfig;
+use inn3d_model::predict::{Interpreter, Predictor};
 use inn3d_model::render::{self, RenderConfig, Renderer};
+use inn3d_model::retrieve::{self, RetrieveBy};
 use inn3d_model::skeleton::{Skeleton, cad_cars, keypointnet, validation};
 use inn3d_model::synth::{Generator, SynthConfig, SynthTensors, write_safetensors};
 use inn3d_model::train::{self, Overrides, Preset};
@@ -67,6 +72,10 @@ enum Command {
         /// Contact sheet PNG.
         #[arg(long)]
         out: PathBuf,
+        /// Also write every render as IMAGES/NNNN.png with IMAGES/annotations.json: their labels in
+        /// COCO keypoint format (and the 3D truth), for `inn3d predict`, `lift` and `retrieve`.
+        #[arg(long)]
+        images: Option<PathBuf>,
     },
     /// Evaluations.
     #[command(subcommand)]
@@ -76,6 +85,78 @@ enum Command {
     Fp16 {
         #[arg(long)]
         model: PathBuf,
+    },
+    /// Run a model on an image: 2D keypoints, 3D skeleton, viewpoint. Writes OUT/<image>_overlay.png
+    /// (keypoints and the projected wireframe), OUT/<image>_3d.png (the skeleton from other
+    /// viewpoints) and OUT/<image>.json (2D, 3D, alpha, pose, 1/f).
+    Predict {
+        /// Model directory (models/<category>) with a keypoint estimator.
+        #[arg(long)]
+        model: PathBuf,
+        /// PNG or JPEG.
+        image: PathBuf,
+        /// Object box X,Y,W,H in image pixels (top-left corner); repeat for several objects
+        /// (default: the whole image is one object's crop).
+        #[arg(long, value_parser = parse_box)]
+        bbox: Vec<[f64; 4]>,
+        /// Grow each box by this factor (default: 1 for the whole image; for given boxes, the margin
+        /// that makes a box tight around the object frame it like the training crops).
+        #[arg(long)]
+        margin: Option<f64>,
+        /// Output directory.
+        #[arg(long, default_value = ".")]
+        out: PathBuf,
+        /// Inference backend: ort, tract or auto.
+        #[arg(long, default_value = "auto")]
+        backend: Backend,
+    },
+    /// Lift 2D keypoint labels in COCO keypoint format to 3D skeletons with a model's interpreter.
+    Lift {
+        /// Model directory (models/<category>); only its interpreter is used.
+        #[arg(long)]
+        model: PathBuf,
+        /// COCO keypoint annotations (categories with `keypoints` names, annotations with x,y,v triples and bbox).
+        #[arg(long)]
+        coco: PathBuf,
+        /// Output JSON: per annotation 3D keypoints, parameters, reprojection error; a summary.
+        #[arg(long)]
+        json: PathBuf,
+        /// Map a COCO keypoint name to a model name, COCO=MODEL (repeatable).
+        #[arg(long, value_parser = parse_rename)]
+        rename: Vec<(String, String)>,
+        /// Lift only this COCO category id.
+        #[arg(long)]
+        category_id: Option<i64>,
+        /// Grow each box by this factor (default: the margin that frames a tight box like the training objects).
+        #[arg(long)]
+        margin: Option<f64>,
+        #[arg(long, default_value = "auto")]
+        backend: Backend,
+    },
+    /// Rank the images of a folder by similarity to a query image in 3D structure or viewpoint (the
+    /// paper's image retrieval) and write a contact sheet.
+    Retrieve {
+        #[arg(long)]
+        model: PathBuf,
+        /// `structure` (shape coefficients alpha) or `viewpoint` (rotation R).
+        #[arg(long)]
+        by: RetrieveBy,
+        /// The query image (one object, the whole image as its crop).
+        #[arg(long)]
+        query: PathBuf,
+        /// Folder of PNG/JPEG images to rank.
+        dir: PathBuf,
+        /// Results shown on the contact sheet.
+        #[arg(long, default_value_t = 11)]
+        top: usize,
+        /// Contact sheet PNG: the query, then the results nearest first (bar: distance).
+        #[arg(long, default_value = "retrieval.png")]
+        sheet: PathBuf,
+        /// The whole ranking as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        #[arg(long, default_value = "auto")]
+        backend: Backend,
     },
     /// Build or check the skeleton assets.
     #[command(subcommand)]
@@ -260,6 +341,21 @@ fn parse_size(s: &str) -> std::result::Result<[usize; 2], String> {
     Ok([w.parse().map_err(|e| format!("{e}"))?, h.parse().map_err(|e| format!("{e}"))?])
 }
 
+fn parse_box(s: &str) -> std::result::Result<[f64; 4], String> {
+    let v: Vec<f64> =
+        s.split(',').map(|t| t.trim().parse::<f64>().map_err(|e| format!("{t:?}: {e}"))).collect::<Result<_, _>>()?;
+    match v[..] {
+        [x, y, w, h] if w > 0.0 && h > 0.0 => Ok([x, y, w, h]),
+        [_, _, _, _] => Err("width and height must be positive".into()),
+        _ => Err("expected X,Y,W,H (top-left corner, pixels)".into()),
+    }
+}
+
+fn parse_rename(s: &str) -> std::result::Result<(String, String), String> {
+    let (from, to) = s.split_once('=').ok_or("expected COCO_NAME=MODEL_NAME")?;
+    Ok((from.trim().to_string(), to.trim().to_string()))
+}
+
 fn parse_range_deg(s: &str) -> std::result::Result<[f64; 2], String> {
     let (a, b) = s.split_once(',').ok_or("expected LO,HI in degrees")?;
     let p = |v: &str| v.trim().parse::<f64>().map(f64::to_radians).map_err(|e| format!("{v:?}: {e}"));
@@ -294,6 +390,48 @@ fn main() -> Result<()> {
         .init();
     let cli = Cli::parse();
     match cli.command {
+        Command::Predict { model, image, bbox, margin, out, backend } => {
+            predict_image(&model, &image, &bbox, margin, &out, backend)?
+        }
+        Command::Lift { model, coco, json, rename, category_id, margin, backend } => {
+            let mut interpreter = Interpreter::load(&model, backend, 0)?;
+            let text = std::fs::read_to_string(&coco).with_context(|| format!("reading {}", coco.display()))?;
+            let file = CocoFile::parse(&text, &coco.display().to_string())?;
+            let options =
+                LiftOptions { margin, renames: rename.into_iter().collect(), category_id, ..LiftOptions::default() };
+            let report = lift::lift_coco(&mut interpreter, &file, &options)?;
+            for c in &report.categories {
+                println!(
+                    "category {} {:?}: {} of {} keypoints matched{}",
+                    c.id,
+                    c.name,
+                    c.matched.len(),
+                    interpreter.skeleton.num_keypoints(),
+                    if c.unmatched.is_empty() { String::new() } else { format!(", ignored {:?}", c.unmatched) }
+                );
+            }
+            let s = &report.summary;
+            println!(
+                "lifted {} of {} annotations ({} skipped), {} labelled keypoints: PCK@0.1 of the reprojected skeleton {:.1} %, mean reprojection error {:.2} px (margin {:.3})",
+                s.lifted,
+                s.annotations,
+                s.skipped,
+                s.keypoints_given,
+                100.0 * s.pck,
+                s.mean_reprojection_error_px,
+                s.margin
+            );
+            for k in report.skipped.iter().take(5) {
+                println!("  skipped annotation {}: {}", k.id, k.reason);
+            }
+            let mut value = serde_json::to_value(&report)?;
+            value["command"] = serde_json::Value::String(command_line());
+            std::fs::write(&json, serde_json::to_string_pretty(&value)?)
+                .with_context(|| format!("writing {}", json.display()))?;
+        }
+        Command::Retrieve { model, by, query, dir, top, sheet, json, backend } => {
+            retrieve_images(&model, by, &query, &dir, top, &sheet, json.as_deref(), backend)?
+        }
         Command::Fp16 { model } => {
             let json_path = model.join(MODEL_JSON);
             let mut json = ModelJson::read(&json_path)?;
@@ -425,7 +563,7 @@ fn main() -> Result<()> {
                 synthetic::write_comparison_plots(&comparison, &png("rmse"), &png("azimuth"))?;
             }
         }
-        Command::Render { category, count, seed, out } => {
+        Command::Render { category, count, seed, out, images } => {
             let renderer =
                 Renderer::new(Skeleton::builtin(&category)?, SynthConfig::default(), RenderConfig::default(), seed)?;
             let indices: Vec<u64> = (0..count as u64).collect();
@@ -434,6 +572,16 @@ fn main() -> Result<()> {
                 samples.iter().map(|s| (s.rgb.as_slice(), s.sample.keypoints_2d.clone(), s.visible.clone())).collect();
             let size = [samples[0].width as u32, samples[0].height as u32];
             draw::contact_sheet(&tiles, size, &renderer.skeleton().edges, 8, &out)?;
+            if let Some(dir) = images {
+                std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+                let names: Vec<String> = (0..samples.len()).map(|i| format!("{i:04}.png")).collect();
+                for (s, name) in samples.iter().zip(&names) {
+                    let image = image_objects::RgbImage { width: s.width, height: s.height, rgb: s.rgb.clone() };
+                    image.write_png(&dir.join(name))?;
+                }
+                CocoFile::for_renders(renderer.skeleton(), &samples, &names).write(&dir.join("annotations.json"))?;
+                println!("{count} images and annotations.json (COCO keypoints) -> {}", dir.display());
+            }
             let hidden: usize = samples.iter().map(|s| s.visible.iter().filter(|v| !**v).count()).sum();
             println!(
                 "{count} {category} renders ({} x {}), {hidden} hidden keypoints -> {}",
@@ -551,6 +699,155 @@ fn main() -> Result<()> {
                 std::fs::write(&j, serde_json::to_string_pretty(&reports)?)?;
             }
         }
+    }
+    Ok(())
+}
+
+/// `inn3d predict`: one image, its boxes, three files out.
+fn predict_image(
+    model: &Path,
+    image: &Path,
+    boxes: &[[f64; 4]],
+    margin: Option<f64>,
+    out: &Path,
+    backend: Backend,
+) -> Result<()> {
+    let mut predictor = Predictor::load(model, backend, 0)?;
+    let boxes: Vec<_> = boxes.iter().map(|b| image_objects::box_from_corner(*b)).collect();
+    let (picture, margin, results) = image_objects::predict_file(&mut predictor, image, &boxes, margin)?;
+    let skeleton = predictor.skeleton().clone();
+    let (mut objects, mut reports) = (Vec::new(), Vec::new());
+    for (i, result) in results.into_iter().enumerate() {
+        match result {
+            Ok(o) => {
+                let r = ObjectReport::new(&skeleton, &o);
+                println!(
+                    "object {i}: confidence {:.2}, azimuth {:.1}°, camera {:.1}° above the horizon, reprojection error {:.1} px",
+                    r.confidence,
+                    r.skeleton.pose.azimuth_deg,
+                    r.skeleton.pose.above_horizon_deg,
+                    r.reprojection_error_px
+                );
+                reports.push(serde_json::to_value(&r)?);
+                objects.push(o);
+            }
+            Err(e) => {
+                println!("object {i}: skipped: {e}");
+                reports.push(serde_json::json!({ "error": e.to_string() }));
+            }
+        }
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let stem = image.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "image".into());
+    let overlay = out.join(format!("{stem}_overlay.png"));
+    draw::save_png(&draw::prediction_overlay(&picture, &objects, &skeleton.edges)?, &overlay)?;
+    let views: Vec<_> = objects.iter().map(|o| (&o.prediction.shape, o.prediction.params.angles)).collect();
+    let view_png = out.join(format!("{stem}_3d.png"));
+    draw::save_png(&draw::skeleton_views(&views, &skeleton.edges)?, &view_png)?;
+    let json = out.join(format!("{stem}.json"));
+    let report = serde_json::json!({
+        "command": command_line(), "image": image, "width": picture.width, "height": picture.height,
+        "model": model, "category": skeleton.category, "backend": predictor.backend(), "margin": margin,
+        "units": "2D: image pixels; 3D: object frame (y up, z front, x the object's left), model units; T and 1/f: input-plane pixels",
+        "edges": skeleton.edges, "objects": reports,
+    });
+    std::fs::write(&json, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    println!("-> {}, {}, {}", overlay.display(), view_png.display(), json.display());
+    if objects.is_empty() {
+        bail!("no object of {} could be predicted", image.display());
+    }
+    Ok(())
+}
+
+/// The PNG and JPEG files of a folder, sorted by name.
+fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase()).unwrap_or_default();
+            matches!(ext.as_str(), "png" | "jpg" | "jpeg")
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("{}: no .png, .jpg or .jpeg files", dir.display());
+    }
+    Ok(files)
+}
+
+/// `inn3d retrieve`: every image of `dir` ranked by distance to the query in the chosen space.
+#[allow(clippy::too_many_arguments)]
+fn retrieve_images(
+    model: &Path,
+    by: RetrieveBy,
+    query: &Path,
+    dir: &Path,
+    top: usize,
+    sheet: &Path,
+    json: Option<&Path>,
+    backend: Backend,
+) -> Result<()> {
+    let mut predictor = Predictor::load(model, backend, 0)?;
+    let skeleton = predictor.skeleton().clone();
+    let mut one = |path: &Path| -> Result<(image_objects::RgbImage, image_objects::ImageObject)> {
+        let (picture, _, mut objects) = image_objects::predict_file(&mut predictor, path, &[], None)?;
+        Ok((picture, objects.remove(0)?))
+    };
+    let (query_image, query_object) = one(query)?;
+    let files = image_files(dir)?;
+    let bar = progress(files.len() as u64, "retrieve");
+    let mut items = Vec::new();
+    for path in files {
+        match one(&path) {
+            Ok(item) => items.push((path, item)),
+            Err(e) => tracing::warn!(file = %path.display(), error = %e, "skipped"),
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let features = |o: &image_objects::ImageObject| retrieve::features(&skeleton, &o.prediction.params, by);
+    let ranked =
+        retrieve::rank(&features(&query_object), &items.iter().map(|(_, (_, o))| features(o)).collect::<Vec<_>>());
+    let overlay = |image: &image_objects::RgbImage, o: &image_objects::ImageObject| {
+        draw::prediction_overlay(image, std::slice::from_ref(o), &skeleton.edges)
+    };
+    let tiles = ranked
+        .iter()
+        .take(top)
+        .map(|&(i, d)| Ok((overlay(&items[i].1.0, &items[i].1.1)?, d)))
+        .collect::<Result<Vec<_>>>()?;
+    draw::save_png(&draw::retrieval_sheet(&overlay(&query_image, &query_object)?, &tiles, 160, 6)?, sheet)?;
+    let rows: Vec<serde_json::Value> = ranked
+        .iter()
+        .enumerate()
+        .map(|(rank, &(i, d))| {
+            let (path, (_, o)) = &items[i];
+            let a = o.prediction.params.angles;
+            serde_json::json!({
+                "rank": rank + 1, "file": path, "distance": d,
+                "viewpoint_angle_deg": retrieve::viewpoint_angle_deg(&query_object.prediction.params, &o.prediction.params),
+                "azimuth_deg": a.azimuth.to_degrees(), "elevation_deg": a.elevation.to_degrees(),
+                "alpha": o.prediction.params.alpha.as_slice(),
+            })
+        })
+        .collect();
+    println!("{:>4}  {:>9}  {:>9}  file", "rank", "distance", "angle °");
+    for r in rows.iter().take(top) {
+        println!(
+            "{:>4}  {:>9.4}  {:>9.1}  {}",
+            r["rank"].as_u64().unwrap_or_default(),
+            r["distance"].as_f64().unwrap_or(f64::NAN),
+            r["viewpoint_angle_deg"].as_f64().unwrap_or(f64::NAN),
+            r["file"].as_str().unwrap_or_default()
+        );
+    }
+    println!("{} images ranked by {by:?} -> {}", rows.len(), sheet.display());
+    if let Some(j) = json {
+        let report = serde_json::json!({ "command": command_line(), "query": query, "by": format!("{by:?}").to_lowercase(), "ranking": rows });
+        std::fs::write(j, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("writing {}", j.display()))?;
     }
     Ok(())
 }

@@ -38,10 +38,39 @@ pub struct ModelJson {
     /// FLOAT16, widened by Cast nodes: the graphs still compute in float32; `export::fp16`).
     #[serde(default = "float32")]
     pub weights: String,
+    /// The names 2D labels use for these keypoints (`inn3d lift` matches COCO files by them).
+    /// Absent in older files: then `keypoint_names`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub keypoint_naming: Option<KeypointNaming>,
     /// How the weights were made: command, seed, data, steps, wall time.
     pub training: serde_json::Value,
     /// Metrics measured on the exported model.
     pub metrics: serde_json::Value,
+}
+
+/// Which data set's names a model's keypoints go by in COCO keypoint files.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KeypointNaming {
+    /// Where the names come from.
+    pub source: String,
+    /// Per keypoint (model order), the COCO `keypoints` name that means it.
+    pub coco_names: Vec<String>,
+}
+
+impl KeypointNaming {
+    /// The naming of a category's keypoints: PASCAL 3D+ names for the car, the Keypoint-5 style
+    /// names of the paper's categories (its data set's part names, side from the object's own
+    /// point of view) for the rest.
+    pub fn for_skeleton(skeleton: &Skeleton) -> KeypointNaming {
+        let source = match skeleton.category.as_str() {
+            "car" => "PASCAL 3D+ car keypoint names (left/right from the driver's seat)",
+            _ => {
+                "Keypoint-5 style part names of the paper's data set (left/right from the object's own point of view: \
+                  a chair's left is on the sitter's left); model/assets/keypoint_names.json"
+            }
+        };
+        KeypointNaming { source: source.into(), coco_names: skeleton.keypoint_names.clone() }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -163,6 +192,7 @@ impl ModelJson {
             },
             graphs,
             weights: float32(),
+            keypoint_naming: Some(KeypointNaming::for_skeleton(skeleton)),
             training: serde_json::Value::Null,
             metrics: serde_json::Value::Null,
         }
@@ -171,6 +201,11 @@ impl ModelJson {
     /// The input plane (width, height) in pixels.
     pub fn plane_size(&self) -> [usize; 2] {
         self.crop.plane_size.unwrap_or([self.input.width, self.input.height])
+    }
+
+    /// Per keypoint, the name COCO files use for it.
+    pub fn coco_names(&self) -> Vec<String> {
+        self.keypoint_naming.as_ref().map(|n| n.coco_names.clone()).unwrap_or_else(|| self.keypoint_names.clone())
     }
 
     /// The skeleton this model predicts (names, edges, bases and ranges from this file).

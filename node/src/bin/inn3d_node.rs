@@ -132,7 +132,7 @@ fn main() -> Result<()> {
     smol::spawn(node.spinner()?.spin()).detach();
 
     let mut tracker = Tracker::new(config.track_min_iou, config.track_timeout);
-    let mut stats = Stats::new(pipeline.predictor.backend(), &pipeline.predictor.model.category);
+    let mut stats = Stats::new(pipeline.predictor.backend(), &pipeline.predictor.model().category);
     // A frame in shared memory stays borrowed while it waits for its detections, and a
     // subscriber may hold only so many.
     let queue_size = match config.image_transport {
@@ -259,7 +259,7 @@ fn handle_frame(
         stats.errors_of(reason, *n, &format!("{n} detection(s) in the frame stamped {:?}", header.stamp));
     }
     // The pipeline holds the node's parameters and the model's skeleton; borrow both.
-    let (config, skeleton) = (&pipeline.config, &pipeline.predictor.skeleton);
+    let (config, skeleton) = (&pipeline.config, pipeline.predictor.skeleton());
     let header = &header;
     let objects = &result.objects;
     let threshold = config.keypoint_score_threshold;

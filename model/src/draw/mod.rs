@@ -130,7 +130,7 @@ pub fn base_shape_figure(skeleton: &Skeleton, path: &Path) -> Result<()> {
             }
         }
     }
-    pixmap.save_png(path).map_err(|e| ModelError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })
+    save_png(&pixmap, path)
 }
 
 /// An RGB8 image as a pixmap.
@@ -173,5 +173,13 @@ pub fn contact_sheet(
             None,
         );
     }
-    sheet.save_png(path).map_err(|e| ModelError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })
+    save_png(&sheet, path)
+}
+
+mod overlay;
+pub use overlay::{prediction_overlay, retrieval_sheet, skeleton_views};
+
+/// Saves a pixmap as PNG, naming the path in the error.
+pub fn save_png(pixmap: &Pixmap, path: &Path) -> Result<()> {
+    pixmap.save_png(path).map_err(|e| ModelError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })
 }
