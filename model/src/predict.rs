@@ -192,8 +192,14 @@ impl Predictor {
     /// Runs `batch` crops (`[batch, 3, H, W]`, row-major) through both graphs. Per object, an
     /// error when the network's output is not finite or puts the skeleton behind the camera.
     pub fn predict(&mut self, crops: &[f32], batch: usize) -> Result<Vec<Result<Prediction>>> {
+        self.heatmaps(crops, batch)?;
+        self.interpreter.lift(&self.keypoint_outputs[0], batch)
+    }
+
+    /// The keypoint estimator alone: `[batch, K, h, w]` heatmaps of `batch` crops.
+    pub fn heatmaps(&mut self, crops: &[f32], batch: usize) -> Result<&[f32]> {
         self.keypoint_outputs.resize(self.keypoints.output_names().len(), Vec::new());
         self.keypoints.run(crops, batch, &mut self.keypoint_outputs)?;
-        self.interpreter.lift(&self.keypoint_outputs[0], batch)
+        Ok(&self.keypoint_outputs[0])
     }
 }

@@ -330,3 +330,42 @@ fn points_3d_rows(value: &Value) -> Matrix3xX<f64> {
     let points = value.as_array().unwrap();
     Matrix3xX::from_fn(points.len(), |r, c| points[c][r].as_f64().unwrap())
 }
+
+#[test]
+fn eval_rendered_compares_lifting_methods_on_the_same_estimated_heatmaps() {
+    let model_dir = chair_model();
+    let model = model_dir.to_str().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let json_path = dir.path().join("rendered.json");
+    let also = format!("copy={model}");
+    let out = inn3d(&[
+        "eval",
+        "rendered",
+        "--model",
+        model,
+        "--also",
+        &also,
+        "--count",
+        "24",
+        "--json",
+        json_path.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("| Zhou-perp | 24 |"));
+    let e = &read_json(&json_path)["evaluation"];
+    let rows = e["rows"].as_array().unwrap();
+    let methods: Vec<&str> = rows.iter().map(|r| r["method"].as_str().unwrap()).collect();
+    assert_eq!(methods, ["3D-INN", "copy", "Zhou-perp", "3D-INN interpreter on true keypoints"]);
+    let same = |k: &str| rows[0][k] == rows[1][k];
+    assert!(
+        ["pck", "rmse_3d_median", "azimuth_error_median_deg"].iter().all(|k| same(k)),
+        "a copy of the model scores the same"
+    );
+    let pck = e["estimator_pck"].as_f64().unwrap();
+    assert!((0.2..=1.0).contains(&pck), "estimator PCK {pck}");
+    let oracle = &rows[3];
+    assert!(oracle["pck"].as_f64().unwrap() >= 0.8, "the interpreter on exact keypoints reprojects close: {oracle}");
+    assert!(oracle["azimuth_accuracy_30"].as_f64().unwrap() >= 90.0, "{oracle}");
+    let png = RgbImage::read(&dir.path().join("rendered_recall.png")).unwrap();
+    assert!(png.width > 100);
+}

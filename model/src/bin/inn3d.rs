@@ -239,6 +239,27 @@ enum EvalCommand {
         #[arg(long)]
         matched_filter: Option<f64>,
     },
+    /// The held-out rendered test set: the model's estimator on renders of an unused seed, its
+    /// heatmaps lifted by its interpreter, Zhou-perp and any --also models; the paper's IKEA table.
+    Rendered {
+        #[arg(long)]
+        model: PathBuf,
+        /// A further row, NAME=MODEL_DIR (e.g. "3D-INN without fine-tuning=runs/…/model"); repeatable.
+        #[arg(long, value_parser = parse_rename)]
+        also: Vec<(String, String)>,
+        #[arg(long, default_value_t = 300)]
+        count: usize,
+        #[arg(long, default_value_t = inn3d_model::eval::rendered::TEST_SEED)]
+        seed: u64,
+        #[arg(long, default_value = "auto")]
+        backend: Backend,
+        /// Write the evaluation as JSON, and JSON-stem_recall.png (RMSE–recall curves) next to it.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Store the table as `metrics.rendered_test_set` of the model directory's model.json.
+        #[arg(long)]
+        record_metrics: bool,
+    },
     /// The paper's comparison: the 3D interpreter (trained here, or loaded with --model) against
     /// Zhou-perp on the same noisy perspective heatmaps.
     Synthetic {
@@ -352,7 +373,7 @@ fn parse_box(s: &str) -> std::result::Result<[f64; 4], String> {
 }
 
 fn parse_rename(s: &str) -> std::result::Result<(String, String), String> {
-    let (from, to) = s.split_once('=').ok_or("expected COCO_NAME=MODEL_NAME")?;
+    let (from, to) = s.split_once('=').ok_or("expected NAME=VALUE")?;
     Ok((from.trim().to_string(), to.trim().to_string()))
 }
 
@@ -484,6 +505,29 @@ fn main() -> Result<()> {
                     );
                 }
                 other => bail!("stage {other:?}: expected `keypoints` (stage 1) or `interpreter` (stage 2)"),
+            }
+        }
+        Command::Eval(EvalCommand::Rendered { model, also, count, seed, backend, json, record_metrics }) => {
+            let others: Vec<(String, PathBuf)> = also.into_iter().map(|(n, d)| (n, PathBuf::from(d))).collect();
+            let bar = progress(count as u64, "rendered test set");
+            let evaluation = eval::rendered::evaluate(&model, &others, count, seed, backend, &|n| bar.inc(n))?;
+            bar.finish_and_clear();
+            print!("{}", eval::rendered::format_table(&evaluation));
+            let report = serde_json::json!({ "command": command_line(), "evaluation": evaluation });
+            if record_metrics {
+                let path = model.join(MODEL_JSON);
+                let mut contract = ModelJson::read(&path)?;
+                if !contract.metrics.is_object() {
+                    contract.metrics = serde_json::json!({});
+                }
+                contract.metrics["rendered_test_set"] = report.clone();
+                contract.write(&path)?;
+            }
+            if let Some(j) = json {
+                std::fs::write(&j, serde_json::to_string_pretty(&report)?)
+                    .with_context(|| format!("writing {}", j.display()))?;
+                let png = PathBuf::from(format!("{}_recall.png", j.with_extension("").display()));
+                eval::rendered::write_recall_plot(&evaluation, &png)?;
             }
         }
         Command::Eval(EvalCommand::Synthetic {

@@ -11,6 +11,7 @@ use crate::metrics;
 use crate::skeleton::Skeleton;
 use crate::synth::{Generator, HeatmapGeometry, Sample, SynthConfig};
 
+pub mod rendered;
 pub mod synthetic;
 
 /// One row of `inn3d eval baseline`: Zhou-perp on `samples` synthetic heatmaps at one noise level.

@@ -9,7 +9,7 @@ pub mod presets;
 pub mod synth_batch;
 
 pub use interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer, learning_rate};
-pub use keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
+pub use keypoints::{KeypointReport, KeypointSpec, KeypointTrainer, pck_of_box};
 pub use presets::{
     Overrides, Preset, interpreter_spec, keypoint_spec, train_interpreter_and_export, train_keypoints_and_export,
 };

@@ -1,0 +1,300 @@
+//! The held-out rendered test set (issue 4; the structure of the paper's IKEA table): renders of
+//! a seed no training run uses go through a model's keypoint estimator, and every method lifts
+//! the same estimated heatmaps — the model's 3D interpreter, Zhou-perp, and any further model
+//! directories (e.g. fine-tuned or trained from scratch). 2D: PCK@0.1, PCP, average error of
+//! the heatmap maxima and of the reprojected skeleton; 3D: RMSE–recall and average recall,
+//! azimuth accuracy at 30° and median error. A last row lifts heatmaps drawn from the true
+//! keypoints: what the interpreter does with a perfect estimator.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Matrix2xX;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::baseline::{self, BaselineConfig};
+use crate::error::{ModelError, Result};
+use crate::infer::Backend;
+use crate::metrics;
+use crate::plot::{LinePlot, Series};
+use crate::predict::{Interpreter, Predictor};
+use crate::render::{RenderConfig, RenderedSample, Renderer, render_batch};
+use crate::synth::{HeatmapGeometry, SynthConfig, heatmap};
+use crate::train::pck_of_box;
+
+/// The test seed: training uses 11 (keypoints) and 7 (interpreter), validation the next ones.
+pub const TEST_SEED: u64 = 2026;
+
+/// Annotation deviation for PCP and average error, as a fraction of the larger side of the
+/// object's keypoint box (renders have exact labels, so there is no annotator spread to measure;
+/// 5 % makes PCP "within 7.5 % of the object's size").
+pub const SIGMA_FRACTION: f64 = 0.05;
+
+/// One method's row.
+#[derive(Debug, Clone, Serialize)]
+pub struct RenderedRow {
+    pub method: String,
+    /// Objects it gave an answer for, out of the test set.
+    pub answered: usize,
+    /// PCK@0.1 of the 2D keypoints it reports (heatmap maxima for the estimator rows, the
+    /// reprojected skeleton for the lifting rows), all keypoints, 0.1 × the box's larger side.
+    pub pck: f64,
+    pub pcp: f64,
+    pub average_error: f64,
+    /// Median 3D RMSE (units of the true skeleton's diagonal) and after similarity alignment.
+    pub rmse_3d_median: f64,
+    pub rmse_3d_aligned_median: f64,
+    /// Average recall (%) of the RMSE–recall curve over thresholds 0–0.5.
+    pub rmse_3d_average_recall: f64,
+    pub azimuth_accuracy_30: f64,
+    pub azimuth_error_median_deg: f64,
+    #[serde(skip)]
+    pub rmse_curve: Vec<f64>,
+}
+
+/// The whole evaluation.
+#[derive(Debug, Clone, Serialize)]
+pub struct RenderedEval {
+    pub category: String,
+    pub model: PathBuf,
+    pub test_seed: u64,
+    pub samples: usize,
+    /// PCK@0.1 of the keypoint estimator's heatmap maxima (the 2D half of every row).
+    pub estimator_pck: f64,
+    pub estimator_pcp: f64,
+    pub estimator_average_error: f64,
+    pub rows: Vec<RenderedRow>,
+}
+
+/// What one lifting method made of one sample: 3D shape, azimuth, reprojection (plane pixels).
+struct Lifted {
+    shape: nalgebra::Matrix3xX<f64>,
+    azimuth: f64,
+    projected: Matrix2xX<f64>,
+}
+
+/// Renders `count` test objects and runs the estimator of `model_dir` on them; its heatmaps are
+/// lifted by the model's interpreter and by Zhou-perp. Each `(name, dir)` of `others` answers
+/// with its own estimator and interpreter when it has an estimator, else with its interpreter
+/// on the main model's heatmaps. `progress` is told how many renders were done.
+pub fn evaluate(
+    model_dir: &Path,
+    others: &[(String, PathBuf)],
+    count: usize,
+    seed: u64,
+    backend: Backend,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<RenderedEval> {
+    let mut predictor = Predictor::load(model_dir, backend, 0)?;
+    let skeleton = predictor.skeleton().clone();
+    let renderer = Renderer::new(skeleton.clone(), SynthConfig::default(), RenderConfig::default(), seed)?;
+    let [iw, _] = predictor.input_size();
+    let factor = skeleton.image_size[0] as usize / iw;
+    let geometry = predictor.interpreter.geometry();
+    let (mut samples, mut heatmaps) = (Vec::with_capacity(count), Vec::new());
+    let mut inn = Vec::with_capacity(count);
+    for chunk in (0..count as u64).collect::<Vec<_>>().chunks(16) {
+        let batch = render_batch(&renderer, chunk)?;
+        let crops: Vec<f32> = batch.iter().flat_map(|s| s.planar_f32_shrunk(factor)).collect();
+        let maps = predictor.heatmaps(&crops, batch.len())?.to_vec();
+        inn.extend(predictor.interpreter.lift(&maps, batch.len())?.into_iter().map(|r| r.ok().map(lifted)));
+        heatmaps.extend(maps);
+        samples.extend(batch);
+        progress(chunk.len() as u64);
+    }
+    let cells = skeleton.num_keypoints() * geometry.cells();
+    let per_sample: Vec<&[f32]> = heatmaps.chunks(cells).collect();
+    let estimated: Vec<Matrix2xX<f64>> =
+        per_sample.iter().map(|h| heatmap::argmax(h, skeleton.num_keypoints(), &geometry).0).collect();
+    let (estimator_pck, estimator_pcp, estimator_average_error) = two_d(&samples, &estimated);
+
+    let mut rows = vec![row("3D-INN", &samples, &inn)];
+    for (name, dir) in others {
+        rows.push(row(name, &samples, &lift_with(dir, backend, &samples, &heatmaps, cells, factor)?));
+    }
+    let baseline_cfg = BaselineConfig::for_heatmaps();
+    let zhou: Vec<Option<Lifted>> = per_sample
+        .par_iter()
+        .map(|h| {
+            let fit = baseline::fit_heatmaps(&skeleton, h, &geometry, &baseline_cfg).ok()?;
+            let projected = crate::synth::project_shape(&fit.keypoints_3d, &fit.params, centre(&geometry)).ok()?;
+            Some(Lifted { shape: fit.keypoints_3d, azimuth: fit.params.angles.azimuth, projected })
+        })
+        .collect();
+    rows.push(row("Zhou-perp", &samples, &zhou));
+    let oracle = lift_true_keypoints(&mut predictor.interpreter, &samples)?;
+    rows.push(row("3D-INN interpreter on true keypoints", &samples, &oracle));
+    Ok(RenderedEval {
+        category: skeleton.category.clone(),
+        model: model_dir.to_path_buf(),
+        test_seed: seed,
+        samples: samples.len(),
+        estimator_pck,
+        estimator_pcp,
+        estimator_average_error,
+        rows,
+    })
+}
+
+fn centre(geometry: &HeatmapGeometry) -> [f64; 2] {
+    [geometry.input_size[0] as f64 / 2.0, geometry.input_size[1] as f64 / 2.0]
+}
+
+fn lifted(p: crate::predict::Prediction) -> Lifted {
+    Lifted { shape: p.shape, azimuth: p.params.angles.azimuth, projected: p.projected }
+}
+
+/// Another model directory's answer: its own estimator and interpreter when it has an
+/// estimator, else its interpreter on the main model's heatmaps.
+fn lift_with(
+    dir: &Path,
+    backend: Backend,
+    samples: &[RenderedSample],
+    heatmaps: &[f32],
+    cells: usize,
+    factor: usize,
+) -> Result<Vec<Option<Lifted>>> {
+    let mut out = Vec::with_capacity(samples.len());
+    match Predictor::load(dir, backend, 0) {
+        Ok(mut predictor) => {
+            for chunk in samples.chunks(16) {
+                let crops: Vec<f32> = chunk.iter().flat_map(|s| s.planar_f32_shrunk(factor)).collect();
+                out.extend(predictor.predict(&crops, chunk.len())?.into_iter().map(|r| r.ok().map(lifted)));
+            }
+        }
+        Err(ModelError::MalformedAsset { .. }) => {
+            let mut interpreter = Interpreter::load(dir, backend, 0)?;
+            for chunk in heatmaps.chunks(16 * cells) {
+                let n = chunk.len() / cells;
+                out.extend(interpreter.lift(chunk, n)?.into_iter().map(|r| r.ok().map(lifted)));
+            }
+        }
+        Err(e) => return Err(e),
+    }
+    Ok(out)
+}
+
+/// The interpreter on heatmaps drawn from the renders' true 2D keypoints.
+fn lift_true_keypoints(interpreter: &mut Interpreter, samples: &[RenderedSample]) -> Result<Vec<Option<Lifted>>> {
+    let mut out = Vec::with_capacity(samples.len());
+    for chunk in samples.chunks(16) {
+        let maps: Vec<f32> = chunk
+            .iter()
+            .flat_map(|s| interpreter.heatmaps_for(&s.sample.keypoints_2d, &vec![true; s.sample.keypoints_2d.ncols()]))
+            .collect();
+        out.extend(interpreter.lift(&maps, chunk.len())?.into_iter().map(|r| r.ok().map(lifted)));
+    }
+    Ok(out)
+}
+
+/// PCK@0.1, PCP and average error of 2D points against the renders' labels (all keypoints).
+fn two_d(samples: &[RenderedSample], points: &[Matrix2xX<f64>]) -> (f64, f64, f64) {
+    let n = samples.len().max(1) as f64;
+    let (mut pck, mut pcp, mut ae) = (0.0, 0.0, 0.0);
+    for (s, x) in samples.iter().zip(points) {
+        let gt = &s.sample.keypoints_2d;
+        let all = vec![true; gt.ncols()];
+        let size = (0..2).map(|r| gt.row(r).max() - gt.row(r).min()).fold(0.0, f64::max);
+        let sigma = vec![SIGMA_FRACTION * size; gt.ncols()];
+        pck += pck_of_box(x, gt);
+        pcp += metrics::pcp(x, gt, &all, &sigma);
+        ae += metrics::average_error(x, gt, &all, &sigma);
+    }
+    (pck / n, pcp / n, ae / n)
+}
+
+/// A lifting method's row: 2D of its reprojection, 3D of its shape and azimuth. A sample without
+/// an answer counts as wrong in the 2D and recall numbers (infinite error).
+fn row(method: &str, samples: &[RenderedSample], answers: &[Option<Lifted>]) -> RenderedRow {
+    let far = |k: usize| Matrix2xX::from_element(k, f64::INFINITY);
+    let projected: Vec<Matrix2xX<f64>> = samples
+        .iter()
+        .zip(answers)
+        .map(|(s, a)| a.as_ref().map_or_else(|| far(s.sample.keypoints_2d.ncols()), |a| a.projected.clone()))
+        .collect();
+    let (pck, pcp, average_error) = two_d(samples, &projected);
+    let (mut rmse, mut aligned, mut azimuth) = (Vec::new(), Vec::new(), Vec::new());
+    for (s, a) in samples.iter().zip(answers) {
+        let truth = &s.sample.keypoints_3d;
+        match a {
+            Some(a) => {
+                rmse.push(metrics::keypoint_rmse(&a.shape, truth));
+                aligned.push(metrics::keypoint_rmse_aligned(&a.shape, truth));
+                azimuth.push(metrics::azimuth_error_deg(a.azimuth, s.sample.params.angles.azimuth));
+            }
+            None => {
+                rmse.push(f64::INFINITY);
+                aligned.push(f64::INFINITY);
+                azimuth.push(180.0);
+            }
+        }
+    }
+    let thresholds = metrics::rmse_thresholds();
+    RenderedRow {
+        method: method.into(),
+        answered: answers.iter().filter(|a| a.is_some()).count(),
+        pck,
+        pcp,
+        average_error,
+        rmse_3d_median: metrics::median(&rmse),
+        rmse_3d_aligned_median: metrics::median(&aligned),
+        rmse_3d_average_recall: metrics::average_recall(&rmse, &thresholds),
+        azimuth_accuracy_30: 100.0 * azimuth.iter().filter(|&&a| a <= 30.0).count() as f64
+            / azimuth.len().max(1) as f64,
+        azimuth_error_median_deg: metrics::median(&azimuth),
+        rmse_curve: metrics::recall_curve(&rmse, &thresholds),
+    }
+}
+
+/// The table as Markdown (what the CLI prints and the README shows).
+pub fn format_table(e: &RenderedEval) -> String {
+    let mut s = format!(
+        "Held-out rendered test set, category {} ({} renders, seed {}; keypoint estimator PCK@0.1 {:.1} %, PCP {:.1} %, AE {:.2})\n\
+         | method | answered | reprojected PCK@0.1 % | PCP % | AE | 3D RMSE median | aligned median | 3D avg recall % | azimuth acc@30° % | azimuth median ° |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+        e.category,
+        e.samples,
+        e.test_seed,
+        100.0 * e.estimator_pck,
+        100.0 * e.estimator_pcp,
+        e.estimator_average_error,
+    );
+    for r in &e.rows {
+        s += &format!(
+            "| {} | {} | {:.1} | {:.1} | {:.2} | {:.4} | {:.4} | {:.1} | {:.1} | {:.1} |\n",
+            r.method,
+            r.answered,
+            100.0 * r.pck,
+            100.0 * r.pcp,
+            r.average_error,
+            r.rmse_3d_median,
+            r.rmse_3d_aligned_median,
+            r.rmse_3d_average_recall,
+            r.azimuth_accuracy_30,
+            r.azimuth_error_median_deg
+        );
+    }
+    s
+}
+
+/// The RMSE–recall curves of every row (the paper's IKEA figure).
+pub fn write_recall_plot(e: &RenderedEval, path: &Path) -> Result<()> {
+    let thresholds = metrics::rmse_thresholds();
+    let series: Vec<Series> = e
+        .rows
+        .iter()
+        .map(|r| Series {
+            name: r.method.clone(),
+            points: thresholds.iter().zip(&r.rmse_curve).map(|(&t, &v)| (t, 100.0 * v)).collect(),
+        })
+        .collect();
+    let title = format!("{}: 3D RMSE-recall on held-out renders", e.category);
+    LinePlot {
+        title: &title,
+        x_label: "RMSE threshold (/ diagonal)",
+        y_label: "recall %",
+        log_y: false,
+        series: &series,
+    }
+    .write_png(path)
+}
