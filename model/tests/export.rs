@@ -296,3 +296,35 @@ fn shipped_models_fit_the_size_limits_and_say_how_their_weights_are_stored() {
     }
     assert!(total <= 60_000_000, "all models: {total} bytes");
 }
+
+#[test]
+fn an_exported_interpreter_imports_back_into_burn_in_float32_and_float16() {
+    let skeleton = Skeleton::builtin("chair").unwrap();
+    let config = small_config();
+    let device = cpu_device();
+    device.seed(3);
+    let codec = ParamCodec::new(&skeleton);
+    let [w, h] = config.keypoints.heatmap_size();
+    let k = skeleton.num_keypoints();
+    let model = Interpreter::new(&config.interpreter, k, w * h, codec.len(), &device);
+    let bytes = inn3d_model::export::interpreter_onnx(&model, &codec, k, [w, h]);
+    let input = values(2 * k * h * w, 4);
+    let forward = |m: &Interpreter| tensor_values(m.forward(tensor_from(input.clone(), [2, k, h, w], &device)));
+    let expected = forward(&model);
+    let import = |b: &[u8]| {
+        inn3d_model::export::import::interpreter_from_onnx(b, &config.interpreter, k, w * h, codec.len(), &device)
+    };
+    assert_eq!(forward(&import(&bytes).unwrap()), expected, "float32 weights come back exactly");
+    let (half, report) = inn3d_model::export::fp16::weights_to_fp16(&bytes).unwrap();
+    assert!(report.converted > 0);
+    let d = max_abs_diff(&forward(&import(&half).unwrap()), &expected);
+    assert!(d > 0.0 && d < 1e-2, "float16 weights are rounded, not lost: {d}");
+    // Another shape is refused by name.
+    let mut wider = config.interpreter.clone();
+    wider.hidden[0] += 1;
+    let err = inn3d_model::export::import::interpreter_from_onnx(&bytes, &wider, k, w * h, codec.len(), &device)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("hidden0.weight"), "{err}");
+}

@@ -120,3 +120,41 @@ fn the_loss_goes_down_and_a_changed_config_is_not_resumed() {
     assert!(!out2.status.success());
     assert!(String::from_utf8_lossy(&out2.stderr).contains("another configuration"));
 }
+
+/// Stage 3 from the shipped chair model: the imported interpreter starts where the shipped one
+/// is, a resumed run continues its metrics, and the export holds the estimator and a new interpreter.
+#[test]
+fn stage_3_fine_tunes_a_shipped_model_through_the_projection_layer_and_resumes() {
+    let from = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ft");
+    let run = |steps: &str| {
+        let status = Command::new(env!("CARGO_BIN_EXE_inn3d"))
+            .args(["train", "--category", "chair", "--stage", "finetune", "--preset", "smoke", "--steps", steps])
+            .arg("--from")
+            .arg(&from)
+            .arg("--out")
+            .arg(&out)
+            .env("RUST_LOG", "warn")
+            .status()
+            .unwrap();
+        assert!(status.success());
+        serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(out.join("training.json")).unwrap()).unwrap()
+    };
+    let first = run("10");
+    assert_eq!(first["resumed_from"], serde_json::Value::Null);
+    let second = run("20");
+    assert_eq!(second["resumed_from"], 10);
+    assert_eq!(csv_steps(&out), (1..=20).collect::<Vec<_>>());
+    let before = second["initial_validation_pck"].as_f64().unwrap();
+    assert!(before > 0.1, "the imported interpreter is the trained one, not a random one: {before}");
+    let json = ModelJson::read(&out.join("model").join(MODEL_JSON)).unwrap();
+    assert_eq!(json.training["finetune"]["steps"], 20);
+    assert!(json.training["keypoints"].is_object(), "the stage-1 record is kept");
+    let shipped = std::fs::read(from.join(INTERPRETER_FILE)).unwrap();
+    assert_ne!(std::fs::read(out.join("model").join(INTERPRETER_FILE)).unwrap(), shipped);
+    assert_eq!(
+        std::fs::read(out.join("model/keypoints.onnx")).unwrap(),
+        std::fs::read(from.join("keypoints.onnx")).unwrap()
+    );
+}

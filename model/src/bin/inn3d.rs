@@ -165,11 +165,14 @@ enum Command {
     Train {
         #[arg(long)]
         category: String,
-        /// Which stage: `keypoints` (stage 1, rendered images) or `interpreter` (stage 2, synthetic heatmaps).
+        /// Which stage: `keypoints` (stage 1, rendered images), `interpreter` (stage 2, synthetic
+        /// heatmaps), `finetune` (stage 3, through the projection layer on 2D labels) or `scratch`
+        /// (the paper's ablation: stage 3 from a random interpreter).
         #[arg(long, default_value = "interpreter")]
         stage: String,
-        /// Stage 1: the model directory whose interpreter the keypoint estimator joins (default models/<category>).
-        #[arg(long)]
+        /// Stage 1: the model directory whose interpreter the keypoint estimator joins; stage 3 and
+        /// scratch: the model directory fine-tuned (default models/<category>).
+        #[arg(long, alias = "from")]
         interpreter: Option<PathBuf>,
         /// `smoke` (seconds, for CI) or `full` (the README's numbers).
         #[arg(long, default_value = "full")]
@@ -504,7 +507,23 @@ fn main() -> Result<()> {
                         out.join("model").display()
                     );
                 }
-                other => bail!("stage {other:?}: expected `keypoints` (stage 1) or `interpreter` (stage 2)"),
+                "finetune" | "scratch" => {
+                    let from = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
+                    let spec = train::finetune_spec(&from, stage == "scratch", preset, &overrides.overrides()?)?;
+                    let (report, _) = train::finetune_and_export(spec, &out, &command_line(), true)?;
+                    println!(
+                        "{stage} {category}: {} steps in {:.0} s, validation loss {:.5}, reprojected PCK@0.1 {:.1} % -> {:.1} %; model in {}",
+                        report.steps_done,
+                        report.wall_time_s,
+                        report.final_validation_loss,
+                        100.0 * report.initial_validation_pck,
+                        100.0 * report.final_validation_pck,
+                        out.join("model").display()
+                    );
+                }
+                other => bail!(
+                    "stage {other:?}: expected `keypoints` (stage 1), `interpreter` (stage 2), `finetune` (stage 3) or `scratch`"
+                ),
             }
         }
         Command::Eval(EvalCommand::Rendered { model, also, count, seed, backend, json, record_metrics }) => {

@@ -4,6 +4,7 @@
 
 pub mod fp16;
 pub mod graph;
+pub mod import;
 pub mod interpreter;
 pub mod keypoint_net;
 mod layers;

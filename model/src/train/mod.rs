@@ -3,15 +3,18 @@
 //! projection layer) build on the same pieces.
 
 pub mod checkpoint;
+pub mod finetune;
 pub mod interpreter;
 pub mod keypoints;
 pub mod presets;
 pub mod synth_batch;
 
+pub use finetune::{FinetuneReport, FinetuneSpec, FinetuneTrainer, finetune_and_export};
 pub use interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer, learning_rate};
 pub use keypoints::{KeypointReport, KeypointSpec, KeypointTrainer, pck_of_box};
 pub use presets::{
-    Overrides, Preset, interpreter_spec, keypoint_spec, train_interpreter_and_export, train_keypoints_and_export,
+    Overrides, Preset, finetune_spec, interpreter_spec, keypoint_spec, train_interpreter_and_export,
+    train_keypoints_and_export,
 };
 
 /// The data lines of an existing `metrics.csv` whose step (first column) is at most `up_to`

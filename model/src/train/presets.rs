@@ -5,6 +5,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::finetune::FinetuneSpec;
 use super::interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer};
 use super::keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
 use crate::error::{ModelError, Result, io_error};
@@ -200,6 +201,28 @@ pub fn train_keypoints_and_export(
     });
     json.write(&out.join(MODEL_JSON))?;
     Ok((report, json))
+}
+
+/// Stage-3 spec of a preset: fine-tune `from` (or, with `scratch`, train its interpreter anew)
+/// through the projection layer on labelled renders.
+pub fn finetune_spec(from: &Path, scratch: bool, preset: Preset, o: &Overrides) -> Result<FinetuneSpec> {
+    let (steps, batch_size, train_images, validation_images, checkpoint_every) = match preset {
+        Preset::Smoke => (20, 16, 64, 32, 10),
+        Preset::Full => (6_000, 64, 20_000, 500, 500),
+    };
+    Ok(FinetuneSpec {
+        from: from.to_path_buf(),
+        scratch,
+        steps: o.steps.unwrap_or(steps),
+        batch_size,
+        // A fine-tune moves a trained network a little; scratch starts at stage 2's rate.
+        learning_rate: if scratch { 1e-3 } else { 1e-4 },
+        train_images: o.train_set.map_or(train_images, |n| n as usize),
+        validation_images,
+        seed: o.seed.unwrap_or(13),
+        checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
+        render: RenderConfig::default(),
+    })
 }
 
 fn network_config(category: &str, o: &Overrides) -> Result<NetworkConfig> {

@@ -1,0 +1,332 @@
+//! Training stage 3 (paper, "Training Strategy", third step): the network fine-tuned end-to-end
+//! through the projection layer with 2D keypoint labels only — the loss is the distance between
+//! the labels and the projection (Eq. 2, 3) of the skeleton the interpreter predicts from the
+//! keypoint estimator's heatmaps of labelled images (renders here). The paper's ablation
+//! `scratch` trains the same way from a random interpreter instead of the stage-2 one.
+//!
+//! CPU budget: the keypoint estimator is frozen (its heatmaps of the training renders are
+//! computed once by the exported graph) and only the interpreter learns, so a run takes minutes;
+//! the paper updates both. Our `scratch` keeps the stage-1 estimator (the paper's has no
+//! pre-training at all); what it isolates is the 3D knowledge stage 2 brings.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::GradientsParams;
+use burn::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::checkpoint::{CheckpointDir, CheckpointState};
+use super::interpreter::learning_rate;
+use crate::error::{ModelError, Result, io_error};
+use crate::export::import::interpreter_from_onnx;
+use crate::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson, interpreter_onnx};
+use crate::infer::Backend;
+use crate::nn::projection::reprojection_loss;
+use crate::nn::{Interpreter, NetworkConfig, ParamDecoder, ProjectionLayer, tensor_from, tensor_values};
+use crate::predict::Predictor;
+use crate::render::{RenderConfig, Renderer, render_batch};
+use crate::skeleton::Skeleton;
+use crate::synth::SynthConfig;
+
+/// Everything that determines a stage-3 run (a resume must present the same, except `steps`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FinetuneSpec {
+    /// The model directory fine-tuned (its estimator makes the heatmaps; its interpreter is the
+    /// starting point unless `scratch`).
+    pub from: PathBuf,
+    /// Start from a random interpreter (the paper's ablation) instead of the stage-2 one.
+    pub scratch: bool,
+    pub steps: u64,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    /// Labelled training renders (stream seed `seed`) and held-out ones (seed `seed + 1`).
+    pub train_images: usize,
+    pub validation_images: usize,
+    pub seed: u64,
+    pub checkpoint_every: u64,
+    pub render: RenderConfig,
+}
+
+/// What a finished run reports (also `training.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FinetuneReport {
+    pub spec: FinetuneSpec,
+    pub steps_done: u64,
+    pub resumed_from: Option<u64>,
+    pub wall_time_s: f64,
+    pub final_train_loss: f64,
+    pub final_validation_loss: f64,
+    /// PCK@0.1 of the reprojected skeleton on the held-out renders, before and after.
+    pub initial_validation_pck: f64,
+    pub final_validation_pck: f64,
+}
+
+/// Heatmaps of labelled images and their labels (plane pixels about the principal point).
+struct LabelledHeatmaps {
+    count: usize,
+    heatmaps: Vec<f32>,
+    /// `[count, 2, K]`.
+    targets: Vec<f32>,
+    /// Labels in plane pixels, for PCK.
+    labels: Vec<nalgebra::Matrix2xX<f64>>,
+}
+
+const CSV_HEADER: &str = "step,loss,lr,samples_per_s,elapsed_s,validation_loss,validation_pck";
+
+/// The stage-3 trainer of one model directory.
+pub struct FinetuneTrainer {
+    pub spec: FinetuneSpec,
+    pub out_dir: PathBuf,
+    pub show_progress: bool,
+    model_json: ModelJson,
+    skeleton: Skeleton,
+    network: NetworkConfig,
+}
+
+impl FinetuneTrainer {
+    pub fn new(spec: FinetuneSpec, out_dir: &Path) -> Result<FinetuneTrainer> {
+        if spec.steps == 0 || spec.checkpoint_every == 0 || spec.batch_size == 0 || spec.train_images == 0 {
+            return Err(ModelError::InvalidConfig(
+                "steps, checkpoint_every, batch size and images must be positive".into(),
+            ));
+        }
+        let model_json = ModelJson::read(&spec.from.join(MODEL_JSON))?;
+        let skeleton = model_json.skeleton();
+        let network = NetworkConfig::builtin(&model_json.category)?;
+        Ok(FinetuneTrainer { spec, out_dir: out_dir.to_path_buf(), show_progress: true, model_json, skeleton, network })
+    }
+
+    fn cells(&self) -> usize {
+        self.model_json.heatmap.width * self.model_json.heatmap.height
+    }
+
+    /// The interpreter to start from: the model directory's (stage 2), or a random one.
+    fn initial_model(&self, device: &Device) -> Result<Interpreter> {
+        let (k, cells, p) =
+            (self.skeleton.num_keypoints(), self.cells(), self.model_json.parameters.normalization.len());
+        device.seed(self.spec.seed);
+        if self.spec.scratch {
+            return Ok(Interpreter::new(&self.network.interpreter, k, cells, p, device));
+        }
+        let path = self.spec.from.join(&self.model_json.graphs.interpreter.file);
+        let bytes = fs::read(&path).map_err(io_error(&path))?;
+        interpreter_from_onnx(&bytes, &self.network.interpreter, k, cells, p, device)
+    }
+
+    /// Renders `count` labelled images of stream `seed` and runs the frozen estimator on them.
+    fn labelled(&self, predictor: &mut Predictor, seed: u64, count: usize) -> Result<LabelledHeatmaps> {
+        let renderer = Renderer::new(self.skeleton.clone(), SynthConfig::default(), self.spec.render.clone(), seed)?;
+        let factor = self.skeleton.image_size[0] as usize / predictor.input_size()[0];
+        let centre = self.model_json.crop.principal_point;
+        let bar = super::progress_bar(self.show_progress, count as u64, 0, "estimator heatmaps".into());
+        let mut data = LabelledHeatmaps { count, heatmaps: Vec::new(), targets: Vec::new(), labels: Vec::new() };
+        for chunk in (0..count as u64).collect::<Vec<_>>().chunks(32) {
+            let renders = render_batch(&renderer, chunk)?;
+            let crops: Vec<f32> = renders.iter().flat_map(|s| s.planar_f32_shrunk(factor)).collect();
+            data.heatmaps.extend_from_slice(predictor.heatmaps(&crops, renders.len())?);
+            for s in renders {
+                let x = &s.sample.keypoints_2d;
+                for (row, c) in [(0, centre[0]), (1, centre[1])] {
+                    data.targets.extend(x.row(row).iter().map(|v| (v - c) as f32));
+                }
+                data.labels.push(s.sample.keypoints_2d);
+            }
+            bar.inc(chunk.len() as u64);
+        }
+        bar.finish_and_clear();
+        Ok(data)
+    }
+
+    /// Trains to `spec.steps`, resuming from `out_dir/checkpoint` when it exists.
+    pub fn run(&self, device: &Device) -> Result<(Interpreter, FinetuneReport)> {
+        fs::create_dir_all(&self.out_dir).map_err(io_error(&self.out_dir))?;
+        let mut predictor = Predictor::load(&self.spec.from, Backend::Auto, 0)?;
+        let train = self.labelled(&mut predictor, self.spec.seed, self.spec.train_images)?;
+        let validation = self.labelled(&mut predictor, self.spec.seed + 1, self.spec.validation_images)?;
+        let checkpoints = CheckpointDir::new(&self.out_dir);
+        let same_run =
+            |saved: &FinetuneSpec, now: &FinetuneSpec| &FinetuneSpec { steps: now.steps, ..saved.clone() } == now;
+        let initial = self.initial_model(device)?;
+        let (_, initial_validation_pck) = self.validate(&initial, &validation, device);
+        let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
+            super::resume(&checkpoints, initial, &self.spec, same_run)?;
+        let csv_path = self.out_dir.join("metrics.csv");
+        let kept = super::csv_lines_up_to(&csv_path, start)?;
+        let mut csv = std::io::BufWriter::new(fs::File::create(&csv_path).map_err(io_error(&csv_path))?);
+        for line in std::iter::once(CSV_HEADER.to_string()).chain(kept) {
+            writeln!(csv, "{line}").map_err(io_error(&csv_path))?;
+        }
+        let decoder = ParamDecoder::new(&self.model_json.parameters.normalization, device);
+        let projection = ProjectionLayer::new(&self.skeleton, device);
+        let progress = super::progress_bar(
+            self.show_progress,
+            self.spec.steps,
+            start,
+            format!("stage 3 {}{}", self.skeleton.category, if self.spec.scratch { " (scratch)" } else { "" }),
+        );
+        let session = Instant::now();
+        let (mut last_loss, mut val_loss, mut val_pck) = (f64::NAN, f64::NAN, initial_validation_pck);
+        for step in start..self.spec.steps {
+            let t = Instant::now();
+            let b = self.spec.batch_size;
+            let indices: Vec<usize> = (0..b).map(|i| (step as usize * b + i) % train.count).collect();
+            let lr = learning_rate(self.spec.learning_rate, step, self.spec.steps);
+            let loss = self.loss(&model, &train, &indices, &decoder, &projection, device);
+            let total = tensor_values(loss.clone())[0] as f64;
+            if !total.is_finite() {
+                return Err(ModelError::NonFinite { name: format!("stage-3 loss at step {step}"), value: total });
+            }
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optimizer.step(lr, model, grads);
+            last_loss = total;
+            let done = step + 1;
+            let at_checkpoint = done % self.spec.checkpoint_every == 0 || done == self.spec.steps;
+            let elapsed = elapsed_before + session.elapsed().as_secs_f64();
+            let (mut v, mut p) = (String::new(), String::new());
+            if at_checkpoint {
+                (val_loss, val_pck) = self.validate(&model, &validation, device);
+                (v, p) = (format!("{val_loss:.6}"), format!("{val_pck:.4}"));
+            }
+            let rate = b as f64 / t.elapsed().as_secs_f64();
+            writeln!(csv, "{done},{total:.6},{lr:.3e},{rate:.1},{elapsed:.2},{v},{p}").map_err(io_error(&csv_path))?;
+            if at_checkpoint {
+                csv.flush().map_err(io_error(&csv_path))?;
+                let state = CheckpointState { step: done, elapsed_s: elapsed, spec: self.spec.clone() };
+                checkpoints.save(&model, &optimizer, &state)?;
+            }
+            progress.set_message(format!("loss {total:.5} val {val_loss:.5} reprojected PCK {:.1}%", 100.0 * val_pck));
+            progress.inc(1);
+        }
+        progress.finish();
+        csv.flush().map_err(io_error(&csv_path))?;
+        let report = FinetuneReport {
+            spec: self.spec.clone(),
+            steps_done: self.spec.steps,
+            resumed_from,
+            wall_time_s: elapsed_before + session.elapsed().as_secs_f64(),
+            final_train_loss: last_loss,
+            final_validation_loss: val_loss,
+            initial_validation_pck,
+            final_validation_pck: val_pck,
+        };
+        let path = self.out_dir.join("training.json");
+        fs::write(&path, serde_json::to_string_pretty(&report).expect("report serialises")).map_err(io_error(&path))?;
+        Ok((model.valid(), report))
+    }
+
+    /// The reprojection loss (in units of the plane's width, squared) of the samples `indices`.
+    fn loss(
+        &self,
+        model: &Interpreter,
+        data: &LabelledHeatmaps,
+        indices: &[usize],
+        decoder: &ParamDecoder,
+        projection: &ProjectionLayer,
+        device: &Device,
+    ) -> Tensor<1> {
+        let (k, cells) = (self.skeleton.num_keypoints(), self.cells());
+        let (w, h) = (self.model_json.heatmap.width, self.model_json.heatmap.height);
+        let b = indices.len();
+        let mut heatmaps = Vec::with_capacity(b * k * cells);
+        let mut targets = Vec::with_capacity(b * 2 * k);
+        for &i in indices {
+            heatmaps.extend_from_slice(&data.heatmaps[i * k * cells..][..k * cells]);
+            targets.extend_from_slice(&data.targets[i * 2 * k..][..2 * k]);
+        }
+        let input = tensor_from(heatmaps, [b, k, h, w], device);
+        let projected = projection.forward(decoder.forward(model.forward(input)));
+        let target = tensor_from(targets, [b, 2, k], device);
+        // Keypoint-5 labels every keypoint, the hidden ones too; so do the renders.
+        let visible = Tensor::ones([b, k], device);
+        reprojection_loss(projected, target, visible, self.skeleton.image_size[0] as f32)
+    }
+
+    /// Loss and reprojected PCK@0.1 on held-out renders, without autodiff.
+    fn validate(&self, model: &Interpreter, data: &LabelledHeatmaps, device: &Device) -> (f64, f64) {
+        let inference = device.clone().inner();
+        let model = model.valid();
+        let decoder = ParamDecoder::new(&self.model_json.parameters.normalization, &inference);
+        let projection = ProjectionLayer::new(&self.skeleton, &inference);
+        let k = self.skeleton.num_keypoints();
+        let centre = self.model_json.crop.principal_point;
+        let (mut loss, mut pck) = (0.0, 0.0);
+        let all: Vec<usize> = (0..data.count).collect();
+        for chunk in all.chunks(64) {
+            loss += tensor_values(self.loss(&model, data, chunk, &decoder, &projection, &inference))[0] as f64
+                * chunk.len() as f64;
+            let cells = self.cells();
+            let mut heatmaps = Vec::with_capacity(chunk.len() * k * cells);
+            for &i in chunk {
+                heatmaps.extend_from_slice(&data.heatmaps[i * k * cells..][..k * cells]);
+            }
+            let (w, h) = (self.model_json.heatmap.width, self.model_json.heatmap.height);
+            let input = tensor_from(heatmaps, [chunk.len(), k, h, w], &inference);
+            let projected = tensor_values(projection.forward(decoder.forward(model.forward(input))));
+            for (j, &i) in chunk.iter().enumerate() {
+                let x = nalgebra::Matrix2xX::from_fn(k, |r, c| projected[j * 2 * k + r * k + c] as f64 + centre[r]);
+                pck += super::pck_of_box(&x, &data.labels[i]);
+            }
+        }
+        let n = data.count.max(1) as f64;
+        (loss / n, pck / n)
+    }
+}
+
+/// Fine-tunes (or resumes) into `run_dir` and writes `run_dir/model`: the source directory with
+/// the new interpreter (float16 when the source is), the estimator copied, and model.json's
+/// `training.finetune`; its metrics are cleared until they are measured again.
+pub fn finetune_and_export(
+    spec: FinetuneSpec,
+    run_dir: &Path,
+    command: &str,
+    show_progress: bool,
+) -> Result<(FinetuneReport, ModelJson)> {
+    let mut trainer = FinetuneTrainer::new(spec, run_dir)?;
+    trainer.show_progress = show_progress;
+    let (model, report) = trainer.run(&crate::nn::cpu_training_device())?;
+    let out = run_dir.join("model");
+    fs::create_dir_all(&out).map_err(io_error(&out))?;
+    let mut json = trainer.model_json.clone();
+    let heatmap_size = [json.heatmap.width, json.heatmap.height];
+    let mut bytes =
+        interpreter_onnx(&model, &json.parameters.normalization, trainer.skeleton.num_keypoints(), heatmap_size);
+    if json.weights == "float16" {
+        bytes = crate::export::fp16::weights_to_fp16(&bytes)?.0;
+    }
+    let path = out.join(INTERPRETER_FILE);
+    fs::write(&path, bytes).map_err(io_error(&path))?;
+    if let Some(keypoints) = &json.graphs.keypoints {
+        let from = report.spec.from.join(&keypoints.file);
+        fs::copy(&from, out.join(&keypoints.file)).map_err(io_error(&from))?;
+    }
+    json.graphs.interpreter.file = INTERPRETER_FILE.into();
+    if !json.training.is_object() {
+        json.training = serde_json::json!({});
+    }
+    json.training["finetune"] = serde_json::json!({
+        "stage": if report.spec.scratch {
+            "scratch (the paper's ablation): a random interpreter trained only through the projection layer on 2D labels"
+        } else {
+            "stage 3: the stage-2 interpreter fine-tuned through the projection layer on 2D labels (estimator frozen)"
+        },
+        "command": command,
+        "from": report.spec.from,
+        "steps": report.steps_done,
+        "batch_size": report.spec.batch_size,
+        "learning_rate": report.spec.learning_rate,
+        "train_images": report.spec.train_images,
+        "seed": report.spec.seed,
+        "wall_time_s": report.wall_time_s,
+        "final_train_loss": report.final_train_loss,
+        "final_validation_loss": report.final_validation_loss,
+        "initial_validation_reprojected_pck": report.initial_validation_pck,
+        "final_validation_reprojected_pck": report.final_validation_pck,
+    });
+    json.metrics = serde_json::Value::Null;
+    json.write(&out.join(MODEL_JSON))?;
+    Ok((report, json))
+}
