@@ -14,8 +14,11 @@ use crate::error::{ModelError, Result};
 use crate::nn::{Interpreter, InterpreterConfig, tensor_from};
 use burn::prelude::*;
 
+/// An initializer's dimensions and values.
+pub type Weights = (Vec<usize>, Vec<f32>);
+
 /// Dimensions and values of every float initializer, by the name its layer gave it.
-pub fn float_initializers(onnx: &[u8]) -> Result<HashMap<String, (Vec<usize>, Vec<f32>)>> {
+pub fn float_initializers(onnx: &[u8]) -> Result<HashMap<String, Weights>> {
     let model = ModelProto::decode(onnx).map_err(|e| ModelError::InvalidInput(format!("not an ONNX model: {e}")))?;
     let graph = model.graph.ok_or_else(|| ModelError::InvalidInput("ONNX model without a graph".into()))?;
     Ok(graph.initializer.iter().filter_map(|t| Some((t.name.clone()?, values(t)?))).map(strip_fp16).collect())
@@ -23,7 +26,7 @@ pub fn float_initializers(onnx: &[u8]) -> Result<HashMap<String, (Vec<usize>, Ve
 
 /// `hidden0.weight_13_fp16` → `hidden0.weight`: `GraphBuilder` makes names unique with a
 /// `_N` counter, `fp16.rs` adds `_fp16`.
-fn strip_fp16((name, v): (String, (Vec<usize>, Vec<f32>))) -> (String, (Vec<usize>, Vec<f32>)) {
+fn strip_fp16((name, v): (String, Weights)) -> (String, Weights) {
     let name = name.strip_suffix("_fp16").unwrap_or(&name);
     let base = match name.rsplit_once('_') {
         Some((base, n)) if !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()) => base,
@@ -32,7 +35,7 @@ fn strip_fp16((name, v): (String, (Vec<usize>, Vec<f32>))) -> (String, (Vec<usiz
     (base.to_string(), v)
 }
 
-fn values(t: &TensorProto) -> Option<(Vec<usize>, Vec<f32>)> {
+fn values(t: &TensorProto) -> Option<Weights> {
     let dims = t.dims.iter().map(|&d| d as usize).collect();
     let raw = t.raw_data.as_deref().unwrap_or_default();
     let v = match t.data_type {
