@@ -14,7 +14,14 @@ fn clean() -> RenderConfig {
     RenderConfig {
         max_distractors: 0,
         occluder_probability: 0.0,
-        degradation: Degradation { defocus_probability: 0.0, motion_probability: 0.0, gain: 0.0, noise_sigma: 0.0 },
+        degradation: Degradation {
+            defocus_probability: 0.0,
+            motion_probability: 0.0,
+            gain: 0.0,
+            noise_sigma: 0.0,
+            jpeg_probability: 0.0,
+            ..Degradation::default()
+        },
         ..RenderConfig::default()
     }
 }
@@ -102,4 +109,19 @@ fn bad_boxes_are_refused_with_a_reason() {
     edge.sample_rgb8(&vec![255u8; 640 * 480 * 3], [640, 480], [12, 16], &mut crop).unwrap();
     assert_eq!(crop[0], 0.0);
     assert!(crop.iter().any(|&v| v > 0.99));
+}
+
+#[test]
+fn jpeg_artefacts_change_pixels_a_little_and_deterministically() {
+    let mut config = clean();
+    let plain = renderer(config.clone()).render(3).unwrap();
+    config.degradation.jpeg_probability = 1.0;
+    config.degradation.jpeg_quality = [30, 30];
+    let r = renderer(config);
+    let (a, b) = (r.render(3).unwrap(), r.render(3).unwrap());
+    assert_eq!(a.rgb, b.rgb, "same index, same artefacts");
+    assert_eq!(a.sample.keypoints_2d, plain.sample.keypoints_2d, "labels do not move");
+    let diff: f64 =
+        a.rgb.iter().zip(&plain.rgb).map(|(x, y)| (*x as f64 - *y as f64).abs()).sum::<f64>() / a.rgb.len() as f64;
+    assert!(diff > 0.3 && diff < 12.0, "mean absolute change {diff:.2} levels");
 }

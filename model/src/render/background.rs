@@ -98,15 +98,33 @@ pub struct Degradation {
     pub gain: f64,
     /// Largest standard deviation of additive Gaussian sensor noise, in 8-bit levels.
     pub noise_sigma: f64,
+    /// Probability of a JPEG round trip (block and ringing artefacts of compressed cameras and
+    /// bags) at a quality drawn from `jpeg_quality`. Absent in older run specs: none.
+    #[serde(default)]
+    pub jpeg_probability: f64,
+    #[serde(default = "default_jpeg_quality")]
+    pub jpeg_quality: [u8; 2],
+}
+
+fn default_jpeg_quality() -> [u8; 2] {
+    [30, 90]
 }
 
 impl Default for Degradation {
     fn default() -> Self {
-        Degradation { defocus_probability: 0.3, motion_probability: 0.2, gain: 0.25, noise_sigma: 8.0 }
+        Degradation {
+            defocus_probability: 0.3,
+            motion_probability: 0.2,
+            gain: 0.25,
+            noise_sigma: 8.0,
+            jpeg_probability: 0.4,
+            jpeg_quality: default_jpeg_quality(),
+        }
     }
 }
 
-/// Blur, gain and sensor noise, drawn from `rng`.
+/// Blur, gain, sensor noise and JPEG compression, drawn from `rng` (in that order, so a
+/// setting added last leaves the draws before it as they were).
 pub fn degrade(canvas: &mut Canvas, d: &Degradation, rng: &mut ChaCha8Rng) {
     if rng.random_bool(d.defocus_probability.clamp(0.0, 1.0)) {
         let r = rng.random_range(1..=2);
@@ -122,5 +140,23 @@ pub fn degrade(canvas: &mut Canvas, d: &Degradation, rng: &mut ChaCha8Rng) {
     for (i, v) in canvas.rgb.iter_mut().enumerate() {
         let n = if sigma > 0.0 { noise.sample(rng) } else { 0.0 };
         *v = (*v as f64 * gain[i % 3] + n).round().clamp(0.0, 255.0) as u8;
+    }
+    if rng.random_bool(d.jpeg_probability.clamp(0.0, 1.0)) {
+        let [lo, hi] = d.jpeg_quality;
+        jpeg_round_trip(canvas, rng.random_range(lo.min(hi)..=hi.max(lo)).clamp(1, 100));
+    }
+}
+
+/// Encodes the canvas as JPEG at `quality` and decodes it back (the `image` crate's codecs).
+fn jpeg_round_trip(canvas: &mut Canvas, quality: u8) {
+    let mut bytes = Vec::new();
+    let encoder = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality);
+    let (w, h) = (canvas.width as u32, canvas.height as u32);
+    let encoded = image::ImageEncoder::write_image(encoder, &canvas.rgb, w, h, image::ExtendedColorType::Rgb8);
+    // An in-memory encode of a valid RGB buffer does not fail; if it did, the frame stays clean.
+    if encoded.is_ok()
+        && let Ok(decoded) = image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)
+    {
+        canvas.rgb = decoded.into_rgb8().into_raw();
     }
 }
