@@ -218,8 +218,9 @@ impl FinetuneTrainer {
         Ok((model.valid(), report))
     }
 
-    /// The reprojection loss (in units of the plane's width, squared) of the samples `indices`.
-    fn loss(
+    /// The skeletons the interpreter predicts for the samples `indices`, projected (`[B, 2, K]`,
+    /// plane pixels about the principal point), and their labels.
+    fn project(
         &self,
         model: &Interpreter,
         data: &LabelledHeatmaps,
@@ -227,7 +228,7 @@ impl FinetuneTrainer {
         decoder: &ParamDecoder,
         projection: &ProjectionLayer,
         device: &Device,
-    ) -> Tensor<1> {
+    ) -> (Tensor<3>, Tensor<3>) {
         let (k, cells) = (self.skeleton.num_keypoints(), self.cells());
         let (w, h) = (self.model_json.heatmap.width, self.model_json.heatmap.height);
         let b = indices.len();
@@ -239,9 +240,22 @@ impl FinetuneTrainer {
         }
         let input = tensor_from(heatmaps, [b, k, h, w], device);
         let projected = projection.forward(decoder.forward(model.forward(input)));
-        let target = tensor_from(targets, [b, 2, k], device);
+        (projected, tensor_from(targets, [b, 2, k], device))
+    }
+
+    /// The reprojection loss (in units of the plane's width, squared) of the samples `indices`.
+    fn loss(
+        &self,
+        model: &Interpreter,
+        data: &LabelledHeatmaps,
+        indices: &[usize],
+        decoder: &ParamDecoder,
+        projection: &ProjectionLayer,
+        device: &Device,
+    ) -> Tensor<1> {
+        let (projected, target) = self.project(model, data, indices, decoder, projection, device);
         // Keypoint-5 labels every keypoint, the hidden ones too; so do the renders.
-        let visible = Tensor::ones([b, k], device);
+        let visible = Tensor::ones([indices.len(), self.skeleton.num_keypoints()], device);
         reprojection_loss(projected, target, visible, self.skeleton.image_size[0] as f32)
     }
 
@@ -253,19 +267,15 @@ impl FinetuneTrainer {
         let projection = ProjectionLayer::new(&self.skeleton, &inference);
         let k = self.skeleton.num_keypoints();
         let centre = self.model_json.crop.principal_point;
+        let visible = |n: usize| Tensor::ones([n, k], &inference);
         let (mut loss, mut pck) = (0.0, 0.0);
         let all: Vec<usize> = (0..data.count).collect();
         for chunk in all.chunks(64) {
-            loss += tensor_values(self.loss(&model, data, chunk, &decoder, &projection, &inference))[0] as f64
-                * chunk.len() as f64;
-            let cells = self.cells();
-            let mut heatmaps = Vec::with_capacity(chunk.len() * k * cells);
-            for &i in chunk {
-                heatmaps.extend_from_slice(&data.heatmaps[i * k * cells..][..k * cells]);
-            }
-            let (w, h) = (self.model_json.heatmap.width, self.model_json.heatmap.height);
-            let input = tensor_from(heatmaps, [chunk.len(), k, h, w], &inference);
-            let projected = tensor_values(projection.forward(decoder.forward(model.forward(input))));
+            let (projected, target) = self.project(&model, data, chunk, &decoder, &projection, &inference);
+            let l =
+                reprojection_loss(projected.clone(), target, visible(chunk.len()), self.skeleton.image_size[0] as f32);
+            loss += tensor_values(l)[0] as f64 * chunk.len() as f64;
+            let projected = tensor_values(projected);
             for (j, &i) in chunk.iter().enumerate() {
                 let x = nalgebra::Matrix2xX::from_fn(k, |r, c| projected[j * 2 * k + r * k + c] as f64 + centre[r]);
                 pck += super::pck_of_box(&x, &data.labels[i]);
