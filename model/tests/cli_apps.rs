@@ -366,6 +366,7 @@ fn eval_rendered_compares_lifting_methods_on_the_same_estimated_heatmaps() {
     let oracle = &rows[3];
     assert!(oracle["pck"].as_f64().unwrap() >= 0.8, "the interpreter on exact keypoints reprojects close: {oracle}");
     assert!(oracle["azimuth_accuracy_30"].as_f64().unwrap() >= 90.0, "{oracle}");
-    let png = RgbImage::read(&dir.path().join("rendered_recall.png")).unwrap();
-    assert!(png.width > 100);
+    for plot in ["rendered_recall.png", "rendered_azimuth.png"] {
+        assert!(RgbImage::read(&dir.path().join(plot)).unwrap().width > 100, "{plot}");
+    }
 }

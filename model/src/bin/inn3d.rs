@@ -256,7 +256,8 @@ enum EvalCommand {
         seed: u64,
         #[arg(long, default_value = "auto")]
         backend: Backend,
-        /// Write the evaluation as JSON, and JSON-stem_recall.png (RMSE–recall curves) next to it.
+        /// Write the evaluation as JSON, and STEM_recall.png (RMSE–recall) and STEM_azimuth.png
+        /// (azimuth-error recall) next to it.
         #[arg(long)]
         json: Option<PathBuf>,
         /// Store the table as `metrics.rendered_test_set` of the model directory's model.json.
@@ -545,8 +546,8 @@ fn main() -> Result<()> {
             if let Some(j) = json {
                 std::fs::write(&j, serde_json::to_string_pretty(&report)?)
                     .with_context(|| format!("writing {}", j.display()))?;
-                let png = PathBuf::from(format!("{}_recall.png", j.with_extension("").display()));
-                eval::rendered::write_recall_plot(&evaluation, &png)?;
+                let png = |suffix: &str| PathBuf::from(format!("{}_{suffix}.png", j.with_extension("").display()));
+                eval::rendered::write_recall_plots(&evaluation, &png("recall"), &png("azimuth"))?;
             }
         }
         Command::Eval(EvalCommand::Synthetic {

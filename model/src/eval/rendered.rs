@@ -50,6 +50,8 @@ pub struct RenderedRow {
     pub azimuth_error_median_deg: f64,
     #[serde(skip)]
     pub rmse_curve: Vec<f64>,
+    #[serde(skip)]
+    pub azimuth_curve: Vec<f64>,
 }
 
 /// The whole evaluation.
@@ -243,6 +245,7 @@ fn row(method: &str, samples: &[RenderedSample], answers: &[Option<Lifted>]) -> 
             / azimuth.len().max(1) as f64,
         azimuth_error_median_deg: metrics::median(&azimuth),
         rmse_curve: metrics::recall_curve(&rmse, &thresholds),
+        azimuth_curve: metrics::recall_curve(&azimuth, &metrics::azimuth_thresholds()),
     }
 }
 
@@ -277,24 +280,26 @@ pub fn format_table(e: &RenderedEval) -> String {
     s
 }
 
-/// The RMSE–recall curves of every row (the paper's IKEA figure).
-pub fn write_recall_plot(e: &RenderedEval, path: &Path) -> Result<()> {
-    let thresholds = metrics::rmse_thresholds();
-    let series: Vec<Series> = e
-        .rows
-        .iter()
-        .map(|r| Series {
-            name: r.method.clone(),
-            points: thresholds.iter().zip(&r.rmse_curve).map(|(&t, &v)| (t, 100.0 * v)).collect(),
-        })
-        .collect();
-    let title = format!("{}: 3D RMSE-recall on held-out renders", e.category);
-    LinePlot {
-        title: &title,
-        x_label: "RMSE threshold (/ diagonal)",
-        y_label: "recall %",
-        log_y: false,
-        series: &series,
+/// The RMSE–recall curves of every row (the paper's IKEA figure, structure) and the
+/// azimuth-error recall curves (viewpoint).
+pub fn write_recall_plots(e: &RenderedEval, rmse_png: &Path, azimuth_png: &Path) -> Result<()> {
+    let figures: [(&Path, &str, &str, Vec<f64>, fn(&RenderedRow) -> &[f64]); 2] = [
+        (rmse_png, "3D RMSE-recall", "RMSE threshold (/ diagonal)", metrics::rmse_thresholds(), |r| &r.rmse_curve),
+        (azimuth_png, "azimuth recall", "azimuth error threshold (deg)", metrics::azimuth_thresholds(), |r| {
+            &r.azimuth_curve
+        }),
+    ];
+    for (path, what, x_label, thresholds, curve) in figures {
+        let series: Vec<Series> = e
+            .rows
+            .iter()
+            .map(|r| Series {
+                name: r.method.clone(),
+                points: thresholds.iter().zip(curve(r)).map(|(&t, &v)| (t, 100.0 * v)).collect(),
+            })
+            .collect();
+        let title = format!("{}: {what} on held-out renders", e.category);
+        LinePlot { title: &title, x_label, y_label: "recall %", log_y: false, series: &series }.write_png(path)?;
     }
-    .write_png(path)
+    Ok(())
 }
