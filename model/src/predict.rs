@@ -43,10 +43,28 @@ pub struct Interpreter {
 }
 
 impl Interpreter {
-    /// Loads `dir/model.json` and its interpreter graph.
+    /// Loads `dir/model.json` and its interpreter graph (the one for the estimator's heatmaps).
     pub fn load(dir: &Path, backend: Backend, threads: usize) -> Result<Interpreter> {
+        Interpreter::load_graph(dir, backend, threads, |m| &m.graphs.interpreter)
+    }
+
+    /// Loads the interpreter for heatmaps drawn from labelled points: `graphs.labels_interpreter`
+    /// (a fine-tuned model's stage-2 interpreter) when there is one, else `graphs.interpreter`.
+    pub fn load_for_labels(dir: &Path, backend: Backend, threads: usize) -> Result<Interpreter> {
+        Interpreter::load_graph(dir, backend, threads, |m| {
+            m.graphs.labels_interpreter.as_ref().unwrap_or(&m.graphs.interpreter)
+        })
+    }
+
+    fn load_graph(
+        dir: &Path,
+        backend: Backend,
+        threads: usize,
+        which: impl Fn(&ModelJson) -> &crate::export::model_json::GraphIo,
+    ) -> Result<Interpreter> {
         let model = ModelJson::read(&dir.join(MODEL_JSON))?;
-        let graph = infer::load(&dir.join(&model.graphs.interpreter.file), backend, threads)?;
+        let file = which(&model).file.clone();
+        let graph = infer::load(&dir.join(&file), backend, threads)?;
         let skeleton = model.skeleton();
         let [pw, ph] = model.plane_size();
         let geometry = HeatmapGeometry {
@@ -57,7 +75,7 @@ impl Interpreter {
         let heatmap_values = skeleton.num_keypoints() * geometry.cells();
         if graph.input_values() != heatmap_values {
             return Err(ModelError::ShapeMismatch {
-                what: format!("{} input (heatmaps)", model.graphs.interpreter.file),
+                what: format!("{file} input (heatmaps)"),
                 expected: heatmap_values,
                 got: graph.input_values(),
             });

@@ -287,7 +287,9 @@ fn shipped_models_fit_the_size_limits_and_say_how_their_weights_are_stored() {
         let size: u64 = std::fs::read_dir(&dir).unwrap().map(|f| f.unwrap().metadata().unwrap().len()).sum();
         assert!(size <= 15_000_000, "{}: {size} bytes", dir.display());
         total += size;
-        let graphs = std::iter::once(&json.graphs.interpreter).chain(&json.graphs.keypoints);
+        let graphs = std::iter::once(&json.graphs.interpreter)
+            .chain(&json.graphs.keypoints)
+            .chain(&json.graphs.labels_interpreter);
         for g in graphs {
             let model = ModelProto::decode(std::fs::read(dir.join(&g.file)).unwrap().as_slice()).unwrap();
             let half = model.graph.unwrap().initializer.iter().any(|t| t.data_type == Some(DataType::Float16 as i32));

@@ -157,4 +157,11 @@ fn stage_3_fine_tunes_a_shipped_model_through_the_projection_layer_and_resumes()
         std::fs::read(out.join("model/keypoints.onnx")).unwrap(),
         std::fs::read(from.join("keypoints.onnx")).unwrap()
     );
+    // The interpreter for lifting labels is carried over, not fine-tuned.
+    let labels = ModelJson::read(&from.join(MODEL_JSON)).unwrap().graphs.labels_interpreter;
+    let source = from.join(labels.map_or(INTERPRETER_FILE.to_string(), |g| g.file));
+    assert_eq!(
+        std::fs::read(out.join("model").join(json.graphs.labels_interpreter.unwrap().file)).unwrap(),
+        std::fs::read(source).unwrap()
+    );
 }

@@ -112,7 +112,7 @@ enum Command {
     },
     /// Lift 2D keypoint labels in COCO keypoint format to 3D skeletons with a model's interpreter.
     Lift {
-        /// Model directory (models/<category>); only its interpreter is used.
+        /// Model directory (models/<category>); only its interpreter for labels is used.
         #[arg(long)]
         model: PathBuf,
         /// COCO keypoint annotations (categories with `keypoints` names, annotations with x,y,v triples and bbox).
@@ -419,7 +419,7 @@ fn main() -> Result<()> {
             predict_image(&model, &image, &bbox, margin, &out, backend)?
         }
         Command::Lift { model, coco, json, rename, category_id, margin, backend } => {
-            let mut interpreter = Interpreter::load(&model, backend, 0)?;
+            let mut interpreter = Interpreter::load_for_labels(&model, backend, 0)?;
             let text = std::fs::read_to_string(&coco).with_context(|| format!("reading {}", coco.display()))?;
             let file = CocoFile::parse(&text, &coco.display().to_string())?;
             let options =
@@ -460,7 +460,8 @@ fn main() -> Result<()> {
         Command::Fp16 { model } => {
             let json_path = model.join(MODEL_JSON);
             let mut json = ModelJson::read(&json_path)?;
-            let files = std::iter::once(&json.graphs.interpreter).chain(&json.graphs.keypoints);
+            let g = &json.graphs;
+            let files = std::iter::once(&g.interpreter).chain(&g.keypoints).chain(&g.labels_interpreter);
             for file in files.map(|g| g.file.clone()).collect::<Vec<_>>() {
                 let path = model.join(&file);
                 let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;

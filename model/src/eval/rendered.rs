@@ -4,7 +4,8 @@
 //! directories (e.g. fine-tuned or trained from scratch). 2D: PCK@0.1, PCP, average error of
 //! the heatmap maxima and of the reprojected skeleton; 3D: RMSE–recall and average recall,
 //! azimuth accuracy at 30° and median error. A last row lifts heatmaps drawn from the true
-//! keypoints: what the interpreter does with a perfect estimator.
+//! keypoints with the model's interpreter for labels (`inn3d lift`'s; the stage-2 one of a
+//! fine-tuned model): what lifting does with perfect 2D keypoints.
 
 use std::path::{Path, PathBuf};
 
@@ -124,8 +125,9 @@ pub fn evaluate(
         })
         .collect();
     rows.push(row("Zhou-perp", &samples, &zhou));
-    let oracle = lift_true_keypoints(&mut predictor.interpreter, &samples)?;
-    rows.push(row("3D-INN interpreter on true keypoints", &samples, &oracle));
+    let mut for_labels = Interpreter::load_for_labels(model_dir, backend, 0)?;
+    let oracle = lift_true_keypoints(&mut for_labels, &samples)?;
+    rows.push(row("interpreter for labels on true keypoints", &samples, &oracle));
     Ok(RenderedEval {
         category: skeleton.category.clone(),
         model: model_dir.to_path_buf(),
@@ -280,10 +282,13 @@ pub fn format_table(e: &RenderedEval) -> String {
     s
 }
 
+/// A recall figure: file, title, x label, thresholds, the curve of a row.
+type Figure<'a> = (&'a Path, &'a str, &'a str, Vec<f64>, fn(&RenderedRow) -> &[f64]);
+
 /// The RMSE–recall curves of every row (the paper's IKEA figure, structure) and the
 /// azimuth-error recall curves (viewpoint).
 pub fn write_recall_plots(e: &RenderedEval, rmse_png: &Path, azimuth_png: &Path) -> Result<()> {
-    let figures: [(&Path, &str, &str, Vec<f64>, fn(&RenderedRow) -> &[f64]); 2] = [
+    let figures: [Figure; 2] = [
         (rmse_png, "3D RMSE-recall", "RMSE threshold (/ diagonal)", metrics::rmse_thresholds(), |r| &r.rmse_curve),
         (azimuth_png, "azimuth recall", "azimuth error threshold (deg)", metrics::azimuth_thresholds(), |r| {
             &r.azimuth_curve

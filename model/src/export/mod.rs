@@ -28,6 +28,8 @@ use crate::skeleton::Skeleton;
 use model_json::{GraphIo, Graphs};
 
 pub const INTERPRETER_FILE: &str = "interpreter.onnx";
+/// The stage-2 interpreter kept next to a fine-tuned one, for lifting labels.
+pub const LABELS_INTERPRETER_FILE: &str = "interpreter_labels.onnx";
 pub const KEYPOINTS_FILE: &str = "keypoints.onnx";
 pub const MODEL_JSON: &str = "model.json";
 
@@ -59,6 +61,7 @@ impl ModelExport<'_> {
         };
         let graphs = Graphs {
             keypoints,
+            labels_interpreter: None,
             interpreter: GraphIo {
                 file: INTERPRETER_FILE.into(),
                 inputs: vec![interpreter::INPUT.into()],

@@ -128,6 +128,11 @@ pub struct Graphs {
     pub keypoints: Option<GraphIo>,
     /// `interpreter.onnx` (heatmaps → parameters).
     pub interpreter: GraphIo,
+    /// An interpreter for heatmaps drawn from labelled points (`inn3d lift`): the stage-2 one,
+    /// kept when stage 3 fine-tunes `interpreter` to the estimator's heatmaps. Absent:
+    /// `interpreter` serves both.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub labels_interpreter: Option<GraphIo>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -23,7 +23,8 @@ use super::checkpoint::{CheckpointDir, CheckpointState};
 use super::interpreter::learning_rate;
 use crate::error::{ModelError, Result, io_error};
 use crate::export::import::interpreter_from_onnx;
-use crate::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson, interpreter_onnx};
+use crate::export::model_json::GraphIo;
+use crate::export::{INTERPRETER_FILE, LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson, interpreter_onnx};
 use crate::infer::Backend;
 use crate::nn::projection::reprojection_loss;
 use crate::nn::{Interpreter, NetworkConfig, ParamDecoder, ProjectionLayer, tensor_from, tensor_values};
@@ -314,6 +315,12 @@ pub fn finetune_and_export(
         fs::copy(&from, out.join(&keypoints.file)).map_err(io_error(&from))?;
     }
     json.graphs.interpreter.file = INTERPRETER_FILE.into();
+    // Lifting labels wants the interpreter that learnt from drawn heatmaps: keep the source's.
+    let labels =
+        json.graphs.labels_interpreter.clone().unwrap_or_else(|| trainer.model_json.graphs.interpreter.clone());
+    let from = report.spec.from.join(&labels.file);
+    fs::copy(&from, out.join(LABELS_INTERPRETER_FILE)).map_err(io_error(&from))?;
+    json.graphs.labels_interpreter = Some(GraphIo { file: LABELS_INTERPRETER_FILE.into(), ..labels });
     if !json.training.is_object() {
         json.training = serde_json::json!({});
     }
