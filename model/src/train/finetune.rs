@@ -255,9 +255,13 @@ impl FinetuneTrainer {
         device: &Device,
     ) -> Tensor<1> {
         let (projected, target) = self.project(model, data, indices, decoder, projection, device);
+        self.reprojection_loss(projected, target, device)
+    }
+
+    fn reprojection_loss(&self, projected: Tensor<3>, target: Tensor<3>, device: &Device) -> Tensor<1> {
         // Keypoint-5 labels every keypoint, the hidden ones too; so do the renders.
-        let visible = Tensor::ones([indices.len(), self.skeleton.num_keypoints()], device);
-        reprojection_loss(projected, target, visible, self.skeleton.image_size[0] as f32)
+        let [b, _, k] = projected.dims();
+        reprojection_loss(projected, target, Tensor::ones([b, k], device), self.skeleton.image_size[0] as f32)
     }
 
     /// Loss and reprojected PCK@0.1 on held-out renders, without autodiff.
@@ -268,13 +272,11 @@ impl FinetuneTrainer {
         let projection = ProjectionLayer::new(&self.skeleton, &inference);
         let k = self.skeleton.num_keypoints();
         let centre = self.model_json.crop.principal_point;
-        let visible = |n: usize| Tensor::ones([n, k], &inference);
         let (mut loss, mut pck) = (0.0, 0.0);
         let all: Vec<usize> = (0..data.count).collect();
         for chunk in all.chunks(64) {
             let (projected, target) = self.project(&model, data, chunk, &decoder, &projection, &inference);
-            let l =
-                reprojection_loss(projected.clone(), target, visible(chunk.len()), self.skeleton.image_size[0] as f32);
+            let l = self.reprojection_loss(projected.clone(), target, &inference);
             loss += tensor_values(l)[0] as f64 * chunk.len() as f64;
             let projected = tensor_values(projected);
             for (j, &i) in chunk.iter().enumerate() {
