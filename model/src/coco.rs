@@ -10,7 +10,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{ModelError, Result};
+use crate::error::{ModelError, Result, io_error};
 use crate::image_objects::{box_to_corner, keypoint_box};
 use crate::render::RenderedSample;
 use crate::skeleton::Skeleton;
@@ -66,9 +66,7 @@ impl CocoFile {
         serde_json::from_str(text)
             .map_err(|e| ModelError::InvalidInput(format!("{what}: not a COCO keypoint file: {e}")))
     }
-}
 
-impl CocoFile {
     /// One image and one annotation per rendered sample (`file_names[i]` for sample i): visible
     /// keypoints v = 2, hidden ones v = 1 (labelled, as an annotator who infers them), the box
     /// tight around all keypoints, and the generating 3D keypoints and parameters as `inn3d_truth`.
@@ -109,6 +107,6 @@ impl CocoFile {
 
     pub fn write(&self, path: &Path) -> Result<()> {
         let text = serde_json::to_string_pretty(self).expect("a COCO file serialises");
-        std::fs::write(path, text).map_err(|e| ModelError::Io { path: path.to_path_buf(), source: e })
+        std::fs::write(path, text).map_err(io_error(path))
     }
 }

@@ -7,7 +7,7 @@ use nalgebra::Matrix2xX;
 use serde::Serialize;
 
 use crate::crop::{BoxXywh, CropWindow, Interleaved8};
-use crate::error::{ModelError, Result};
+use crate::error::{ModelError, Result, io_error};
 use crate::predict::{Prediction, Predictor};
 use crate::skeleton::Skeleton;
 use crate::synth::Generator;
@@ -24,9 +24,9 @@ impl RgbImage {
     /// Reads a PNG or JPEG file (any colour type; converted to RGB8).
     pub fn read(path: &Path) -> Result<RgbImage> {
         let decoded = image::ImageReader::open(path)
-            .map_err(|e| ModelError::Io { path: path.to_path_buf(), source: e })?
+            .map_err(io_error(path))?
             .with_guessed_format()
-            .map_err(|e| ModelError::Io { path: path.to_path_buf(), source: e })?
+            .map_err(io_error(path))?
             .decode()
             .map_err(|e| ModelError::InvalidInput(format!("{}: not a readable image: {e}", path.display())))?;
         let rgb = decoded.into_rgb8();
@@ -54,6 +54,20 @@ impl RgbImage {
             height: self.height as f64,
         }
     }
+}
+
+/// The PNG and JPEG files of a folder (by extension, any case), sorted by name; empty when it
+/// has none (the caller says what that means for it).
+pub fn image_files(dir: &Path) -> std::io::Result<Vec<std::path::PathBuf>> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)?
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| {
+            let ext = p.extension().and_then(|e| e.to_str()).unwrap_or_default().to_ascii_lowercase();
+            matches!(ext.as_str(), "png" | "jpg" | "jpeg")
+        })
+        .collect();
+    files.sort();
+    Ok(files)
 }
 
 /// A box from the COCO / command-line convention: top-left corner, width, height.

@@ -38,15 +38,7 @@ impl ImageFolder {
             path: path.to_path_buf(),
             reason: e.to_string(),
         };
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map_err(|e| read_err(dir, &e))?
-            .filter_map(|entry| entry.ok().map(|e| e.path()))
-            .filter(|p| {
-                let ext = p.extension().and_then(|e| e.to_str()).unwrap_or_default().to_ascii_lowercase();
-                matches!(ext.as_str(), "png" | "jpg" | "jpeg")
-            })
-            .collect();
-        files.sort();
+        let files = inn3d_model::image_objects::image_files(dir).map_err(|e| read_err(dir, &e))?;
         if files.is_empty() {
             return Err(FolderError::Empty(dir.to_path_buf()));
         }

@@ -825,23 +825,6 @@ fn predict_image(
     Ok(())
 }
 
-/// The PNG and JPEG files of a folder, sorted by name.
-fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("reading {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase()).unwrap_or_default();
-            matches!(ext.as_str(), "png" | "jpg" | "jpeg")
-        })
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        bail!("{}: no .png, .jpg or .jpeg files", dir.display());
-    }
-    Ok(files)
-}
-
 /// `inn3d retrieve`: every image of `dir` ranked by distance to the query in the chosen space.
 #[allow(clippy::too_many_arguments)]
 fn retrieve_images(
@@ -861,7 +844,10 @@ fn retrieve_images(
         Ok((picture, objects.remove(0)?))
     };
     let (query_image, query_object) = one(query)?;
-    let files = image_files(dir)?;
+    let files = image_objects::image_files(dir).with_context(|| format!("reading {}", dir.display()))?;
+    if files.is_empty() {
+        bail!("{}: no .png, .jpg or .jpeg files", dir.display());
+    }
     let bar = progress(files.len() as u64, "retrieve");
     let mut items = Vec::new();
     for path in files {

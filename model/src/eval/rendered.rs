@@ -14,13 +14,14 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::baseline::{self, BaselineConfig};
-use crate::error::{ModelError, Result};
+use crate::error::Result;
+use crate::export::{MODEL_JSON, ModelJson};
 use crate::infer::Backend;
 use crate::metrics;
 use crate::plot::{LinePlot, Series};
 use crate::predict::{Interpreter, Predictor};
 use crate::render::{RenderConfig, RenderedSample, Renderer, render_batch};
-use crate::synth::{HeatmapGeometry, SynthConfig, heatmap};
+use crate::synth::{SynthConfig, heatmap};
 use crate::train::pck_of_box;
 
 /// The test seed: training uses 11 (keypoints) and 7 (interpreter), validation the next ones.
@@ -116,11 +117,12 @@ pub fn evaluate(
         rows.push(row(name, &samples, &lift_with(dir, backend, &samples, &heatmaps, cells, factor)?));
     }
     let baseline_cfg = BaselineConfig::for_heatmaps();
+    let principal_point = predictor.model().crop.principal_point;
     let zhou: Vec<Option<Lifted>> = per_sample
         .par_iter()
         .map(|h| {
             let fit = baseline::fit_heatmaps(&skeleton, h, &geometry, &baseline_cfg).ok()?;
-            let projected = crate::synth::project_shape(&fit.keypoints_3d, &fit.params, centre(&geometry)).ok()?;
+            let projected = crate::synth::project_shape(&fit.keypoints_3d, &fit.params, principal_point).ok()?;
             Some(Lifted { shape: fit.keypoints_3d, azimuth: fit.params.angles.azimuth, projected })
         })
         .collect();
@@ -140,10 +142,6 @@ pub fn evaluate(
     })
 }
 
-fn centre(geometry: &HeatmapGeometry) -> [f64; 2] {
-    [geometry.input_size[0] as f64 / 2.0, geometry.input_size[1] as f64 / 2.0]
-}
-
 fn lifted(p: crate::predict::Prediction) -> Lifted {
     Lifted { shape: p.shape, azimuth: p.params.angles.azimuth, projected: p.projected }
 }
@@ -159,21 +157,18 @@ fn lift_with(
     factor: usize,
 ) -> Result<Vec<Option<Lifted>>> {
     let mut out = Vec::with_capacity(samples.len());
-    match Predictor::load(dir, backend, 0) {
-        Ok(mut predictor) => {
-            for chunk in samples.chunks(16) {
-                let crops: Vec<f32> = chunk.iter().flat_map(|s| s.planar_f32_shrunk(factor)).collect();
-                out.extend(predictor.predict(&crops, chunk.len())?.into_iter().map(|r| r.ok().map(lifted)));
-            }
+    if ModelJson::read(&dir.join(MODEL_JSON))?.graphs.keypoints.is_some() {
+        let mut predictor = Predictor::load(dir, backend, 0)?;
+        for chunk in samples.chunks(16) {
+            let crops: Vec<f32> = chunk.iter().flat_map(|s| s.planar_f32_shrunk(factor)).collect();
+            out.extend(predictor.predict(&crops, chunk.len())?.into_iter().map(|r| r.ok().map(lifted)));
         }
-        Err(ModelError::MalformedAsset { .. }) => {
-            let mut interpreter = Interpreter::load(dir, backend, 0)?;
-            for chunk in heatmaps.chunks(16 * cells) {
-                let n = chunk.len() / cells;
-                out.extend(interpreter.lift(chunk, n)?.into_iter().map(|r| r.ok().map(lifted)));
-            }
+    } else {
+        let mut interpreter = Interpreter::load(dir, backend, 0)?;
+        for chunk in heatmaps.chunks(16 * cells) {
+            let n = chunk.len() / cells;
+            out.extend(interpreter.lift(chunk, n)?.into_iter().map(|r| r.ok().map(lifted)));
         }
-        Err(e) => return Err(e),
     }
     Ok(out)
 }

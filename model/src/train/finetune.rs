@@ -68,7 +68,6 @@ pub struct FinetuneReport {
 
 /// Heatmaps of labelled images and their labels (plane pixels about the principal point).
 struct LabelledHeatmaps {
-    count: usize,
     heatmaps: Vec<f32>,
     /// `[count, 2, K]`.
     targets: Vec<f32>,
@@ -86,6 +85,12 @@ pub struct FinetuneTrainer {
     model_json: ModelJson,
     skeleton: Skeleton,
     network: NetworkConfig,
+}
+
+impl LabelledHeatmaps {
+    fn count(&self) -> usize {
+        self.labels.len()
+    }
 }
 
 impl FinetuneTrainer {
@@ -124,7 +129,7 @@ impl FinetuneTrainer {
         let factor = self.skeleton.image_size[0] as usize / predictor.input_size()[0];
         let centre = self.model_json.crop.principal_point;
         let bar = super::progress_bar(self.show_progress, count as u64, 0, "estimator heatmaps".into());
-        let mut data = LabelledHeatmaps { count, heatmaps: Vec::new(), targets: Vec::new(), labels: Vec::new() };
+        let mut data = LabelledHeatmaps { heatmaps: Vec::new(), targets: Vec::new(), labels: Vec::new() };
         for chunk in (0..count as u64).collect::<Vec<_>>().chunks(32) {
             let renders = render_batch(&renderer, chunk)?;
             let crops: Vec<f32> = renders.iter().flat_map(|s| s.planar_f32_shrunk(factor)).collect();
@@ -174,7 +179,7 @@ impl FinetuneTrainer {
         for step in start..self.spec.steps {
             let t = Instant::now();
             let b = self.spec.batch_size;
-            let indices: Vec<usize> = (0..b).map(|i| (step as usize * b + i) % train.count).collect();
+            let indices: Vec<usize> = (0..b).map(|i| (step as usize * b + i) % train.count()).collect();
             let lr = learning_rate(self.spec.learning_rate, step, self.spec.steps);
             let loss = self.loss(&model, &train, &indices, &decoder, &projection, device);
             let total = tensor_values(loss.clone())[0] as f64;
@@ -273,7 +278,7 @@ impl FinetuneTrainer {
         let k = self.skeleton.num_keypoints();
         let centre = self.model_json.crop.principal_point;
         let (mut loss, mut pck) = (0.0, 0.0);
-        let all: Vec<usize> = (0..data.count).collect();
+        let all: Vec<usize> = (0..data.count()).collect();
         for chunk in all.chunks(64) {
             let (projected, target) = self.project(&model, data, chunk, &decoder, &projection, &inference);
             let l = self.reprojection_loss(projected.clone(), target, &inference);
@@ -284,7 +289,7 @@ impl FinetuneTrainer {
                 pck += super::pck_of_box(&x, &data.labels[i]);
             }
         }
-        let n = data.count.max(1) as f64;
+        let n = data.count().max(1) as f64;
         (loss / n, pck / n)
     }
 }
