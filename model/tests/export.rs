@@ -330,3 +330,47 @@ fn an_exported_interpreter_imports_back_into_burn_in_float32_and_float16() {
         .to_string();
     assert!(err.contains("hidden0.weight"), "{err}");
 }
+
+#[test]
+fn a_keypoint_estimator_warm_starts_from_another_estimators_onnx() {
+    use inn3d_model::export::import::keypoint_net_warm_start;
+    let config = small_config();
+    let device = cpu_device();
+    let source = trained_looking_keypoint_net(&config, 10);
+    let bytes = inn3d_model::export::keypoint_net_onnx(&source, &config.keypoints);
+    let [w, h] = config.keypoints.input_size;
+    let image = values(2 * 3 * h * w, 9);
+    let forward = |m: &KeypointNet| {
+        let out = m.forward(tensor_from(image.clone(), [2, 3, h, w], &device));
+        (tensor_values(out.initial), tensor_values(out.refined))
+    };
+
+    // Same category and shapes: every layer comes over, batch-norm statistics included.
+    device.seed(77);
+    let mut same = KeypointNet::new(&config.keypoints, 10, &device);
+    assert_ne!(forward(&same), forward(&source));
+    let copied = keypoint_net_warm_start(&bytes, &mut same, &device).unwrap();
+    assert_eq!(copied.len(), 2 * 4 + 1 + 3 + 4, "{copied:?}");
+    assert_eq!(forward(&same), forward(&source));
+
+    // Another category (K = 14): the trunk and the first two head layers, not the K-sized ones.
+    let mut sofa = KeypointNet::new(&config.keypoints, 14, &device);
+    let fresh_last = tensor_values(sofa.head[2].weight.val());
+    let copied = keypoint_net_warm_start(&bytes, &mut sofa, &device).unwrap();
+    let names: Vec<&str> = copied.iter().map(String::as_str).collect();
+    assert_eq!(names.last(), Some(&"head1"), "{names:?}");
+    assert!(names.contains(&"scale1.wide") && names.contains(&"norm"), "{names:?}");
+    assert_eq!(
+        tensor_values(sofa.branches[1].convs[2].weight.val()),
+        tensor_values(source.branches[1].convs[2].weight.val())
+    );
+    assert_eq!(tensor_values(sofa.head[1].bias.as_ref().unwrap().val()), tensor_values(source.head[1].bias.as_ref().unwrap().val()));
+    assert_eq!(tensor_values(sofa.head[2].weight.val()), fresh_last, "the K-sized layer keeps its initialisation");
+
+    // A different trunk is refused by the layer that differs.
+    let mut other = config.keypoints.clone();
+    other.conv_channels[2] += 1;
+    let mut wrong = KeypointNet::new(&other, 10, &device);
+    let err = keypoint_net_warm_start(&bytes, &mut wrong, &device).unwrap_err().to_string();
+    assert!(err.contains("scale0.conv2.weight"), "{err}");
+}

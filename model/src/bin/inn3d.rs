@@ -200,6 +200,10 @@ struct TrainArgs {
     /// Network and training config TOML (default: model/configs/<category>.toml, built in).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Stage 1: start from another model directory's keypoint estimator (e.g. models/chair for a
+    /// new category): its convolution trunk, and the head layers whose shapes match.
+    #[arg(long)]
+    init_estimator: Option<PathBuf>,
 }
 
 impl TrainArgs {
@@ -211,6 +215,7 @@ impl TrainArgs {
             seed: self.seed,
             checkpoint_every: self.checkpoint_every,
             network,
+            init_estimator: self.init_estimator.clone(),
         })
     }
 }

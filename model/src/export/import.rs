@@ -5,13 +5,14 @@
 
 use std::collections::HashMap;
 
-use burn::module::Param;
-use burn::nn::Linear;
+use burn::module::{Param, RunningState};
+use burn::nn::conv::Conv2d;
+use burn::nn::{BatchNorm, Linear};
 use prost::Message;
 
 use super::onnx::{ModelProto, TensorProto, tensor_proto::DataType};
 use crate::error::{ModelError, Result};
-use crate::nn::{Interpreter, InterpreterConfig, tensor_from};
+use crate::nn::{Interpreter, InterpreterConfig, KeypointNet, tensor_from};
 use burn::prelude::*;
 
 /// An initializer's dimensions and values.
@@ -51,6 +52,70 @@ fn values(t: &TensorProto) -> Option<Weights> {
     Some((dims, v))
 }
 
+/// Looks up initializers by layer name and checks their shapes, for one graph file.
+struct Initializers<'a> {
+    weights: &'a HashMap<String, Weights>,
+    what: &'a str,
+}
+
+impl Initializers<'_> {
+    /// `name`'s values when it exists with dimensions `want`; `None` when it is absent.
+    fn get(&self, name: &str, want: &[usize]) -> Result<Option<Vec<f32>>> {
+        match self.weights.get(name) {
+            None => Ok(None),
+            Some((dims, _)) if dims.as_slice() != want => Err(ModelError::Onnx {
+                what: self.what.into(),
+                reason: format!("{name} is {dims:?}, the network config needs {want:?}"),
+            }),
+            Some((_, v)) => Ok(Some(v.clone())),
+        }
+    }
+
+    fn require(&self, name: &str, want: &[usize]) -> Result<Vec<f32>> {
+        self.get(name, want)?.ok_or_else(|| ModelError::Onnx {
+            what: self.what.into(),
+            reason: format!("no initializer {name}: not an inn3d graph of this shape"),
+        })
+    }
+
+    /// Whether every tensor of `layer` is there with the shapes of `model_dims`.
+    fn matches(&self, layer: &str, parts: &[(&str, Vec<usize>)]) -> bool {
+        parts.iter().all(|(p, d)| self.weights.get(&format!("{layer}.{p}")).is_some_and(|(dims, _)| dims == d))
+    }
+}
+
+fn param<const D: usize>(values: Vec<f32>, dims: [usize; D], device: &Device) -> Param<Tensor<D>> {
+    Param::from_tensor(tensor_from(values, dims, device))
+}
+
+fn load_linear(w: &Initializers, layer: &mut Linear, name: &str, device: &Device) -> Result<()> {
+    let [rows, cols] = layer.weight.dims();
+    layer.weight = param(w.require(&format!("{name}.weight"), &[rows, cols])?, [rows, cols], device);
+    if layer.bias.is_some() {
+        layer.bias = Some(param(w.require(&format!("{name}.bias"), &[cols])?, [cols], device));
+    }
+    Ok(())
+}
+
+fn load_conv(w: &Initializers, layer: &mut Conv2d, name: &str, device: &Device) -> Result<()> {
+    let dims = layer.weight.dims();
+    layer.weight = param(w.require(&format!("{name}.weight"), &dims)?, dims, device);
+    if layer.bias.is_some() {
+        layer.bias = Some(param(w.require(&format!("{name}.bias"), &[dims[0]])?, [dims[0]], device));
+    }
+    Ok(())
+}
+
+fn load_batch_norm(w: &Initializers, layer: &mut BatchNorm, name: &str, device: &Device) -> Result<()> {
+    let [n] = layer.gamma.dims();
+    let get = |part: &str| w.require(&format!("{name}.{part}"), &[n]);
+    layer.gamma = param(get("gamma")?, [n], device);
+    layer.beta = param(get("beta")?, [n], device);
+    layer.running_mean = RunningState::new(tensor_from(get("mean")?, [n], device));
+    layer.running_var = RunningState::new(tensor_from(get("var")?, [n], device));
+    Ok(())
+}
+
 /// The interpreter of `interpreter.onnx` as a trainable burn module of `config`'s shape (the
 /// shapes are checked against the graph's).
 pub fn interpreter_from_onnx(
@@ -62,35 +127,57 @@ pub fn interpreter_from_onnx(
     device: &Device,
 ) -> Result<Interpreter> {
     let weights = float_initializers(onnx)?;
+    let w = Initializers { weights: &weights, what: "interpreter.onnx" };
     let mut model = Interpreter::new(config, num_keypoints, cells, num_params, device);
-    let load = |layer: &mut Linear, name: &str| -> Result<()> {
-        let [rows, cols] = layer.weight.dims();
-        let tensor = |suffix: &str, want: Vec<usize>| -> Result<Vec<f32>> {
-            let key = format!("{name}.{suffix}");
-            let (dims, v) = weights.get(&key).ok_or_else(|| ModelError::Onnx {
-                what: "interpreter.onnx".into(),
-                reason: format!("no initializer {key}: not an inn3d interpreter of this shape"),
-            })?;
-            if *dims != want {
-                return Err(ModelError::Onnx {
-                    what: "interpreter.onnx".into(),
-                    reason: format!("{key} is {dims:?}, the network config needs {want:?}"),
-                });
-            }
-            Ok(v.clone())
-        };
-        layer.weight = Param::from_tensor(tensor_from(tensor("weight", vec![rows, cols])?, [rows, cols], device));
-        if layer.bias.is_some() {
-            layer.bias = Some(Param::from_tensor(tensor_from(tensor("bias", vec![cols])?, [cols], device)));
-        }
-        Ok(())
-    };
     if let Some(encoder) = model.keypoint_encoder.as_mut() {
-        load(encoder, "keypoint_encoder")?;
+        load_linear(&w, encoder, "keypoint_encoder", device)?;
     }
     for (i, layer) in model.hidden.iter_mut().enumerate() {
-        load(layer, &format!("hidden{i}"))?;
+        load_linear(&w, layer, &format!("hidden{i}"), device)?;
     }
-    load(&mut model.output, "output")?;
+    load_linear(&w, &mut model.output, "output", device)?;
     Ok(model)
+}
+
+/// Starts `model` from another estimator's `keypoints.onnx` (a warm start, e.g. a new category
+/// from the chair): the convolution trunk and batch norm must have the same shapes and are copied;
+/// each head and refinement layer is copied when its shape matches too (it depends on K and the
+/// heatmap size, so across categories the last ones keep their fresh initialisation). Returns
+/// the copied layers' names.
+pub fn keypoint_net_warm_start(onnx: &[u8], model: &mut KeypointNet, device: &Device) -> Result<Vec<String>> {
+    let weights = float_initializers(onnx)?;
+    let w = Initializers { weights: &weights, what: "keypoints.onnx" };
+    let mut copied = Vec::new();
+    for (s, branch) in model.branches.iter_mut().enumerate() {
+        for (c, conv) in branch.convs.iter_mut().enumerate() {
+            let name = format!("scale{s}.conv{c}");
+            load_conv(&w, conv, &name, device)?;
+            copied.push(name);
+        }
+        let name = format!("scale{s}.wide");
+        load_conv(&w, &mut branch.wide, &name, device)?;
+        copied.push(name);
+    }
+    load_batch_norm(&w, &mut model.norm, "norm", device)?;
+    copied.push("norm".into());
+    // The head and the refinement: copied while the shapes agree, from the input side on.
+    let conv_parts = |c: &Conv2d| vec![("weight", c.weight.dims().to_vec()), ("bias", vec![c.weight.dims()[0]])];
+    for (i, conv) in model.head.iter_mut().enumerate() {
+        let name = format!("head{i}");
+        if !w.matches(&name, &conv_parts(conv)) {
+            return Ok(copied);
+        }
+        load_conv(&w, conv, &name, device)?;
+        copied.push(name);
+    }
+    for (i, layer) in model.refinement.iter_mut().enumerate() {
+        let name = format!("refine{i}");
+        let [rows, cols] = layer.weight.dims();
+        if !w.matches(&name, &[("weight", vec![rows, cols]), ("bias", vec![cols])]) {
+            return Ok(copied);
+        }
+        load_linear(&w, layer, &name, device)?;
+        copied.push(name);
+    }
+    Ok(copied)
 }

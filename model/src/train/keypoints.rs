@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use super::checkpoint::{CheckpointDir, CheckpointState};
 use super::learning_rate;
 use crate::error::{ModelError, Result, io_error};
+use crate::export::import::keypoint_net_warm_start;
 use crate::metrics;
 use crate::nn::keypoint_net::heatmap_loss;
 use crate::nn::{KeypointNet, NetworkConfig, tensor_from, tensor_values};
@@ -40,6 +41,10 @@ pub struct KeypointSpec {
     pub checkpoint_every: u64,
     /// Held-out renders (seed `seed + 1`) for validation loss and PCK@0.1 at every checkpoint.
     pub validation_samples: usize,
+    /// A `keypoints.onnx` the estimator starts from instead of a random initialisation (its
+    /// trunk, and every head layer whose shape matches: `export::import::keypoint_net_warm_start`).
+    #[serde(default)]
+    pub init_estimator: Option<PathBuf>,
 }
 
 /// What a finished run reports (also written to `training.json`).
@@ -97,9 +102,16 @@ impl KeypointTrainer {
         self.renderer.generator.geometry()
     }
 
-    pub fn new_model(&self, device: &Device) -> KeypointNet {
+    /// A random initialisation, or the warm start of `spec.init_estimator`.
+    pub fn new_model(&self, device: &Device) -> Result<KeypointNet> {
         device.seed(self.spec.seed);
-        KeypointNet::new(&self.spec.network.keypoints, self.skeleton().num_keypoints(), device)
+        let mut model = KeypointNet::new(&self.spec.network.keypoints, self.skeleton().num_keypoints(), device);
+        if let Some(path) = &self.spec.init_estimator {
+            let onnx = fs::read(path).map_err(io_error(path))?;
+            let copied = keypoint_net_warm_start(&onnx, &mut model, device)?;
+            tracing::info!(from = %path.display(), layers = copied.join(" "), "stage 1 starts from another estimator");
+        }
+        Ok(model)
     }
 
     fn batch(&self, renderer: &Renderer, indices: &[u64]) -> Result<ImageBatch> {
@@ -136,7 +148,7 @@ impl KeypointTrainer {
         let same_run =
             |saved: &KeypointSpec, now: &KeypointSpec| &KeypointSpec { steps: now.steps, ..saved.clone() } == now;
         let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
-            super::resume(&checkpoints, self.new_model(device), &self.spec, same_run)?;
+            super::resume(&checkpoints, self.new_model(device)?, &self.spec, same_run)?;
         let csv_path = self.out_dir.join("metrics.csv");
         let mut lines = super::csv_lines_up_to(&csv_path, start)?;
         let mut csv = std::io::BufWriter::new(fs::File::create(&csv_path).map_err(io_error(&csv_path))?);

@@ -9,7 +9,7 @@ use super::finetune::FinetuneSpec;
 use super::interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer};
 use super::keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
 use crate::error::{ModelError, Result, io_error};
-use crate::export::{INTERPRETER_FILE, MODEL_JSON, ModelExport, ModelJson, write_keypoints_graph};
+use crate::export::{INTERPRETER_FILE, KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, write_keypoints_graph};
 use crate::nn::{Interpreter, NetworkConfig, cpu_training_device};
 use crate::render::RenderConfig;
 use crate::skeleton::Skeleton;
@@ -43,6 +43,8 @@ pub struct Overrides {
     pub checkpoint_every: Option<u64>,
     /// A network/training config instead of `model/configs/<category>.toml`.
     pub network: Option<NetworkConfig>,
+    /// Stage 1: start from this model directory's (or file's) `keypoints.onnx`.
+    pub init_estimator: Option<std::path::PathBuf>,
 }
 
 /// Stage-2 spec of a preset for a category (network from `model/configs/<category>.toml`).
@@ -122,7 +124,13 @@ pub fn keypoint_spec(category: &str, preset: Preset, o: &Overrides) -> Result<Ke
         seed: o.seed.unwrap_or(11),
         checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
         validation_samples,
+        init_estimator: o.init_estimator.as_deref().map(keypoints_file),
     })
+}
+
+/// `DIR/keypoints.onnx` for a model directory, the path itself for a file.
+fn keypoints_file(path: &Path) -> std::path::PathBuf {
+    if path.is_dir() { path.join(KEYPOINTS_FILE) } else { path.to_path_buf() }
 }
 
 /// Trains the keypoint estimator (or resumes) into `run_dir`, then writes `run_dir/model`: the
@@ -189,6 +197,7 @@ pub fn train_keypoints_and_export(
             "steps": report.steps_done,
             "batch_size": report.spec.batch_size,
             "train_set": report.spec.train_set,
+            "init_estimator": report.spec.init_estimator,
             "data": "model::render: procedural solids from model::synth objects, randomised backgrounds, distractors, occluders, blur, gain, noise",
             "network": report.spec.network.keypoints,
             "render": report.spec.render,
