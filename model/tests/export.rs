@@ -364,7 +364,10 @@ fn a_keypoint_estimator_warm_starts_from_another_estimators_onnx() {
         tensor_values(sofa.branches[1].convs[2].weight.val()),
         tensor_values(source.branches[1].convs[2].weight.val())
     );
-    assert_eq!(tensor_values(sofa.head[1].bias.as_ref().unwrap().val()), tensor_values(source.head[1].bias.as_ref().unwrap().val()));
+    assert_eq!(
+        tensor_values(sofa.head[1].bias.as_ref().unwrap().val()),
+        tensor_values(source.head[1].bias.as_ref().unwrap().val())
+    );
     assert_eq!(tensor_values(sofa.head[2].weight.val()), fresh_last, "the K-sized layer keeps its initialisation");
 
     // A different trunk is refused by the layer that differs.

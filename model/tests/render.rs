@@ -125,3 +125,47 @@ fn jpeg_artefacts_change_pixels_a_little_and_deterministically() {
         a.rgb.iter().zip(&plain.rgb).map(|(x, y)| (*x as f64 - *y as f64).abs()).sum::<f64>() / a.rgb.len() as f64;
     assert!(diff > 0.3 && diff < 12.0, "mean absolute change {diff:.2} levels");
 }
+
+#[test]
+fn a_triangle_covers_its_inside_with_interpolated_depth() {
+    use inn3d_model::render::raster::{Canvas, Material, Projected};
+    let mut canvas = Canvas::new(20, 20);
+    let at = |x, y, depth| Projected { x, y, depth, radius: 0.0, world_radius: 0.0 };
+    let m = Material { albedo: [1.0; 3], ambient: 0.5, light: [0.0, 0.0, -1.0], light_colour: [1.0; 3] };
+    canvas.triangle([at(2.0, 2.0, 1.0), at(18.0, 2.0, 1.0), at(2.0, 18.0, 3.0)], [0.0, 0.0, 1.0], &m);
+    // Pixel (5, 5) has its centre at (5.5, 5.5): 3.5/16 of the way from the top edge to the apex.
+    assert!((canvas.depth_at(5.0, 5.0) - (1.0 + 2.0 * 3.5 / 16.0)).abs() < 1e-6);
+    assert_eq!(canvas.depth_at(15.0, 15.0), f32::INFINITY, "beyond the hypotenuse");
+    assert_eq!(canvas.depth_at(1.0, 10.0), f32::INFINITY, "left of the triangle");
+    // The normal faces away from the camera: it is turned round, so the face is lit (not black).
+    assert_eq!(&canvas.rgb[3 * (5 * 20 + 5)..][..3], [255, 255, 255]);
+}
+
+#[test]
+fn panels_keep_the_labels_and_can_only_hide_keypoints() {
+    use inn3d_model::render::panels::panels;
+    for (category, count) in [("chair", 2), ("swivelchair", 2), ("sofa", 4), ("bed", 2), ("table", 1), ("car", 7)] {
+        assert_eq!(panels(&Skeleton::builtin(category).unwrap()).len(), count, "{category}");
+    }
+    for category in ["chair", "sofa", "car"] {
+        let make = |panel_probability| {
+            let config = RenderConfig { panel_probability, ..clean() };
+            Renderer::new(Skeleton::builtin(category).unwrap(), SynthConfig::default(), config, 5).unwrap()
+        };
+        let (plain, solid) = (make(0.0), make(1.0));
+        let (mut hidden_plain, mut hidden_solid, mut changed) = (0, 0, 0usize);
+        for i in 0..30 {
+            let (a, b) = (plain.render(i).unwrap(), solid.render(i).unwrap());
+            assert_eq!(a.sample.keypoints_2d, b.sample.keypoints_2d, "{category} {i}: labels");
+            for (va, vb) in a.visible.iter().zip(&b.visible) {
+                assert!(*va || !*vb, "{category} {i}: a panel cannot reveal a hidden keypoint");
+                hidden_plain += !*va as usize;
+                hidden_solid += !*vb as usize;
+            }
+            changed += a.rgb.chunks(3).zip(b.rgb.chunks(3)).filter(|(p, q)| p != q).count();
+        }
+        assert!(hidden_solid > hidden_plain, "{category}: panels hide keypoints ({hidden_plain} -> {hidden_solid})");
+        // Panels cover a real part of the frame: at least 2 % of 30 renders' pixels.
+        assert!(changed > 30 * 240 * 320 / 50, "{category}: {changed} pixels changed");
+    }
+}

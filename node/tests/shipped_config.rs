@@ -41,3 +41,35 @@ fn the_launch_file_starts_the_mock_camera_and_the_node_with_the_params_file() {
     let rate = camera.parameters.iter().find(|(k, _)| k == "rate").map(|(_, v)| v.as_f64());
     assert_eq!(rate, Some(Some(2.0)));
 }
+
+/// `objects.launch.yaml`: one node per category in its own namespace, each on the bundled model
+/// of that category (with its keypoint estimator), lifting only its detector classes.
+#[test]
+fn the_objects_launch_file_runs_one_node_per_category_on_its_bundled_model() {
+    let dir = launch_cfg();
+    let overrides = BTreeMap::from([("image".to_string(), "/camera/color/image_raw".to_string())]);
+    let launch = LaunchFile::read(&dir.join("objects.launch.yaml"), &overrides).unwrap();
+    let mut names = Vec::new();
+    let mut classes: Vec<String> = Vec::new();
+    for node in &launch.nodes {
+        assert_eq!(node.exec, "inn3d_node");
+        let args = RosArgs::parse(node.arguments()).unwrap();
+        let name = args.fully_qualified_name("inn3d_node");
+        let params = args.resolve_parameters(&name, NodeConfig::defaults()).unwrap();
+        let config = NodeConfig::from_params(&params).unwrap();
+        let model_dir = config.model_dir.clone().expect("a model_dir per node");
+        let json = inn3d_model::export::ModelJson::read(&model_dir.join("model.json")).unwrap();
+        assert_eq!(name, format!("/inn3d/{0}/inn3d_{0}", json.category), "namespace and name say the category");
+        assert!(json.graphs.keypoints.is_some(), "{}: no keypoint estimator", model_dir.display());
+        assert!(!config.class_ids.is_empty() && config.class_ids.iter().all(|c| !classes.contains(c)), "{name}");
+        classes.extend(config.class_ids.clone());
+        assert_eq!(args.remap("image"), "/camera/color/image_raw");
+        assert_eq!(
+            (args.remap("detections"), args.remap("camera_info")),
+            ("/detections".into(), "/camera_info".into())
+        );
+        assert!(config.object_size > 0.5, "{name}: object_size {}", config.object_size);
+        names.push(json.category);
+    }
+    assert_eq!(names, ["chair", "sofa", "bed", "table", "car"]);
+}

@@ -76,6 +76,9 @@ enum Command {
         /// COCO keypoint format (and the 3D truth), for `inn3d predict`, `lift` and `retrieve`.
         #[arg(long)]
         images: Option<PathBuf>,
+        /// Probability of solid panels (seat, back, table top, car body) between the keypoints.
+        #[arg(long, default_value_t = 0.0)]
+        panels: f64,
     },
     /// Evaluations.
     #[command(subcommand)]
@@ -204,6 +207,9 @@ struct TrainArgs {
     /// new category): its convolution trunk, and the head layers whose shapes match.
     #[arg(long)]
     init_estimator: Option<PathBuf>,
+    /// Stages 1 and 3: probability of solid panels between the keypoints in the training renders.
+    #[arg(long, default_value_t = 0.0)]
+    panels: f64,
 }
 
 impl TrainArgs {
@@ -216,6 +222,7 @@ impl TrainArgs {
             checkpoint_every: self.checkpoint_every,
             network,
             init_estimator: self.init_estimator.clone(),
+            render: render_config(self.panels)?,
         })
     }
 }
@@ -268,6 +275,10 @@ enum EvalCommand {
         /// Store the table as `metrics.rendered_test_set` of the model directory's model.json.
         #[arg(long)]
         record_metrics: bool,
+        /// Probability of solid panels between the keypoints in the test renders (0: stick figures,
+        /// the distribution the shipped estimators were trained on).
+        #[arg(long, default_value_t = 0.0)]
+        panels: f64,
     },
     /// The paper's comparison: the 3D interpreter (trained here, or loaded with --model) against
     /// Zhou-perp on the same noisy perspective heatmaps.
@@ -379,6 +390,14 @@ fn parse_box(s: &str) -> std::result::Result<[f64; 4], String> {
         [_, _, _, _] => Err("width and height must be positive".into()),
         _ => Err("expected X,Y,W,H (top-left corner, pixels)".into()),
     }
+}
+
+/// The default render config with `panels` as its panel probability.
+fn render_config(panels: f64) -> Result<RenderConfig> {
+    if !(0.0..=1.0).contains(&panels) {
+        bail!("--panels {panels}: a probability in [0, 1]");
+    }
+    Ok(RenderConfig { panel_probability: panels, ..RenderConfig::default() })
 }
 
 fn parse_rename(s: &str) -> std::result::Result<(String, String), String> {
@@ -533,10 +552,11 @@ fn main() -> Result<()> {
                 ),
             }
         }
-        Command::Eval(EvalCommand::Rendered { model, also, count, seed, backend, json, record_metrics }) => {
+        Command::Eval(EvalCommand::Rendered { model, also, count, seed, backend, json, record_metrics, panels }) => {
             let others: Vec<(String, PathBuf)> = also.into_iter().map(|(n, d)| (n, PathBuf::from(d))).collect();
             let bar = progress(count as u64, "rendered test set");
-            let evaluation = eval::rendered::evaluate(&model, &others, count, seed, backend, &|n| bar.inc(n))?;
+            let render = render_config(panels)?;
+            let evaluation = eval::rendered::evaluate(&model, &others, count, seed, &render, backend, &|n| bar.inc(n))?;
             bar.finish_and_clear();
             print!("{}", eval::rendered::format_table(&evaluation));
             let report = serde_json::json!({ "command": command_line(), "evaluation": evaluation });
@@ -633,9 +653,9 @@ fn main() -> Result<()> {
                 synthetic::write_comparison_plots(&comparison, &png("rmse"), &png("azimuth"))?;
             }
         }
-        Command::Render { category, count, seed, out, images } => {
-            let renderer =
-                Renderer::new(Skeleton::builtin(&category)?, SynthConfig::default(), RenderConfig::default(), seed)?;
+        Command::Render { category, count, seed, out, images, panels } => {
+            let config = render_config(panels)?;
+            let renderer = Renderer::new(Skeleton::builtin(&category)?, SynthConfig::default(), config, seed)?;
             let indices: Vec<u64> = (0..count as u64).collect();
             let samples = render::render_batch(&renderer, &indices)?;
             let tiles: Vec<_> =

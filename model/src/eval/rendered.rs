@@ -63,6 +63,8 @@ pub struct RenderedEval {
     pub model: PathBuf,
     pub test_seed: u64,
     pub samples: usize,
+    /// How the test renders were drawn.
+    pub render: RenderConfig,
     /// PCK@0.1 of the keypoint estimator's heatmap maxima (the 2D half of every row).
     pub estimator_pck: f64,
     pub estimator_pcp: f64,
@@ -86,12 +88,13 @@ pub fn evaluate(
     others: &[(String, PathBuf)],
     count: usize,
     seed: u64,
+    render: &RenderConfig,
     backend: Backend,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<RenderedEval> {
     let mut predictor = Predictor::load(model_dir, backend, 0)?;
     let skeleton = predictor.skeleton().clone();
-    let renderer = Renderer::new(skeleton.clone(), SynthConfig::default(), RenderConfig::default(), seed)?;
+    let renderer = Renderer::new(skeleton.clone(), SynthConfig::default(), render.clone(), seed)?;
     let [iw, _] = predictor.input_size();
     let factor = skeleton.image_size[0] as usize / iw;
     let geometry = predictor.interpreter.geometry();
@@ -135,6 +138,7 @@ pub fn evaluate(
         model: model_dir.to_path_buf(),
         test_seed: seed,
         samples: samples.len(),
+        render: render.clone(),
         estimator_pck,
         estimator_pcp,
         estimator_average_error,

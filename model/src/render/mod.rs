@@ -7,6 +7,7 @@
 //! comes from the z-buffer.
 
 pub mod background;
+pub mod panels;
 pub mod raster;
 
 use nalgebra::Matrix3xX;
@@ -33,6 +34,11 @@ pub struct RenderConfig {
     pub max_distractors: usize,
     /// Probability of an occluding bar in front of the object.
     pub occluder_probability: f64,
+    /// Probability that a render has solid panels between its keypoints (`panels.rs`: seat,
+    /// back, table top, mattress, car body), in a second material half of the time. 0 (the
+    /// default, and what a recipe without the field meant) draws the stick figure only.
+    #[serde(default)]
+    pub panel_probability: f64,
     pub degradation: Degradation,
 }
 
@@ -43,6 +49,7 @@ impl Default for RenderConfig {
             joint_scale: 1.3,
             max_distractors: 2,
             occluder_probability: 0.2,
+            panel_probability: 0.0,
             degradation: Degradation::default(),
         }
     }
@@ -116,6 +123,7 @@ pub struct Renderer {
     pub generator: Generator,
     pub config: RenderConfig,
     seed: u64,
+    panels: Vec<[usize; 4]>,
 }
 
 /// Depth margin (camera units) below which a surface in front of a keypoint does not hide it.
@@ -123,8 +131,9 @@ const VISIBILITY_EPSILON: f64 = 1e-3;
 
 impl Renderer {
     pub fn new(skeleton: Skeleton, synth: SynthConfig, config: RenderConfig, seed: u64) -> Result<Renderer> {
+        let panels = panels::panels(&skeleton);
         let generator = Generator::new(skeleton, SynthConfig { salt_pepper: 0.0, ..synth }, seed)?;
-        Ok(Renderer { generator, config, seed })
+        Ok(Renderer { generator, config, seed, panels })
     }
 
     pub fn skeleton(&self) -> &Skeleton {
@@ -153,6 +162,12 @@ impl Renderer {
         let world_limb = limb * Skeleton::diagonal(&sample.keypoints_3d);
         let points = project_solid(&sample.keypoints_3d, &sample.params, &sample, world_limb);
         draw_object(&mut canvas, self.skeleton(), &points, self.config.joint_scale, &material);
+        // Drawn only when asked for, so renders without panels keep their random stream.
+        if self.config.panel_probability > 0.0 && rng.random_bool(self.config.panel_probability.min(1.0)) {
+            let panel_material = if rng.random_bool(0.5) { random_material(&mut rng) } else { material };
+            let view = camera::transform(&sample.keypoints_3d, &sample.params);
+            draw_panels(&mut canvas, &self.panels, &points, &view, &panel_material);
+        }
         if rng.random_bool(self.config.occluder_probability.clamp(0.0, 1.0)) {
             paint_occluder(&mut canvas, &points, &mut rng);
         }
@@ -213,6 +228,22 @@ fn draw_object(canvas: &mut Canvas, skeleton: &Skeleton, points: &[Projected], j
     for p in points {
         let joint = Projected { radius: p.radius * joint_scale, world_radius: p.world_radius * joint_scale, ..*p };
         canvas.sphere(joint, material);
+    }
+}
+
+/// Each panel as two triangles, shaded with their normals from the view-frame keypoints `view`.
+fn draw_panels(canvas: &mut Canvas, panels: &[[usize; 4]], points: &[Projected], view: &Matrix3xX<f64>, m: &Material) {
+    for &[a, b, c, d] in panels {
+        for [i, j, k] in [[a, b, c], [a, c, d]] {
+            let (p, q, r) = (view.column(i), view.column(j), view.column(k));
+            let n = (q - p).cross(&(r - p));
+            let len = n.norm();
+            if len < 1e-12 {
+                continue;
+            }
+            let normal = [(n.x / len) as f32, (n.y / len) as f32, (n.z / len) as f32];
+            canvas.triangle([points[i], points[j], points[k]], normal, m);
+        }
     }
 }
 

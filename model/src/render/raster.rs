@@ -1,5 +1,5 @@
 //! A small z-buffered software rasteriser for the procedural objects: every skeleton edge is a
-//! solid cylinder with rounded ends (a capsule) and every joint a sphere, shaded with Lambert +
+//! solid cylinder with rounded ends (a capsule), every joint a sphere, panels flat triangles, shaded with Lambert +
 //! ambient light. Written by hand because the shapes are analytic: a per-pixel closest-point test
 //! gives exact coverage, depth and normal without a mesh, which no raster crate does for us.
 
@@ -79,6 +79,33 @@ impl Canvas {
         }
     }
 
+    /// A flat triangle, its depth interpolated across the screen, shaded with the face normal
+    /// `normal` (view coordinates; either side, it is turned towards the camera).
+    pub fn triangle(&mut self, [a, b, c]: [Projected; 3], normal: [f32; 3], material: &Material) {
+        let area = edge(a, b, c.x, c.y);
+        if area.abs() < 1e-9 {
+            return;
+        }
+        let (x0, x1) = self.span(a.x.min(b.x).min(c.x), a.x.max(b.x).max(c.x), self.width);
+        let (y0, y1) = self.span(a.y.min(b.y).min(c.y), a.y.max(b.y).max(c.y), self.height);
+        let facing = if normal[2] > 0.0 { normal.map(|v| -v) } else { normal };
+        let colour = shade(material, facing);
+        for row in y0..y1 {
+            let py = row as f64 + 0.5;
+            for col in x0..x1 {
+                let px = col as f64 + 0.5;
+                // Barycentric weights: each the signed area opposite its vertex.
+                let (wa, wb) = (edge(b, c, px, py) / area, edge(c, a, px, py) / area);
+                let wc = 1.0 - wa - wb;
+                if wa < 0.0 || wb < 0.0 || wc < 0.0 {
+                    continue;
+                }
+                let depth = wa * a.depth + wb * b.depth + wc * c.depth;
+                self.write(col, row, depth as f32, colour);
+            }
+        }
+    }
+
     /// A sphere is a capsule of zero length.
     pub fn sphere(&mut self, centre: Projected, material: &Material) {
         self.capsule(centre, centre, material);
@@ -97,6 +124,11 @@ impl Canvas {
             self.rgb[3 * i..3 * i + 3].copy_from_slice(&colour);
         }
     }
+}
+
+/// Twice the signed area of the triangle `(a, b, p)`.
+fn edge(a: Projected, b: Projected, px: f64, py: f64) -> f64 {
+    (b.x - a.x) * (py - a.y) - (b.y - a.y) * (px - a.x)
 }
 
 /// Lambert + ambient: `albedo · (ambient + light_colour · max(0, n·l))`.

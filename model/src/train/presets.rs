@@ -45,6 +45,8 @@ pub struct Overrides {
     pub network: Option<NetworkConfig>,
     /// Stage 1: start from this model directory's (or file's) `keypoints.onnx`.
     pub init_estimator: Option<std::path::PathBuf>,
+    /// How the training renders of stages 1 and 3 are drawn.
+    pub render: RenderConfig,
 }
 
 /// Stage-2 spec of a preset for a category (network from `model/configs/<category>.toml`).
@@ -117,7 +119,7 @@ pub fn keypoint_spec(category: &str, preset: Preset, o: &Overrides) -> Result<Ke
         learning_rate: network.training.learning_rate,
         network,
         synth: SynthConfig::default(),
-        render: RenderConfig::default(),
+        render: o.render.clone(),
         steps: o.steps.unwrap_or(steps),
         batch_size,
         train_set: Some(o.train_set.unwrap_or(train_set)),
@@ -230,7 +232,7 @@ pub fn finetune_spec(from: &Path, scratch: bool, preset: Preset, o: &Overrides) 
         validation_images,
         seed: o.seed.unwrap_or(13),
         checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
-        render: RenderConfig::default(),
+        render: o.render.clone(),
     })
 }
 
