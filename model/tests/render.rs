@@ -169,3 +169,43 @@ fn panels_keep_the_labels_and_can_only_hide_keypoints() {
         assert!(changed > 30 * 240 * 320 / 50, "{category}: {changed} pixels changed");
     }
 }
+
+#[test]
+fn a_detectors_box_moves_the_labels_with_the_object_and_cuts_some_at_the_frame() {
+    use inn3d_model::render::BoxJitter;
+    use inn3d_model::synth::heatmap;
+    let exact = renderer(clean());
+    let jittered = renderer(RenderConfig { box_jitter: BoxJitter::detector(), ..clean() });
+    let always_cut = renderer(RenderConfig {
+        box_jitter: BoxJitter { truncation_probability: 1.0, ..BoxJitter::detector() },
+        ..clean()
+    });
+    let g = exact.generator.geometry();
+    let (mut moved, mut outside) = (0, 0);
+    for i in 0..30 {
+        let (a, b) = (exact.render(i).unwrap(), jittered.render(i).unwrap());
+        assert_eq!(a.sample.keypoints_3d, b.sample.keypoints_3d, "same object");
+        // The labels are one similarity of the exact ones: distances between keypoints scale alike.
+        let dist = |x: &nalgebra::Matrix2xX<f64>, p: usize, q: usize| (x.column(p) - x.column(q)).norm();
+        let ratio = dist(&b.sample.keypoints_2d, 0, 1) / dist(&a.sample.keypoints_2d, 0, 1);
+        assert!((1.0 / 1.1 - 1e-9..=1.1 + 1e-9).contains(&ratio), "{i}: scale {ratio}");
+        for (p, q) in [(2, 3), (4, 9)] {
+            let r = dist(&b.sample.keypoints_2d, p, q) / dist(&a.sample.keypoints_2d, p, q);
+            assert!((r - ratio).abs() < 1e-9, "{i}: {r} vs {ratio}");
+        }
+        moved += (a.sample.keypoints_2d != b.sample.keypoints_2d) as usize;
+        // Heatmap targets follow the moved labels.
+        assert_eq!(b.sample.heatmaps, heatmap::render(&b.sample.keypoints_2d, &g, 1.0), "{i}");
+        // Cut objects: some keypoints leave the frame, and those are never visible.
+        let c = always_cut.render(i).unwrap();
+        let (w, h) = (c.width as f64, c.height as f64);
+        for (k, p) in c.sample.keypoints_2d.column_iter().enumerate() {
+            if p[0] < 0.0 || p[1] < 0.0 || p[0] >= w || p[1] >= h {
+                outside += 1;
+                assert!(!c.visible[k], "{i}: keypoint {k} outside the frame is not visible");
+            }
+        }
+    }
+    assert_eq!(moved, 30);
+    assert!(outside >= 30, "every cut object loses a keypoint or more: {outside}");
+}

@@ -79,6 +79,9 @@ enum Command {
         /// Probability of solid panels (seat, back, table top, car body) between the keypoints.
         #[arg(long, default_value_t = 0.0)]
         panels: f64,
+        /// Crops like a detector's boxes: objects shifted, scaled, some cut at the frame.
+        #[arg(long)]
+        detector_boxes: bool,
     },
     /// Evaluations.
     #[command(subcommand)]
@@ -210,6 +213,9 @@ struct TrainArgs {
     /// Stages 1 and 3: probability of solid panels between the keypoints in the training renders.
     #[arg(long, default_value_t = 0.0)]
     panels: f64,
+    /// Stages 1 and 3: training crops like a detector's boxes (shifted, scaled, some cut at the frame).
+    #[arg(long)]
+    detector_boxes: bool,
 }
 
 impl TrainArgs {
@@ -222,7 +228,7 @@ impl TrainArgs {
             checkpoint_every: self.checkpoint_every,
             network,
             init_estimator: self.init_estimator.clone(),
-            render: render_config(self.panels)?,
+            render: render_config(self.panels, self.detector_boxes)?,
         })
     }
 }
@@ -279,6 +285,9 @@ enum EvalCommand {
         /// the distribution the shipped estimators were trained on).
         #[arg(long, default_value_t = 0.0)]
         panels: f64,
+        /// Test crops like a detector's boxes (shifted, scaled, some cut at the frame).
+        #[arg(long)]
+        detector_boxes: bool,
     },
     /// The paper's comparison: the 3D interpreter (trained here, or loaded with --model) against
     /// Zhou-perp on the same noisy perspective heatmaps.
@@ -392,12 +401,14 @@ fn parse_box(s: &str) -> std::result::Result<[f64; 4], String> {
     }
 }
 
-/// The default render config with `panels` as its panel probability.
-fn render_config(panels: f64) -> Result<RenderConfig> {
+/// The default render config with `panels` as its panel probability, and a detector's box
+/// jitter when `detector_boxes`.
+fn render_config(panels: f64, detector_boxes: bool) -> Result<RenderConfig> {
     if !(0.0..=1.0).contains(&panels) {
         bail!("--panels {panels}: a probability in [0, 1]");
     }
-    Ok(RenderConfig { panel_probability: panels, ..RenderConfig::default() })
+    let box_jitter = if detector_boxes { render::BoxJitter::detector() } else { render::BoxJitter::default() };
+    Ok(RenderConfig { panel_probability: panels, box_jitter, ..RenderConfig::default() })
 }
 
 fn parse_rename(s: &str) -> std::result::Result<(String, String), String> {
@@ -552,10 +563,20 @@ fn main() -> Result<()> {
                 ),
             }
         }
-        Command::Eval(EvalCommand::Rendered { model, also, count, seed, backend, json, record_metrics, panels }) => {
+        Command::Eval(EvalCommand::Rendered {
+            model,
+            also,
+            count,
+            seed,
+            backend,
+            json,
+            record_metrics,
+            panels,
+            detector_boxes,
+        }) => {
             let others: Vec<(String, PathBuf)> = also.into_iter().map(|(n, d)| (n, PathBuf::from(d))).collect();
             let bar = progress(count as u64, "rendered test set");
-            let render = render_config(panels)?;
+            let render = render_config(panels, detector_boxes)?;
             let evaluation = eval::rendered::evaluate(&model, &others, count, seed, &render, backend, &|n| bar.inc(n))?;
             bar.finish_and_clear();
             print!("{}", eval::rendered::format_table(&evaluation));
@@ -653,8 +674,8 @@ fn main() -> Result<()> {
                 synthetic::write_comparison_plots(&comparison, &png("rmse"), &png("azimuth"))?;
             }
         }
-        Command::Render { category, count, seed, out, images, panels } => {
-            let config = render_config(panels)?;
+        Command::Render { category, count, seed, out, images, panels, detector_boxes } => {
+            let config = render_config(panels, detector_boxes)?;
             let renderer = Renderer::new(Skeleton::builtin(&category)?, SynthConfig::default(), config, seed)?;
             let indices: Vec<u64> = (0..count as u64).collect();
             let samples = render::render_batch(&renderer, &indices)?;

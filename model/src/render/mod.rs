@@ -3,10 +3,12 @@
 //! (shape, viewpoint, 1/f and translation sampled as for the interpreter) is rendered as a solid:
 //! every skeleton edge a shaded cylinder, every keypoint a sphere, z-buffered under the paper's
 //! camera (Eq. 3), over a randomised background with distractors, occluders, blur and noise.
-//! The keypoint labels are the projected 3D keypoints themselves, so they are exact; visibility
-//! comes from the z-buffer.
+//! The keypoint labels are the projected 3D keypoints themselves (moved with the object when a
+//! detector's box jitter is on), so they are exact; visibility comes from the z-buffer. Solid
+//! panels between keypoints (`panels.rs`) and box jitter (`box_jitter.rs`) are opt-in.
 
 pub mod background;
+pub mod box_jitter;
 pub mod panels;
 pub mod raster;
 
@@ -16,12 +18,13 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 pub use background::Degradation;
+pub use box_jitter::BoxJitter;
 use raster::{Canvas, Material, Projected};
 
 use crate::camera::{self, SkeletonParams};
 use crate::error::Result;
 use crate::skeleton::{Range, Skeleton};
-use crate::synth::{Generator, Sample, SynthConfig};
+use crate::synth::{Generator, Sample, SynthConfig, heatmap};
 
 /// How objects and scenes are drawn.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -39,6 +42,9 @@ pub struct RenderConfig {
     /// default, and what a recipe without the field meant) draws the stick figure only.
     #[serde(default)]
     pub panel_probability: f64,
+    /// A detector's imprecise crop (`box_jitter.rs`); none by default.
+    #[serde(default)]
+    pub box_jitter: BoxJitter,
     pub degradation: Degradation,
 }
 
@@ -50,6 +56,7 @@ impl Default for RenderConfig {
             max_distractors: 2,
             occluder_probability: 0.2,
             panel_probability: 0.0,
+            box_jitter: BoxJitter::default(),
             degradation: Degradation::default(),
         }
     }
@@ -148,10 +155,20 @@ impl Renderer {
 
     /// Renders sample `index` at the skeleton's input size.
     pub fn render(&self, index: u64) -> Result<RenderedSample> {
-        let sample = self.generator.sample(index)?;
+        let mut sample = self.generator.sample(index)?;
         let [w, h] = self.skeleton().image_size;
         let (w, h) = (w as usize, h as usize);
         let mut rng = self.rng(index);
+        // Drawn only when asked for, so renders without jitter keep their random stream.
+        let mut scale = 1.0;
+        if !self.config.box_jitter.is_none() {
+            let plane = [w as f64, h as f64];
+            let (s, d) = self.config.box_jitter.draw(&sample.keypoints_2d, plane, &mut rng);
+            sample.keypoints_2d = box_jitter::apply(&sample.keypoints_2d, plane, s, d);
+            let g = self.generator.geometry();
+            sample.heatmaps = heatmap::render(&sample.keypoints_2d, &g, self.generator.config.heatmap_sigma);
+            scale = s;
+        }
         let mut canvas = Canvas::new(w, h);
         background::paint_background(&mut canvas, &mut rng);
         for d in 0..rng.random_range(0..=self.config.max_distractors) {
@@ -160,7 +177,10 @@ impl Renderer {
         let material = random_material(&mut rng);
         let limb = rng.random_range(self.config.limb_radius[0]..=self.config.limb_radius[1]);
         let world_limb = limb * Skeleton::diagonal(&sample.keypoints_3d);
-        let points = project_solid(&sample.keypoints_3d, &sample.params, &sample, world_limb);
+        let mut points = project_solid(&sample.keypoints_3d, &sample.params, &sample, world_limb);
+        for p in &mut points {
+            p.radius *= scale;
+        }
         draw_object(&mut canvas, self.skeleton(), &points, self.config.joint_scale, &material);
         // Drawn only when asked for, so renders without panels keep their random stream.
         if self.config.panel_probability > 0.0 && rng.random_bool(self.config.panel_probability.min(1.0)) {
@@ -174,8 +194,10 @@ impl Renderer {
         let visible = points
             .iter()
             .map(|p| {
-                canvas.depth_at(p.x, p.y) as f64
-                    >= p.depth - self.config.joint_scale * p.world_radius - VISIBILITY_EPSILON
+                let inside = p.x >= 0.0 && p.y >= 0.0 && p.x < w as f64 && p.y < h as f64;
+                inside
+                    && canvas.depth_at(p.x, p.y) as f64
+                        >= p.depth - self.config.joint_scale * p.world_radius - VISIBILITY_EPSILON
             })
             .collect();
         background::degrade(&mut canvas, &self.config.degradation, &mut rng);
