@@ -64,10 +64,7 @@ fn the_objects_launch_file_runs_one_node_per_category_on_its_bundled_model() {
         assert!(!config.class_ids.is_empty() && config.class_ids.iter().all(|c| !classes.contains(c)), "{name}");
         classes.extend(config.class_ids.clone());
         assert_eq!(args.remap("image"), "/camera/color/image_raw");
-        assert_eq!(
-            (args.remap("detections"), args.remap("camera_info")),
-            ("/detections".into(), "/camera_info".into())
-        );
+        assert_eq!((args.remap("detections"), args.remap("camera_info")), ("/detections", "/camera_info"));
         assert!(config.object_size > 0.5, "{name}: object_size {}", config.object_size);
         names.push(json.category);
     }
