@@ -301,12 +301,12 @@ pub fn predict_file(
     margin: Option<f64>,
 ) -> Result<(RgbImage, f64, Vec<Result<ImageObject>>)> {
     let image = RgbImage::read(path)?;
-    let boxes = if boxes.is_empty() { vec![image.full_box()] } else { boxes.to_vec() };
     let margin = match margin {
         Some(m) => m,
-        None if boxes == [image.full_box()] => 1.0,
+        None if boxes.is_empty() => 1.0,
         None => tight_box_margin(predictor.skeleton(), 400)?,
     };
+    let boxes = if boxes.is_empty() { vec![image.full_box()] } else { boxes.to_vec() };
     let objects = predict_boxes(predictor, &image.view()?, &boxes, margin)?;
     Ok((image, margin, objects))
 }

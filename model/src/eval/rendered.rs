@@ -96,13 +96,12 @@ pub fn evaluate(
     let skeleton = predictor.skeleton().clone();
     let renderer = Renderer::new(skeleton.clone(), SynthConfig::default(), render.clone(), seed)?;
     let [iw, _] = predictor.input_size();
-    let factor = skeleton.image_size[0] as usize / iw;
     let geometry = predictor.interpreter.geometry();
     let (mut samples, mut heatmaps) = (Vec::with_capacity(count), Vec::new());
     let mut inn = Vec::with_capacity(count);
     for chunk in (0..count as u64).collect::<Vec<_>>().chunks(16) {
         let batch = render_batch(&renderer, chunk)?;
-        let crops: Vec<f32> = batch.iter().flat_map(|s| s.planar_f32_shrunk(factor)).collect();
+        let crops: Vec<f32> = batch.iter().flat_map(|s| s.network_input(iw)).collect();
         let maps = predictor.heatmaps(&crops, batch.len())?.to_vec();
         inn.extend(predictor.interpreter.lift(&maps, batch.len())?.into_iter().map(|r| r.ok().map(lifted)));
         heatmaps.extend(maps);
@@ -117,7 +116,7 @@ pub fn evaluate(
 
     let mut rows = vec![row("3D-INN", &samples, &inn)];
     for (name, dir) in others {
-        rows.push(row(name, &samples, &lift_with(dir, backend, &samples, &heatmaps, cells, factor)?));
+        rows.push(row(name, &samples, &lift_with(dir, backend, &samples, &heatmaps, cells)?));
     }
     let baseline_cfg = BaselineConfig::for_heatmaps();
     let principal_point = predictor.model().crop.principal_point;
@@ -158,13 +157,13 @@ fn lift_with(
     samples: &[RenderedSample],
     heatmaps: &[f32],
     cells: usize,
-    factor: usize,
 ) -> Result<Vec<Option<Lifted>>> {
     let mut out = Vec::with_capacity(samples.len());
     if ModelJson::read(&dir.join(MODEL_JSON))?.graphs.keypoints.is_some() {
         let mut predictor = Predictor::load(dir, backend, 0)?;
+        let [iw, _] = predictor.input_size();
         for chunk in samples.chunks(16) {
-            let crops: Vec<f32> = chunk.iter().flat_map(|s| s.planar_f32_shrunk(factor)).collect();
+            let crops: Vec<f32> = chunk.iter().flat_map(|s| s.network_input(iw)).collect();
             out.extend(predictor.predict(&crops, chunk.len())?.into_iter().map(|r| r.ok().map(lifted)));
         }
     } else {

@@ -86,6 +86,12 @@ impl RenderedSample {
     pub fn planar_f32_shrunk(&self, factor: usize) -> Vec<f32> {
         shrink_planar(&self.planar_f32(), self.width, self.height, factor)
     }
+
+    /// The keypoint estimator's input `input_width` pixels wide: the render shrunk by the
+    /// integer factor between its width and that (the input plane is an integer multiple).
+    pub fn network_input(&self, input_width: usize) -> Vec<f32> {
+        self.planar_f32_shrunk(self.width / input_width.max(1))
+    }
 }
 
 /// Planar `[3, H, W]` → `[3, H/f, W/f]` by block means.

@@ -126,13 +126,13 @@ impl FinetuneTrainer {
     /// Renders `count` labelled images of stream `seed` and runs the frozen estimator on them.
     fn labelled(&self, predictor: &mut Predictor, seed: u64, count: usize) -> Result<LabelledHeatmaps> {
         let renderer = Renderer::new(self.skeleton.clone(), SynthConfig::default(), self.spec.render.clone(), seed)?;
-        let factor = self.skeleton.image_size[0] as usize / predictor.input_size()[0];
+        let [iw, _] = predictor.input_size();
         let centre = self.model_json.crop.principal_point;
         let bar = super::progress_bar(self.show_progress, count as u64, 0, "estimator heatmaps".into());
         let mut data = LabelledHeatmaps { heatmaps: Vec::new(), targets: Vec::new(), labels: Vec::new() };
         for chunk in (0..count as u64).collect::<Vec<_>>().chunks(32) {
             let renders = render_batch(&renderer, chunk)?;
-            let crops: Vec<f32> = renders.iter().flat_map(|s| s.planar_f32_shrunk(factor)).collect();
+            let crops: Vec<f32> = renders.iter().flat_map(|s| s.network_input(iw)).collect();
             data.heatmaps.extend_from_slice(predictor.heatmaps(&crops, renders.len())?);
             for s in renders {
                 let x = &s.sample.keypoints_2d;

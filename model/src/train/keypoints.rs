@@ -118,9 +118,9 @@ impl KeypointTrainer {
         let samples = render_batch(renderer, indices)?;
         let mut images = Vec::new();
         let mut heatmaps = Vec::new();
-        let factor = self.skeleton().image_size[0] as usize / self.spec.network.keypoints.input_size[0];
+        let [iw, _] = self.spec.network.keypoints.input_size;
         for s in &samples {
-            images.extend(s.planar_f32_shrunk(factor));
+            images.extend(s.network_input(iw));
             heatmaps.extend_from_slice(&s.sample.heatmaps);
         }
         Ok(ImageBatch { size: samples.len(), images, heatmaps, samples })
