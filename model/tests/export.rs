@@ -146,11 +146,25 @@ fn interpreter_export_passes_the_checker_and_matches_burn_through_ort_and_tract(
 
 #[test]
 fn keypoint_net_export_passes_the_checker_and_matches_burn_through_ort_and_tract() {
+    for residual in [false, true] {
+        let mut config = small_config();
+        config.keypoints.refinement_residual = residual;
+        keypoint_net_export_matches_burn(config);
+    }
+}
+
+fn keypoint_net_export_matches_burn(config: NetworkConfig) {
     let skeleton = Skeleton::builtin("chair").unwrap();
-    let config = small_config();
     let k = skeleton.num_keypoints();
-    let net = trained_looking_keypoint_net(&config, k);
+    let mut net = trained_looking_keypoint_net(&config, k);
     let device = cpu_device();
+    if config.keypoints.refinement_residual {
+        // A correction that is not zero, so the graph's Add is checked against burn's.
+        let last = net.refinement.last_mut().unwrap();
+        let [rows, cols] = last.weight.dims();
+        let w: Vec<f32> = values(rows * cols, 8).iter().map(|v| 0.1 * (v - 0.5)).collect();
+        last.weight = burn::module::Param::from_tensor(tensor_from(w, [rows, cols], &device));
+    }
     let codec = ParamCodec::new(&skeleton);
     let [hw, hh] = config.keypoints.heatmap_size();
     let interpreter = Interpreter::new(&config.interpreter, k, hw * hh, codec.len(), &device);
@@ -345,13 +359,15 @@ fn a_keypoint_estimator_warm_starts_from_another_estimators_onnx() {
         (tensor_values(out.initial), tensor_values(out.refined))
     };
 
-    // Same category and shapes: every layer comes over, batch-norm statistics included.
+    // Same category and shapes: the trunk and the head come over, batch-norm statistics
+    // included, so the initial heatmaps are the source's; the refinement is not copied.
     device.seed(77);
     let mut same = KeypointNet::new(&config.keypoints, 10, &device);
-    assert_ne!(forward(&same), forward(&source));
+    assert_ne!(forward(&same).0, forward(&source).0);
     let copied = keypoint_net_warm_start(&bytes, &mut same, &device).unwrap();
-    assert_eq!(copied.len(), 2 * 4 + 1 + 3 + 4, "{copied:?}");
-    assert_eq!(forward(&same), forward(&source));
+    assert_eq!(copied.len(), 2 * 4 + 1 + 3, "{copied:?}");
+    assert_eq!(forward(&same).0, forward(&source).0);
+    assert_ne!(forward(&same).1, forward(&source).1);
 
     // Another category (K = 14): the trunk and the first two head layers, not the K-sized ones.
     let mut sofa = KeypointNet::new(&config.keypoints, 14, &device);
@@ -376,4 +392,17 @@ fn a_keypoint_estimator_warm_starts_from_another_estimators_onnx() {
     let mut wrong = KeypointNet::new(&other, 10, &device);
     let err = keypoint_net_warm_start(&bytes, &mut wrong, &device).unwrap_err().to_string();
     assert!(err.contains("scale0.conv2.weight"), "{err}");
+}
+
+#[test]
+fn a_residual_refinement_starts_as_the_identity() {
+    let mut config = small_config();
+    config.keypoints.refinement_residual = true;
+    let device = cpu_device();
+    let net = KeypointNet::new(&config.keypoints, 10, &device);
+    let [w, h] = config.keypoints.input_size;
+    let out = net.forward(tensor_from(values(2 * 3 * h * w, 3), [2, 3, h, w], &device));
+    let (initial, refined) = (tensor_values(out.initial), tensor_values(out.refined));
+    assert!(initial.iter().any(|&v| v != 0.0));
+    assert_eq!(refined, initial);
 }

@@ -141,9 +141,9 @@ pub fn interpreter_from_onnx(
 
 /// Starts `model` from another estimator's `keypoints.onnx` (a warm start, e.g. a new category
 /// from the chair): the convolution trunk and batch norm must have the same shapes and are copied;
-/// each head and refinement layer is copied when its shape matches too (it depends on K and the
-/// heatmap size, so across categories the last ones keep their fresh initialisation). Returns
-/// the copied layers' names.
+/// each head layer is copied when its shape matches too (the last depends on K, so across
+/// categories it keeps its fresh initialisation). The refinement is never copied: it is a
+/// function of one category's keypoints. Returns the copied layers' names.
 pub fn keypoint_net_warm_start(onnx: &[u8], model: &mut KeypointNet, device: &Device) -> Result<Vec<String>> {
     let weights = float_initializers(onnx)?;
     let w = Initializers { weights: &weights, what: "keypoints.onnx" };
@@ -160,7 +160,7 @@ pub fn keypoint_net_warm_start(onnx: &[u8], model: &mut KeypointNet, device: &De
     }
     load_batch_norm(&w, &mut model.norm, "norm", device)?;
     copied.push("norm".into());
-    // The head and the refinement: copied while the shapes agree, from the input side on.
+    // The head: copied while the shapes agree, from the input side on.
     let conv_parts = |c: &Conv2d| vec![("weight", c.weight.dims().to_vec()), ("bias", vec![c.weight.dims()[0]])];
     for (i, conv) in model.head.iter_mut().enumerate() {
         let name = format!("head{i}");
@@ -168,15 +168,6 @@ pub fn keypoint_net_warm_start(onnx: &[u8], model: &mut KeypointNet, device: &De
             return Ok(copied);
         }
         load_conv(&w, conv, &name, device)?;
-        copied.push(name);
-    }
-    for (i, layer) in model.refinement.iter_mut().enumerate() {
-        let name = format!("refine{i}");
-        let [rows, cols] = layer.weight.dims();
-        if !w.matches(&name, &[("weight", vec![rows, cols]), ("bias", vec![cols])]) {
-            return Ok(copied);
-        }
-        load_linear(&w, layer, &name, device)?;
         copied.push(name);
     }
     Ok(copied)

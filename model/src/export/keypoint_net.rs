@@ -86,7 +86,12 @@ pub fn keypoint_net_onnx(model: &KeypointNet, config: &KeypointNetConfig) -> Vec
             }
         }
         let shape = g.constant_i64("heatmap_shape", vec![-1, k as i64, h as i64, w as i64]);
-        g.node_into("Reshape", &[&r, &shape], OUTPUT, &[]);
+        if config.refinement_residual {
+            let correction = g.node("Reshape", &[&r, &shape], "correction", &[]);
+            g.node_into("Add", &[&y, &correction], OUTPUT, &[]);
+        } else {
+            g.node_into("Reshape", &[&r, &shape], OUTPUT, &[]);
+        }
     }
     let dims = [batch, Dim::Fixed(k), Dim::Fixed(h), Dim::Fixed(w)];
     g.output(OUTPUT, &dims);

@@ -34,6 +34,13 @@ pub struct KeypointNetConfig {
     pub head_channels: [usize; 2],
     /// Widths of the fully connected refinement (paper: 8192-4096-8192); empty: no refinement.
     pub refinement: Vec<usize>,
+    /// The refinement adds a correction to the initial heatmaps instead of replacing them, and
+    /// its last layer starts at zero, so the refined heatmaps start as the initial ones. (A fresh
+    /// non-residual bottleneck first learns the mean heatmaps: after 1,000 warm-started sofa
+    /// steps its output scored PCK@0.1 16 % against 72 % for the initial heatmaps it was given.)
+    /// Absent in older configs: false, the paper's form.
+    #[serde(default)]
+    pub refinement_residual: bool,
 }
 
 /// The 3D interpreter (paper Fig. 2c): fully connected layers over the K heatmaps.

@@ -61,6 +61,8 @@ pub struct KeypointNet {
     activation: Relu,
     num_keypoints: usize,
     heatmap_size: [usize; 2],
+    /// `refined = initial + refinement(initial)` (`KeypointNetConfig::refinement_residual`).
+    residual: bool,
 }
 
 /// The estimator's two outputs: heatmaps before and after refinement, each `[B, K, h, w]`.
@@ -86,6 +88,13 @@ impl KeypointNet {
             refinement.push(LinearConfig::new(width, r).init(device));
             width = r;
         }
+        let residual = config.refinement_residual && !refinement.is_empty();
+        if residual {
+            // The correction starts at zero: the refined heatmaps start as the initial ones.
+            let last = refinement.last_mut().expect("not empty");
+            last.weight = last.weight.clone().map(|w| w.zeros_like());
+            last.bias = last.bias.clone().map(|b| b.map(|b| b.zeros_like()));
+        }
         KeypointNet {
             branches,
             norm: BatchNormConfig::new(config.wide_channels).init(device),
@@ -99,6 +108,7 @@ impl KeypointNet {
             activation: Relu::new(),
             num_keypoints,
             heatmap_size: [w, h],
+            residual,
         }
     }
 
@@ -141,13 +151,14 @@ impl KeypointNet {
         KeypointOutput { initial, refined }
     }
 
-    /// The bottleneck (ReLU between layers, none after the last): heatmaps in, heatmaps out.
+    /// The bottleneck (ReLU between layers, none after the last): heatmaps in, heatmaps out
+    /// (or, residual, the initial heatmaps plus its output).
     fn refine(&self, heatmaps: Tensor<4>) -> Tensor<4> {
         if self.refinement.is_empty() {
             return heatmaps;
         }
         let [b, k, h, w] = heatmaps.dims();
-        let mut x: Tensor<2> = heatmaps.flatten(1, 3);
+        let mut x: Tensor<2> = heatmaps.clone().flatten(1, 3);
         let last = self.refinement.len() - 1;
         for (i, layer) in self.refinement.iter().enumerate() {
             x = layer.forward(x);
@@ -155,7 +166,8 @@ impl KeypointNet {
                 x = self.activation.forward(x);
             }
         }
-        x.reshape([b, k, h, w])
+        let refined = x.reshape([b, k, h, w]);
+        if self.residual { heatmaps + refined } else { refined }
     }
 }
 
