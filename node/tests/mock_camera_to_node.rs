@@ -21,6 +21,7 @@ const FRAMES: usize = 30;
 fn node_lifts_mock_camera_objects_close_to_ground_truth() {
     let domain = 61;
     let model = bundled_model();
+    let category = inn3d_model::export::ModelJson::read(&model.join("model.json")).unwrap().category;
     let model_arg = format!("model_dir:={}", model.display());
     let (_ctx, mut node) = test_node(domain, "inn3d_test_listener");
     let keypoints_sub = reliable_sub::<ObjectKeypointsArray>(&mut node, "/keypoints");
@@ -115,7 +116,7 @@ fn node_lifts_mock_camera_objects_close_to_ground_truth() {
         for pair in m.markers.chunks(2) {
             let (lines, spheres) = (&pair[0], &pair[1]);
             assert_eq!((lines.r#type, spheres.r#type), (Marker::LINE_LIST, Marker::SPHERE_LIST));
-            assert_eq!(lines.ns, "inn3d/chair");
+            assert_eq!(lines.ns, format!("inn3d/{category}"));
             assert_eq!(lines.points.len() % 2, 0);
             assert!(lines.lifetime.sec > 0 || lines.lifetime.nanosec > 0);
             assert!(lines.scale.x > 0.0 && spheres.scale.x > 0.0);
