@@ -165,3 +165,29 @@ fn stage_3_fine_tunes_a_shipped_model_through_the_projection_layer_and_resumes()
         std::fs::read(source).unwrap()
     );
 }
+
+#[test]
+fn a_full_stage_1_run_of_another_category_starts_from_the_shipped_chair_estimator() {
+    use inn3d_model::train::keypoint_spec;
+    let d = Overrides::default();
+    let sofa = keypoint_spec("sofa", Preset::Full, &d).unwrap();
+    assert_eq!(sofa.init_estimator.as_deref(), Some(Path::new("models/chair/keypoints.onnx")));
+    assert_eq!(sofa.steps, 800);
+    let chair = keypoint_spec("chair", Preset::Full, &d).unwrap();
+    assert_eq!((chair.init_estimator, chair.steps), (None, 3_000));
+    assert_eq!(keypoint_spec("sofa", Preset::Smoke, &d).unwrap().init_estimator, None, "smoke runs start fresh");
+    let given = Overrides { init_estimator: Some("runs/x/model.onnx".into()), ..Overrides::default() };
+    assert_eq!(keypoint_spec("chair", Preset::Full, &given).unwrap().init_estimator, Some("runs/x/model.onnx".into()));
+    // Every category that names one can start from it: same trunk shapes as the shipped chair.
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let chair_onnx = std::fs::read(repo.join("models/chair/keypoints.onnx")).unwrap();
+    for category in ["swivelchair", "bed", "sofa", "table", "car"] {
+        let config = NetworkConfig::builtin(category).unwrap();
+        assert_eq!(config.keypoints.warm_start_from.as_deref(), Some("chair"), "{category}");
+        let k = Skeleton::builtin(category).unwrap().num_keypoints();
+        let mut net = inn3d_model::nn::KeypointNet::new(&config.keypoints, k, &cpu_device());
+        let copied =
+            inn3d_model::export::import::keypoint_net_warm_start(&chair_onnx, &mut net, &cpu_device()).unwrap();
+        assert!(copied.contains(&"head1".to_string()), "{category}: {copied:?}");
+    }
+}

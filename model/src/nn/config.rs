@@ -41,6 +41,11 @@ pub struct KeypointNetConfig {
     /// Absent in older configs: false, the paper's form.
     #[serde(default)]
     pub refinement_residual: bool,
+    /// A builtin category whose shipped estimator (`models/<name>/keypoints.onnx`) a `full`
+    /// stage-1 run starts from (the shared trunk: `--init-estimator`), for 800 steps instead of
+    /// 3,000. None: a random initialisation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_start_from: Option<String>,
 }
 
 /// The 3D interpreter (paper Fig. 2c): fully connected layers over the K heatmaps.
@@ -110,6 +115,11 @@ impl NetworkConfig {
         }
         if self.interpreter.hidden.contains(&0) || k.refinement.contains(&0) {
             return bad("layer widths must be positive");
+        }
+        if let Some(from) = &k.warm_start_from
+            && !BUILTIN.contains(&from.as_str())
+        {
+            return bad("keypoints.warm_start_from must name a builtin category");
         }
         let t = &self.training;
         if t.batch_size == 0

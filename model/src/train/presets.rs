@@ -108,12 +108,20 @@ pub fn train_interpreter_and_export(
     Ok((model, report, json))
 }
 
-/// Stage-1 spec of a preset for a category (network from `model/configs/<category>.toml`).
+/// Stage-1 spec of a preset for a category (network from `model/configs/<category>.toml`; a
+/// config with `warm_start_from` starts a `full` run from that category's shipped estimator).
 pub fn keypoint_spec(category: &str, preset: Preset, o: &Overrides) -> Result<KeypointSpec> {
     let network = network_config(category, o)?;
+    let init_estimator = match (&o.init_estimator, &network.keypoints.warm_start_from, preset) {
+        (Some(path), _, _) => Some(keypoints_file(path)),
+        (None, Some(from), Preset::Full) => Some(Path::new("models").join(from).join(KEYPOINTS_FILE)),
+        _ => None,
+    };
+    // Warm-started, the sofa's validation PCK@0.1 was 71.7 % at 500 steps and 73.1 % at 800.
+    let full_steps = if init_estimator.is_some() { 800 } else { 3_000 };
     let (steps, batch_size, train_set, checkpoint_every, validation_samples) = match preset {
         Preset::Smoke => (30, 8, 2_000, 15, 32),
-        Preset::Full => (3_000, 16, 60_000, 250, 256),
+        Preset::Full => (full_steps, 16, 60_000, 250, 256),
     };
     Ok(KeypointSpec {
         learning_rate: network.training.learning_rate,
@@ -126,7 +134,7 @@ pub fn keypoint_spec(category: &str, preset: Preset, o: &Overrides) -> Result<Ke
         seed: o.seed.unwrap_or(11),
         checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
         validation_samples,
-        init_estimator: o.init_estimator.as_deref().map(keypoints_file),
+        init_estimator,
     })
 }
 
