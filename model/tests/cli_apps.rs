@@ -145,8 +145,14 @@ fn predict_names_a_broken_image_and_a_model_without_an_estimator() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("truncated.png") && err.contains("not a readable image"), "{err}");
 
-    let sofa = chair_model().join("../sofa");
-    let out = inn3d(&["predict", "--model", sofa.to_str().unwrap(), png.to_str().unwrap()]);
+    // The chair's interpreter alone: a model directory without an estimator.
+    let lifter = dir.path().join("lifter");
+    std::fs::create_dir(&lifter).unwrap();
+    std::fs::copy(chair_model().join("interpreter.onnx"), lifter.join("interpreter.onnx")).unwrap();
+    let mut json: Value = serde_json::from_slice(&std::fs::read(chair_model().join("model.json")).unwrap()).unwrap();
+    json["graphs"].as_object_mut().unwrap().remove("keypoints");
+    std::fs::write(lifter.join("model.json"), json.to_string()).unwrap();
+    let out = inn3d(&["predict", "--model", lifter.to_str().unwrap(), png.to_str().unwrap()]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no keypoint estimator"));
 }
