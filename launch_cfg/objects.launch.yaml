@@ -16,7 +16,7 @@ launch:
   - node:
       exec: inn3d_node
       name: inn3d_chair
-      namespace: inn3d/chair
+      namespace: /inn3d/chair
       param:
         - {from: params/inn3d.yaml}
         - {name: model_dir, value: $(dirname)/../models/chair}
@@ -30,7 +30,7 @@ launch:
   - node:
       exec: inn3d_node
       name: inn3d_sofa
-      namespace: inn3d/sofa
+      namespace: /inn3d/sofa
       param:
         - {from: params/inn3d.yaml}
         - {name: model_dir, value: $(dirname)/../models/sofa}
@@ -44,7 +44,7 @@ launch:
   - node:
       exec: inn3d_node
       name: inn3d_bed
-      namespace: inn3d/bed
+      namespace: /inn3d/bed
       param:
         - {from: params/inn3d.yaml}
         - {name: model_dir, value: $(dirname)/../models/bed}
@@ -58,7 +58,7 @@ launch:
   - node:
       exec: inn3d_node
       name: inn3d_table
-      namespace: inn3d/table
+      namespace: /inn3d/table
       param:
         - {from: params/inn3d.yaml}
         - {name: model_dir, value: $(dirname)/../models/table}
@@ -72,7 +72,7 @@ launch:
   - node:
       exec: inn3d_node
       name: inn3d_car
-      namespace: inn3d/car
+      namespace: /inn3d/car
       param:
         - {from: params/inn3d.yaml}
         - {name: model_dir, value: $(dirname)/../models/car}
