@@ -76,12 +76,8 @@ enum Command {
         /// COCO keypoint format (and the 3D truth), for `inn3d predict`, `lift` and `retrieve`.
         #[arg(long)]
         images: Option<PathBuf>,
-        /// Probability of solid panels (seat, back, table top, car body) between the keypoints.
-        #[arg(long, default_value_t = 0.0)]
-        panels: f64,
-        /// Crops like a detector's boxes: objects shifted, scaled, some cut at the frame.
-        #[arg(long)]
-        detector_boxes: bool,
+        #[command(flatten)]
+        render: RenderArgs,
     },
     /// Evaluations.
     #[command(subcommand)]
@@ -210,12 +206,32 @@ struct TrainArgs {
     /// new category): its convolution trunk, and the head layers whose shapes match.
     #[arg(long)]
     init_estimator: Option<PathBuf>,
-    /// Stages 1 and 3: probability of solid panels between the keypoints in the training renders.
+    /// How the training renders of stages 1 and 3 are drawn.
+    #[command(flatten)]
+    render: RenderArgs,
+}
+
+/// How renders are drawn (`render`, `train` stages 1 and 3, `eval rendered`). The defaults are
+/// the distribution every shipped estimator was trained on: stick figures, exact crops.
+#[derive(Args, Clone)]
+struct RenderArgs {
+    /// Probability of solid panels (seat, back, table top, car body) between the keypoints.
     #[arg(long, default_value_t = 0.0)]
     panels: f64,
-    /// Stages 1 and 3: training crops like a detector's boxes (shifted, scaled, some cut at the frame).
+    /// Crops like a detector's boxes: objects shifted, scaled, some cut at the frame.
     #[arg(long)]
     detector_boxes: bool,
+}
+
+impl RenderArgs {
+    /// The default render config with these panels and box jitter.
+    fn config(&self) -> Result<RenderConfig> {
+        if !(0.0..=1.0).contains(&self.panels) {
+            bail!("--panels {}: a probability in [0, 1]", self.panels);
+        }
+        let box_jitter = if self.detector_boxes { render::BoxJitter::detector() } else { render::BoxJitter::default() };
+        Ok(RenderConfig { panel_probability: self.panels, box_jitter, ..RenderConfig::default() })
+    }
 }
 
 impl TrainArgs {
@@ -228,7 +244,7 @@ impl TrainArgs {
             checkpoint_every: self.checkpoint_every,
             network,
             init_estimator: self.init_estimator.clone(),
-            render: render_config(self.panels, self.detector_boxes)?,
+            render: self.render.config()?,
         })
     }
 }
@@ -281,13 +297,8 @@ enum EvalCommand {
         /// Store the table as `metrics.rendered_test_set` of the model directory's model.json.
         #[arg(long)]
         record_metrics: bool,
-        /// Probability of solid panels between the keypoints in the test renders (0: stick figures,
-        /// the distribution the shipped estimators were trained on).
-        #[arg(long, default_value_t = 0.0)]
-        panels: f64,
-        /// Test crops like a detector's boxes (shifted, scaled, some cut at the frame).
-        #[arg(long)]
-        detector_boxes: bool,
+        #[command(flatten)]
+        render: RenderArgs,
     },
     /// The paper's comparison: the 3D interpreter (trained here, or loaded with --model) against
     /// Zhou-perp on the same noisy perspective heatmaps.
@@ -399,16 +410,6 @@ fn parse_box(s: &str) -> std::result::Result<[f64; 4], String> {
         [_, _, _, _] => Err("width and height must be positive".into()),
         _ => Err("expected X,Y,W,H (top-left corner, pixels)".into()),
     }
-}
-
-/// The default render config with `panels` as its panel probability, and a detector's box
-/// jitter when `detector_boxes`.
-fn render_config(panels: f64, detector_boxes: bool) -> Result<RenderConfig> {
-    if !(0.0..=1.0).contains(&panels) {
-        bail!("--panels {panels}: a probability in [0, 1]");
-    }
-    let box_jitter = if detector_boxes { render::BoxJitter::detector() } else { render::BoxJitter::default() };
-    Ok(RenderConfig { panel_probability: panels, box_jitter, ..RenderConfig::default() })
 }
 
 fn parse_rename(s: &str) -> std::result::Result<(String, String), String> {
@@ -563,20 +564,10 @@ fn main() -> Result<()> {
                 ),
             }
         }
-        Command::Eval(EvalCommand::Rendered {
-            model,
-            also,
-            count,
-            seed,
-            backend,
-            json,
-            record_metrics,
-            panels,
-            detector_boxes,
-        }) => {
+        Command::Eval(EvalCommand::Rendered { model, also, count, seed, backend, json, record_metrics, render }) => {
             let others: Vec<(String, PathBuf)> = also.into_iter().map(|(n, d)| (n, PathBuf::from(d))).collect();
             let bar = progress(count as u64, "rendered test set");
-            let render = render_config(panels, detector_boxes)?;
+            let render = render.config()?;
             let evaluation = eval::rendered::evaluate(&model, &others, count, seed, &render, backend, &|n| bar.inc(n))?;
             bar.finish_and_clear();
             print!("{}", eval::rendered::format_table(&evaluation));
@@ -674,8 +665,8 @@ fn main() -> Result<()> {
                 synthetic::write_comparison_plots(&comparison, &png("rmse"), &png("azimuth"))?;
             }
         }
-        Command::Render { category, count, seed, out, images, panels, detector_boxes } => {
-            let config = render_config(panels, detector_boxes)?;
+        Command::Render { category, count, seed, out, images, render: render_args } => {
+            let config = render_args.config()?;
             let renderer = Renderer::new(Skeleton::builtin(&category)?, SynthConfig::default(), config, seed)?;
             let indices: Vec<u64> = (0..count as u64).collect();
             let samples = render::render_batch(&renderer, &indices)?;

@@ -44,8 +44,7 @@ impl BoxJitter {
             let [lo, hi] = self.truncation;
             let fraction = if hi > lo { rng.random_range(lo..=hi) } else { lo };
             let axis = rng.random_range(0..2);
-            let moved: Vec<f64> =
-                x.row(axis).iter().map(|&v| plane[axis] / 2.0 + s * (v - plane[axis] / 2.0) + d[axis]).collect();
+            let moved: Vec<f64> = x.row(axis).iter().map(|&v| similar(v, plane[axis], s, d[axis])).collect();
             let (min, max) = moved.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
             let cut = fraction * (max - min);
             // Over the near (left/top) or the far (right/bottom) side.
@@ -60,8 +59,13 @@ pub fn apply(x: &Matrix2xX<f64>, plane: [f64; 2], s: f64, d: [f64; 2]) -> Matrix
     let mut out = x.clone();
     for mut c in out.column_iter_mut() {
         for axis in 0..2 {
-            c[axis] = plane[axis] / 2.0 + s * (c[axis] - plane[axis] / 2.0) + d[axis];
+            c[axis] = similar(c[axis], plane[axis], s, d[axis]);
         }
     }
     out
+}
+
+/// One coordinate `v` of a plane `size` long under the similarity: `size/2 + s·(v − size/2) + d`.
+fn similar(v: f64, size: f64, s: f64, d: f64) -> f64 {
+    size / 2.0 + s * (v - size / 2.0) + d
 }

@@ -200,8 +200,7 @@ impl Renderer {
         let visible = points
             .iter()
             .map(|p| {
-                let inside = p.x >= 0.0 && p.y >= 0.0 && p.x < w as f64 && p.y < h as f64;
-                inside
+                canvas.contains(p.x, p.y)
                     && canvas.depth_at(p.x, p.y) as f64
                         >= p.depth - self.config.joint_scale * p.world_radius - VISIBILITY_EPSILON
             })

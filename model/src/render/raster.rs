@@ -39,13 +39,17 @@ impl Canvas {
         Canvas { width, height, rgb: vec![0; width * height * 3], depth: vec![f32::INFINITY; width * height] }
     }
 
+    /// Whether the point `(x, y)` (pixels) lies inside the frame.
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        x >= 0.0 && y >= 0.0 && x < self.width as f64 && y < self.height as f64
+    }
+
     /// Depth at pixel `(x, y)` (infinite where nothing was drawn or outside the frame).
     pub fn depth_at(&self, x: f64, y: f64) -> f32 {
-        let (c, r) = (x.floor(), y.floor());
-        if c < 0.0 || r < 0.0 || c >= self.width as f64 || r >= self.height as f64 {
+        if !self.contains(x, y) {
             return f32::INFINITY;
         }
-        self.depth[r as usize * self.width + c as usize]
+        self.depth[y.floor() as usize * self.width + x.floor() as usize]
     }
 
     /// Draws a capsule from `a` to `b` (radius interpolated along it) into the z-buffer.
