@@ -50,6 +50,10 @@ pub enum ModelError {
     #[error("inference backend {backend}: {reason}")]
     Inference { backend: String, reason: String },
 
+    /// A furniture mesh that cannot be read, or has no usable geometry.
+    #[error("mesh {path}: {reason}")]
+    Mesh { path: PathBuf, reason: String },
+
     #[error("plot {path}: {reason}")]
     Plot { path: PathBuf, reason: String },
 }

@@ -27,6 +27,7 @@ pub mod export;
 pub mod image_objects;
 pub mod infer;
 pub mod lift;
+pub mod meshes;
 pub mod metrics;
 pub mod nn;
 pub mod plot;

@@ -12,6 +12,7 @@ use inn3d_model::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use inn3d_model::image_objects::{self, ObjectReport};
 use inn3d_model::infer::{self, Backend};
 use inn3d_model::lift::{self, LiftOptions};
+use inn3d_model::meshes::{self, MeshSplit};
 use inn3d_model::nn::NetworkConfig;
 use inn3d_model::predict::{Interpreter, Predictor};
 use inn3d_model::render::{self, RenderConfig, Renderer};
@@ -82,6 +83,9 @@ enum Command {
     /// Evaluations.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// Real furniture meshes for the renderer (`--meshes`).
+    #[command(subcommand)]
+    Meshes(MeshesCommand),
     /// Store a model directory's large weights as float16 (half the file size; the graphs still
     /// compute in float32) and say so in its model.json.
     Fp16 {
@@ -221,16 +225,32 @@ struct RenderArgs {
     /// Crops like a detector's boxes: objects shifted, scaled, some cut at the frame.
     #[arg(long)]
     detector_boxes: bool,
+    /// A mesh library (`inn3d meshes import`): real furniture meshes in place of the stick figure.
+    #[arg(long)]
+    meshes: Option<PathBuf>,
+    /// Which of the library's meshes: train, or the held-out test meshes.
+    #[arg(long, default_value = "train", requires = "meshes")]
+    mesh_split: MeshSplit,
+    /// Probability that a render is one of the meshes.
+    #[arg(long, default_value_t = 1.0, requires = "meshes")]
+    mesh_probability: f64,
 }
 
 impl RenderArgs {
     /// The default render config with these panels and box jitter.
     fn config(&self) -> Result<RenderConfig> {
-        if !(0.0..=1.0).contains(&self.panels) {
-            bail!("--panels {}: a probability in [0, 1]", self.panels);
+        for (flag, p) in [("--panels", self.panels), ("--mesh-probability", self.mesh_probability)] {
+            if !(0.0..=1.0).contains(&p) {
+                bail!("{flag} {p}: a probability in [0, 1]");
+            }
         }
         let box_jitter = if self.detector_boxes { render::BoxJitter::detector() } else { render::BoxJitter::default() };
-        Ok(RenderConfig { panel_probability: self.panels, box_jitter, ..RenderConfig::default() })
+        let meshes = self.meshes.clone().map(|library| render::MeshSource {
+            library,
+            split: self.mesh_split,
+            probability: self.mesh_probability,
+        });
+        Ok(RenderConfig { panel_probability: self.panels, box_jitter, meshes, ..RenderConfig::default() })
     }
 }
 
@@ -247,6 +267,20 @@ impl TrainArgs {
             render: self.render.config()?,
         })
     }
+}
+
+#[derive(Subcommand)]
+enum MeshesCommand {
+    /// Places keypoints on the tables and chairs of unpacked Sweet Home 3D catalogues
+    /// (`scripts/fetch-sweethome3d DIR`) and writes a mesh library (OUT/library.json, the OBJ/MTL
+    /// files, every fourth mesh of a category held out for the test set; refused meshes with why).
+    Import {
+        /// Directory holding the catalogues (each with PluginFurnitureCatalog.properties).
+        #[arg(long)]
+        sweethome3d: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -691,6 +725,28 @@ fn main() -> Result<()> {
                 size[1],
                 out.display()
             );
+        }
+        Command::Meshes(MeshesCommand::Import { sweethome3d, out }) => {
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let bar = ProgressBar::new_spinner();
+            let library = meshes::sweethome3d::import(&sweethome3d, &out, |id| {
+                bar.set_message(id.to_string());
+                bar.inc(1);
+            })?;
+            bar.finish_and_clear();
+            for r in &library.refused {
+                println!("refused {} ({}): {}", r.id, r.category, r.reason);
+            }
+            for category in meshes::sweethome3d::CATEGORIES {
+                let of = |split| library.meshes.iter().filter(|m| m.category == category && m.split == split).count();
+                let refused = library.refused.iter().filter(|r| r.category == category).count();
+                println!(
+                    "{category}: {} train + {} test meshes, {refused} refused",
+                    of(MeshSplit::Train),
+                    of(MeshSplit::Test)
+                );
+            }
+            println!("library -> {}", out.join(meshes::library::LIBRARY_FILE).display());
         }
         Command::Skeleton { category, out, json } => {
             let s = Skeleton::builtin(&category)?;

@@ -5,12 +5,17 @@
 //! camera (Eq. 3), over a randomised background with distractors, occluders, blur and noise.
 //! The keypoint labels are the projected 3D keypoints themselves (moved with the object when a
 //! detector's box jitter is on), so they are exact; visibility comes from the z-buffer. Solid
-//! panels between keypoints (`panels.rs`) and box jitter (`box_jitter.rs`) are opt-in.
+//! panels between keypoints (`panels.rs`), box jitter (`box_jitter.rs`) and real furniture meshes
+//! in place of the stick figure (`mesh_object.rs`, from a `meshes` library) are opt-in.
 
 pub mod background;
 pub mod box_jitter;
+pub mod mesh_object;
 pub mod panels;
 pub mod raster;
+
+use std::path::PathBuf;
+use std::sync::Arc;
 
 use nalgebra::Matrix3xX;
 use rand::{Rng, SeedableRng};
@@ -23,6 +28,7 @@ use raster::{Canvas, Material, Projected};
 
 use crate::camera::{self, SkeletonParams};
 use crate::error::Result;
+use crate::meshes::{MeshLibrary, MeshSplit, library::PlacedMesh};
 use crate::skeleton::{Range, Skeleton};
 use crate::synth::{Generator, Sample, SynthConfig, heatmap};
 
@@ -45,7 +51,19 @@ pub struct RenderConfig {
     /// A detector's imprecise crop (`box_jitter.rs`); none by default.
     #[serde(default)]
     pub box_jitter: BoxJitter,
+    /// Real furniture meshes in place of the stick figure; none by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub meshes: Option<MeshSource>,
     pub degradation: Degradation,
+}
+
+/// Which meshes of a library (`inn3d meshes import`) a render draws, and how often.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeshSource {
+    pub library: PathBuf,
+    pub split: MeshSplit,
+    /// Probability that a render is a mesh (else the stick figure).
+    pub probability: f64,
 }
 
 impl Default for RenderConfig {
@@ -57,6 +75,7 @@ impl Default for RenderConfig {
             occluder_probability: 0.2,
             panel_probability: 0.0,
             box_jitter: BoxJitter::default(),
+            meshes: None,
             degradation: Degradation::default(),
         }
     }
@@ -137,16 +156,23 @@ pub struct Renderer {
     pub config: RenderConfig,
     seed: u64,
     panels: Vec<[usize; 4]>,
+    meshes: Arc<Vec<PlacedMesh>>,
 }
 
 /// Depth margin (camera units) below which a surface in front of a keypoint does not hide it.
 const VISIBILITY_EPSILON: f64 = 1e-3;
+/// The same for a mesh keypoint, which lies on the surface, as a fraction of the object's diagonal.
+const MESH_VISIBILITY_MARGIN: f64 = 0.02;
 
 impl Renderer {
     pub fn new(skeleton: Skeleton, synth: SynthConfig, config: RenderConfig, seed: u64) -> Result<Renderer> {
         let panels = panels::panels(&skeleton);
+        let meshes = match &config.meshes {
+            Some(source) => MeshLibrary::load(&source.library, &skeleton, source.split)?,
+            None => Vec::new(),
+        };
         let generator = Generator::new(skeleton, SynthConfig { salt_pepper: 0.0, ..synth }, seed)?;
-        Ok(Renderer { generator, config, seed, panels })
+        Ok(Renderer { generator, config, seed, panels, meshes: Arc::new(meshes) })
     }
 
     pub fn skeleton(&self) -> &Skeleton {
@@ -164,16 +190,25 @@ impl Renderer {
         let mut sample = self.generator.sample(index)?;
         let [w, h] = self.skeleton().image_size;
         let (w, h) = (w as usize, h as usize);
+        let plane = [w as f64, h as f64];
         let mut rng = self.rng(index);
-        // Drawn only when asked for, so renders without jitter keep their random stream.
+        // Each opt-in draws from the stream only when on, so renders without it keep their stream.
+        let mesh = self
+            .choose_mesh(&mut rng)
+            .and_then(|m| mesh_object::substitute(&mut sample, m, self.skeleton(), [plane[0] / 2.0, plane[1] / 2.0]));
+        let mut mesh = mesh;
         let mut scale = 1.0;
         if !self.config.box_jitter.is_none() {
-            let plane = [w as f64, h as f64];
             let (s, d) = self.config.box_jitter.draw(&sample.keypoints_2d, plane, &mut rng);
             sample.keypoints_2d = box_jitter::apply(&sample.keypoints_2d, plane, s, d);
+            if let Some(m) = &mut mesh {
+                m.projected = box_jitter::apply(&m.projected, plane, s, d);
+            }
+            scale = s;
+        }
+        if mesh.is_some() || !self.config.box_jitter.is_none() {
             let g = self.generator.geometry();
             sample.heatmaps = heatmap::render(&sample.keypoints_2d, &g, self.generator.config.heatmap_sigma);
-            scale = s;
         }
         let mut canvas = Canvas::new(w, h);
         background::paint_background(&mut canvas, &mut rng);
@@ -182,31 +217,57 @@ impl Renderer {
         }
         let material = random_material(&mut rng);
         let limb = rng.random_range(self.config.limb_radius[0]..=self.config.limb_radius[1]);
-        let world_limb = limb * Skeleton::diagonal(&sample.keypoints_3d);
-        let mut points = project_solid(&sample.keypoints_3d, &sample.params, &sample, world_limb);
+        let diagonal = Skeleton::diagonal(&sample.keypoints_3d);
+        let mut points = project_solid(&sample.keypoints_3d, &sample.params, &sample, limb * diagonal);
         for p in &mut points {
             p.radius *= scale;
         }
-        draw_object(&mut canvas, self.skeleton(), &points, self.config.joint_scale, &material);
-        // Drawn only when asked for, so renders without panels keep their random stream.
-        if self.config.panel_probability > 0.0 && rng.random_bool(self.config.panel_probability.min(1.0)) {
-            let panel_material = if rng.random_bool(0.5) { random_material(&mut rng) } else { material };
-            let view = camera::transform(&sample.keypoints_3d, &sample.params);
-            draw_panels(&mut canvas, &self.panels, &points, &view, &panel_material);
-        }
+        let margin = match &mesh {
+            Some(m) => {
+                mesh_object::draw(&mut canvas, m, &sample.params, &material, rng.random_bool(0.5));
+                MESH_VISIBILITY_MARGIN * diagonal
+            }
+            None => {
+                draw_object(&mut canvas, self.skeleton(), &points, self.config.joint_scale, &material);
+                self.maybe_draw_panels(&mut canvas, &sample, &points, material, &mut rng);
+                self.config.joint_scale * limb * diagonal
+            }
+        };
         if rng.random_bool(self.config.occluder_probability.clamp(0.0, 1.0)) {
             paint_occluder(&mut canvas, &points, &mut rng);
         }
         let visible = points
             .iter()
             .map(|p| {
-                canvas.contains(p.x, p.y)
-                    && canvas.depth_at(p.x, p.y) as f64
-                        >= p.depth - self.config.joint_scale * p.world_radius - VISIBILITY_EPSILON
+                canvas.contains(p.x, p.y) && canvas.depth_at(p.x, p.y) as f64 >= p.depth - margin - VISIBILITY_EPSILON
             })
             .collect();
         background::degrade(&mut canvas, &self.config.degradation, &mut rng);
         Ok(RenderedSample { sample, width: w, height: h, rgb: canvas.rgb, visible })
+    }
+
+    /// One of the library's meshes, with the source's probability (none without a library).
+    fn choose_mesh(&self, rng: &mut ChaCha8Rng) -> Option<&PlacedMesh> {
+        let source = self.config.meshes.as_ref()?;
+        if self.meshes.is_empty() || !rng.random_bool(source.probability.clamp(0.0, 1.0)) {
+            return None;
+        }
+        Some(&self.meshes[rng.random_range(0..self.meshes.len())])
+    }
+
+    fn maybe_draw_panels(
+        &self,
+        canvas: &mut Canvas,
+        sample: &Sample,
+        points: &[Projected],
+        material: Material,
+        rng: &mut ChaCha8Rng,
+    ) {
+        if self.config.panel_probability > 0.0 && rng.random_bool(self.config.panel_probability.min(1.0)) {
+            let panel_material = if rng.random_bool(0.5) { random_material(rng) } else { material };
+            let view = camera::transform(&sample.keypoints_3d, &sample.params);
+            draw_panels(canvas, &self.panels, points, &view, &panel_material);
+        }
     }
 
     /// Another object of the stream, shifted and shrunk, painted without depth (background).

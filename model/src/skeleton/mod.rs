@@ -18,7 +18,7 @@ pub mod validation;
 
 pub use file::SkeletonFile;
 
-use nalgebra::{DVector, Matrix3xX};
+use nalgebra::{DMatrix, DVector, Matrix3xX, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ModelError, Result, ensure_finite};
@@ -28,6 +28,15 @@ pub type Range = [f64; 2];
 
 /// The names `Skeleton::builtin` accepts.
 pub const BUILTIN: [&str; 7] = ["chair", "chair_keypointnet", "swivelchair", "bed", "sofa", "table", "car"];
+
+/// A shape expressed in a skeleton's basis (`Skeleton::fit_shape`).
+#[derive(Debug, Clone)]
+pub struct ShapeFit {
+    pub alpha: DVector<f64>,
+    pub translation: Vector3<f64>,
+    /// RMSE over the keypoints of the 3D distance between the shape and the fit.
+    pub residual: f64,
+}
 
 /// Sampling ranges of every parameter in `S = {alpha, R, T, 1/f}` for one category.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -118,6 +127,26 @@ impl Skeleton {
             y += b * a;
         }
         Ok(y)
+    }
+
+    /// The least-squares `Y ≈ Σ_k alpha_k B_k + t` of object-frame keypoints `y` (3×N): how a
+    /// shape from elsewhere (a mesh's placed keypoints) is expressed in this skeleton's basis.
+    pub fn fit_shape(&self, y: &Matrix3xX<f64>) -> ShapeFit {
+        let (n, k) = (self.num_keypoints(), self.num_bases());
+        let mut a = DMatrix::zeros(3 * n, k + 3);
+        let mut b = DVector::zeros(3 * n);
+        for i in 0..n {
+            for r in 0..3 {
+                for (j, base) in self.base_shapes.iter().enumerate() {
+                    a[(3 * i + r, j)] = base[(r, i)];
+                }
+                a[(3 * i + r, k + r)] = 1.0;
+                b[3 * i + r] = y[(r, i)];
+            }
+        }
+        let x = a.clone().svd(true, true).solve(&b, 1e-12).unwrap_or_else(|_| DVector::zeros(k + 3));
+        let residual = ((&a * &x - &b).norm_squared() / n.max(1) as f64).sqrt();
+        ShapeFit { alpha: x.rows(0, k).into_owned(), translation: Vector3::new(x[k], x[k + 1], x[k + 2]), residual }
     }
 
     /// The structural parameters `alpha` of scale `scale` and shape coefficients `a_k`.

@@ -1,0 +1,139 @@
+//! A mesh library: a directory with `library.json` and the OBJ/MTL files it names. Every mesh has
+//! its placed keypoints, the basis fit's residual, its licence and creator, and a split: a
+//! quarter of each category's meshes (every fourth by id) is kept for the test set and never
+//! rendered for training. Loading re-runs the placement and refuses a library whose stored
+//! keypoints disagree with it (one written by another version of the procedure).
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Matrix3xX;
+use serde::{Deserialize, Serialize};
+
+use super::FurnitureMesh;
+use super::placement::place;
+use crate::error::{ModelError, Result, io_error};
+use crate::skeleton::Skeleton;
+
+pub const LIBRARY_FILE: &str = "library.json";
+
+/// Which meshes a render uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MeshSplit {
+    Train,
+    Test,
+}
+
+impl std::str::FromStr for MeshSplit {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "train" => Ok(MeshSplit::Train),
+            "test" => Ok(MeshSplit::Test),
+            other => Err(format!("mesh split {other:?}: train or test")),
+        }
+    }
+}
+
+/// One labelled mesh of a library.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LibraryMesh {
+    pub id: String,
+    pub category: String,
+    pub name: String,
+    /// OBJ file relative to the library directory.
+    pub obj: PathBuf,
+    /// Row-major 3×3 applied to the OBJ's vertices before placement (the catalogue's).
+    pub rotation: Option<[f64; 9]>,
+    /// Keypoints in the skeleton's order, in the placed mesh frame (`meshes` module docs).
+    pub keypoints: Vec<[f64; 3]>,
+    pub basis_residual: f64,
+    pub split: MeshSplit,
+    pub license: String,
+    pub creator: String,
+}
+
+/// A mesh the import refused, and why.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RefusedMesh {
+    pub id: String,
+    pub category: String,
+    pub reason: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeshLibrary {
+    /// Where the meshes come from, and their terms.
+    pub source: String,
+    pub meshes: Vec<LibraryMesh>,
+    pub refused: Vec<RefusedMesh>,
+}
+
+/// A mesh ready to render: geometry in the placed frame and its keypoints (3×N).
+#[derive(Debug, Clone)]
+pub struct PlacedMesh {
+    pub id: String,
+    pub mesh: FurnitureMesh,
+    pub keypoints: Matrix3xX<f64>,
+}
+
+impl MeshLibrary {
+    pub fn read(dir: &Path) -> Result<MeshLibrary> {
+        let path = dir.join(LIBRARY_FILE);
+        let text = std::fs::read_to_string(&path).map_err(io_error(&path))?;
+        serde_json::from_str(&text).map_err(|e| ModelError::Mesh { path, reason: e.to_string() })
+    }
+
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        let path = dir.join(LIBRARY_FILE);
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|e| ModelError::Mesh { path: path.clone(), reason: e.to_string() })?;
+        std::fs::write(&path, text).map_err(io_error(&path))
+    }
+
+    /// Gives every category's meshes their split: sorted by id, every fourth is a test mesh.
+    pub fn assign_splits(&mut self) {
+        self.meshes.sort_by(|a, b| (&a.category, &a.id).cmp(&(&b.category, &b.id)));
+        let mut count: std::collections::BTreeMap<String, usize> = Default::default();
+        for m in &mut self.meshes {
+            let i = count.entry(m.category.clone()).or_default();
+            m.split = if *i % 4 == 3 { MeshSplit::Test } else { MeshSplit::Train };
+            *i += 1;
+        }
+    }
+
+    /// Loads the meshes of `skeleton`'s category in `split` from the library at `dir`.
+    pub fn load(dir: &Path, skeleton: &Skeleton, split: MeshSplit) -> Result<Vec<PlacedMesh>> {
+        let library = MeshLibrary::read(dir)?;
+        let chosen: Vec<&LibraryMesh> =
+            library.meshes.iter().filter(|m| m.category == skeleton.category && m.split == split).collect();
+        if chosen.is_empty() {
+            return Err(ModelError::Mesh {
+                path: dir.join(LIBRARY_FILE),
+                reason: format!("no {:?} mesh of category {} (import more meshes)", split, skeleton.category),
+            });
+        }
+        chosen.into_iter().map(|m| m.load(dir, skeleton)).collect()
+    }
+}
+
+impl LibraryMesh {
+    /// Reads the OBJ, places the keypoints again and checks them against the stored ones.
+    pub fn load(&self, dir: &Path, skeleton: &Skeleton) -> Result<PlacedMesh> {
+        let path = dir.join(&self.obj);
+        let mut mesh = FurnitureMesh::load_obj(&path, self.rotation)?;
+        let placement = place(skeleton, &mut mesh).map_err(|reason| ModelError::Mesh { path: path.clone(), reason })?;
+        let stored = Matrix3xX::from_iterator(self.keypoints.len(), self.keypoints.iter().flatten().copied());
+        let tolerance = 1e-6 * Skeleton::diagonal(&placement.keypoints);
+        if stored.shape() != placement.keypoints.shape() || (&stored - &placement.keypoints).amax() > tolerance {
+            return Err(ModelError::Mesh {
+                path,
+                reason: format!(
+                    "{}: its keypoints in {LIBRARY_FILE} differ from today's placement; import it again",
+                    self.id
+                ),
+            });
+        }
+        Ok(PlacedMesh { id: self.id.clone(), mesh, keypoints: placement.keypoints })
+    }
+}

@@ -1,0 +1,236 @@
+//! Keypoints on a furniture mesh that carries none, from its geometry alone. A mesh whose geometry
+//! does not fit the procedure is refused with the reason, never labelled by a guess.
+//!
+//! Shared by the categories: the floor band (lowest 4 % of the height) holds the leg ends; in each
+//! quadrant of the floor plan (front = +z, left = +x) a leg end is the centroid of the floor
+//! vertices within 6 % of the footprint of that quadrant's outermost floor vertex. Then per category:
+//! - **table**: the top corners are the outermost vertices, per quadrant, of the top band (highest
+//!   6 %; a round top gives its points at 45°).
+//! - **chair**: the back is the side where the highest 15 % of the vertices lie (the mesh is turned
+//!   so that it is at −z); the seat is the height with the most horizontal surface between 15 %
+//!   and 75 % of the height (2 % bins, area-weighted); its corners are the outermost vertices per
+//!   quadrant within 5 % of that height; the back's top corners are the left- and rightmost vertices
+//!   of the highest 6 %.
+//!
+//! Checks, each refusing the mesh: every quadrant has its vertices; the legs stand apart, at the
+//! floor and at mid-height (a pedestal or a swivel column is not four legs); a table is not flat
+//! and its top spans the object; chair seats hold enough
+//! upward surface and lie in front of the back; and, for every category, the placed keypoints are a
+//! shape of the category's basis: after the least-squares fit of `Y = Σ alpha_k B_k + t` the
+//! residual is at most `MAX_BASIS_RESIDUAL` of the diagonal.
+
+use std::collections::HashMap;
+
+use nalgebra::{Matrix3xX, Vector3};
+
+use super::FurnitureMesh;
+use crate::skeleton::Skeleton;
+
+/// Largest residual RMSE of the basis fit, as a fraction of the keypoints' diagonal.
+pub const MAX_BASIS_RESIDUAL: f64 = 0.1;
+
+/// Placed keypoints (3×N in the skeleton's order, the mesh frame) and the basis fit's residual.
+#[derive(Debug, Clone)]
+pub struct Placement {
+    pub keypoints: Matrix3xX<f64>,
+    /// RMSE of the basis fit over the diagonal.
+    pub basis_residual: f64,
+}
+
+/// Places `skeleton`'s keypoints on `mesh` (which may be turned to face +z), or says why not.
+pub fn place(skeleton: &Skeleton, mesh: &mut FurnitureMesh) -> Result<Placement, String> {
+    let named = match skeleton.category.as_str() {
+        "table" => table(mesh)?,
+        "chair" => chair(mesh)?,
+        other => return Err(format!("no keypoint placement procedure for {other:?} (table, chair)")),
+    };
+    let mut keypoints = Matrix3xX::zeros(skeleton.num_keypoints());
+    for (i, name) in skeleton.keypoint_names.iter().enumerate() {
+        let p = named.get(name.as_str()).ok_or_else(|| format!("the procedure places no {name:?}"))?;
+        keypoints.set_column(i, p);
+    }
+    let basis_residual = skeleton.fit_shape(&keypoints).residual / Skeleton::diagonal(&keypoints);
+    if basis_residual.is_nan() || basis_residual > MAX_BASIS_RESIDUAL {
+        return Err(format!(
+            "the placed keypoints are no {} of the basis: fit residual {:.3} of the diagonal (at most {MAX_BASIS_RESIDUAL})",
+            skeleton.category, basis_residual
+        ));
+    }
+    Ok(Placement { keypoints, basis_residual })
+}
+
+/// The four quadrants of the floor plan: (x sign, z sign, "front"/"back", "left"/"right").
+const QUADRANTS: [(f64, f64, &str, &str); 4] = [
+    (1.0, 1.0, "front", "left"),
+    (-1.0, 1.0, "front", "right"),
+    (1.0, -1.0, "back", "left"),
+    (-1.0, -1.0, "back", "right"),
+];
+
+fn table(mesh: &FurnitureMesh) -> Result<HashMap<String, Vector3<f64>>, String> {
+    let [w, h, d] = mesh.size();
+    if h < 0.15 * w.max(d) {
+        return Err(format!("flat ({h:.3} high, {w:.3} × {d:.3}): no legs"));
+    }
+    let top = band(mesh, h * 0.94, h);
+    let feet = leg_ends(mesh)?;
+    legs_reach_up(mesh, &feet, 0.5 * h)?;
+    let mut named = HashMap::new();
+    for (&(sx, sz, fb, lr), foot) in QUADRANTS.iter().zip(&feet) {
+        let corner = outermost(&top, sx, sz).ok_or_else(|| format!("no table top at the {fb} {lr}"))?;
+        named.insert(format!("top_{fb}_{lr}"), corner);
+        named.insert(format!("leg_{fb}_{lr}"), *foot);
+    }
+    let span = |axis: usize| {
+        let v: Vec<f64> = QUADRANTS.iter().map(|(_, _, fb, lr)| named[&format!("top_{fb}_{lr}")][axis]).collect();
+        v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
+    };
+    if span(0) < 0.6 * w || span(2) < 0.6 * d {
+        return Err(format!("the top does not span the table ({:.2} × {:.2} of {w:.2} × {d:.2})", span(0), span(2)));
+    }
+    Ok(named)
+}
+
+fn chair(mesh: &mut FurnitureMesh) -> Result<HashMap<String, Vector3<f64>>, String> {
+    let [w, h, d] = mesh.size();
+    let high = band(mesh, h * 0.85, h);
+    let back_z = high.iter().map(|p| p.z).sum::<f64>() / high.len().max(1) as f64;
+    if back_z.abs() < 0.1 * d {
+        return Err(format!("no back rest: the highest vertices are centred (z {back_z:.3} of depth {d:.3})"));
+    }
+    if back_z > 0.0 {
+        mesh.turn_around();
+    }
+    let feet = leg_ends(mesh)?;
+    let seat_y = seat_height(mesh, w * d)?;
+    legs_reach_up(mesh, &feet, seat_y)?;
+    let seat = band(mesh, seat_y - 0.05 * h, seat_y + 0.05 * h);
+    let mut named = HashMap::new();
+    for (&(sx, sz, fb, lr), foot) in QUADRANTS.iter().zip(&feet) {
+        let mut corner = outermost(&seat, sx, sz).ok_or_else(|| format!("no seat at the {fb} {lr}"))?;
+        corner.y = seat_y;
+        named.insert(format!("seat_{fb}_{lr}"), corner);
+        named.insert(format!("leg_{fb}_{lr}"), *foot);
+    }
+    let top = band(mesh, h * 0.94, h);
+    let by_x = |sign: f64| top.iter().copied().max_by(|a, b| (sign * a.x).total_cmp(&(sign * b.x)));
+    let (left, right) = (by_x(1.0).ok_or("no back top")?, by_x(-1.0).ok_or("no back top")?);
+    if left.x - right.x < 0.2 * w {
+        return Err(format!("the back's top is narrow ({:.3} of width {w:.3})", left.x - right.x));
+    }
+    let seat_front = (named["seat_front_left"].z + named["seat_front_right"].z) / 2.0;
+    if left.z.max(right.z) >= seat_front {
+        return Err("the back's top is not behind the seat's front".into());
+    }
+    named.insert("top_left".into(), left);
+    named.insert("top_right".into(), right);
+    Ok(named)
+}
+
+/// Leg ends in `QUADRANTS` order: per quadrant, the centroid of the floor vertices near the
+/// outermost one; refused when a quadrant has none or the legs do not stand apart.
+fn leg_ends(mesh: &FurnitureMesh) -> Result<Vec<Vector3<f64>>, String> {
+    let [w, h, d] = mesh.size();
+    let floor = band(mesh, 0.0, 0.04 * h);
+    let radius = 0.06 * w.max(d);
+    let mut feet = Vec::new();
+    for &(sx, sz, fb, lr) in &QUADRANTS {
+        let outer = outermost(&floor, sx, sz).ok_or_else(|| format!("no leg at the {fb} {lr}"))?;
+        let near: Vec<&Vector3<f64>> =
+            floor.iter().filter(|p| (p.x - outer.x).hypot(p.z - outer.z) <= radius && in_quadrant(p, sx, sz)).collect();
+        feet.push(near.iter().copied().sum::<Vector3<f64>>() / near.len() as f64);
+    }
+    // Left-right and front-back distances between neighbouring legs.
+    let apart_x = (feet[0].x - feet[1].x).min(feet[2].x - feet[3].x);
+    let apart_z = (feet[0].z - feet[2].z).min(feet[1].z - feet[3].z);
+    if apart_x < 0.3 * w || apart_z < 0.3 * d {
+        return Err(format!(
+            "the legs do not stand apart ({apart_x:.3} of width {w:.3}, {apart_z:.3} of depth {d:.3}): not four legs"
+        ));
+    }
+    Ok(feet)
+}
+
+/// Refuses a pedestal or a swivel column: the mesh's cross-section at 45 % of `height` must
+/// spread over half the distance between the leg ends, in both directions.
+fn legs_reach_up(mesh: &FurnitureMesh, feet: &[Vector3<f64>], height: f64) -> Result<(), String> {
+    let middle = cross_section(mesh, 0.45 * height);
+    let extent = |axis: usize, points: &[Vector3<f64>]| {
+        let v = points.iter().map(|p| p[axis]);
+        v.clone().fold(f64::MIN, f64::max) - v.fold(f64::MAX, f64::min)
+    };
+    for (axis, name) in [(0, "left-right"), (2, "front-back")] {
+        let (spread, apart) = (extent(axis, &middle), extent(axis, feet));
+        if middle.is_empty() || spread < 0.5 * apart {
+            return Err(format!(
+                "a pedestal, not legs: {spread:.3} {name} at mid-height against {apart:.3} between the leg ends"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The seat's height: the 2 % height bin between 15 % and 75 % of the height with the most
+/// upward-facing area (the area-weighted mean height in it), refused below 15 % of `footprint`.
+fn seat_height(mesh: &FurnitureMesh, footprint: f64) -> Result<f64, String> {
+    let h = mesh.size()[1];
+    let (lo, bin) = (0.15 * h, 0.02 * h);
+    let bins = 30;
+    let mut area = vec![0.0; bins];
+    let mut moment = vec![0.0; bins];
+    for t in 0..mesh.triangles.len() {
+        let n = mesh.face_normal(t);
+        let a = n.norm() / 2.0;
+        if a <= 0.0 || (n.y / n.norm()).abs() < 0.8 {
+            continue;
+        }
+        let y = mesh.triangles[t].iter().map(|&i| mesh.vertices[(1, i as usize)]).sum::<f64>() / 3.0;
+        let b = ((y - lo) / bin).floor();
+        if b >= 0.0 && (b as usize) < bins {
+            area[b as usize] += a;
+            moment[b as usize] += a * y;
+        }
+    }
+    let best = (0..bins).max_by(|&a, &b| area[a].total_cmp(&area[b])).unwrap_or(0);
+    // Meshes often hold the seat's top and bottom faces both: upward and downward count alike
+    // (|n_y|), and the seat's thickness stays inside one or two bins.
+    if area[best] < 0.15 * footprint {
+        return Err(format!(
+            "no seat: at most {:.3} of horizontal surface at one height (footprint {footprint:.3})",
+            area[best]
+        ));
+    }
+    Ok(moment[best] / area[best])
+}
+
+/// Where the triangles' edges cross the height `y` (a leg may have no vertex there).
+fn cross_section(mesh: &FurnitureMesh, y: f64) -> Vec<Vector3<f64>> {
+    let mut points = Vec::new();
+    for tri in &mesh.triangles {
+        let v = tri.map(|i| mesh.vertices.column(i as usize).into_owned());
+        for (a, b) in [(v[0], v[1]), (v[1], v[2]), (v[2], v[0])] {
+            if (a.y - y) * (b.y - y) < 0.0 {
+                points.push(a + (b - a) * ((y - a.y) / (b.y - a.y)));
+            }
+        }
+    }
+    points
+}
+
+/// Vertices with height in `[lo, hi]`.
+fn band(mesh: &FurnitureMesh, lo: f64, hi: f64) -> Vec<Vector3<f64>> {
+    mesh.vertices.column_iter().filter(|c| c.y >= lo && c.y <= hi).map(|c| c.into_owned()).collect()
+}
+
+fn in_quadrant(p: &Vector3<f64>, sx: f64, sz: f64) -> bool {
+    sx * p.x > 0.0 && sz * p.z > 0.0
+}
+
+/// The point of the quadrant `(sx, sz)` farthest along the diagonal `(sx, 0, sz)`.
+fn outermost(points: &[Vector3<f64>], sx: f64, sz: f64) -> Option<Vector3<f64>> {
+    points
+        .iter()
+        .filter(|p| in_quadrant(p, sx, sz))
+        .max_by(|a, b| (sx * a.x + sz * a.z).total_cmp(&(sx * b.x + sz * b.z)))
+        .copied()
+}

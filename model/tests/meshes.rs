@@ -1,0 +1,197 @@
+//! Real furniture meshes: the Sweet Home 3D import on a two-catalogue fixture (CC0 and CC-BY pieces
+//! from Debian's sweethome3d-furniture, `tests/data/sweethome3d`), the keypoint placement, the
+//! library's checks, and mesh renders (labels and visibility).
+
+use std::path::{Path, PathBuf};
+
+use inn3d_model::camera;
+use inn3d_model::meshes::library::{LIBRARY_FILE, MeshLibrary};
+use inn3d_model::meshes::{MeshSplit, sweethome3d};
+use inn3d_model::render::{Degradation, MeshSource, RenderConfig, Renderer};
+use inn3d_model::skeleton::Skeleton;
+use inn3d_model::synth::{SynthConfig, project_shape};
+use nalgebra::{Matrix3xX, Vector3};
+
+fn fixture() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/sweethome3d")
+}
+
+fn import() -> (tempfile::TempDir, MeshLibrary) {
+    let out = tempfile::tempdir().unwrap();
+    let library = sweethome3d::import(&fixture(), out.path(), |_| {}).unwrap();
+    (out, library)
+}
+
+fn keypoint(library: &MeshLibrary, id: &str, name: &str) -> Vector3<f64> {
+    let m = library.meshes.iter().find(|m| m.id == id).unwrap();
+    let s = Skeleton::builtin(&m.category).unwrap();
+    Vector3::from(m.keypoints[s.keypoint_index(name).unwrap()])
+}
+
+#[test]
+fn import_places_keypoints_on_tables_and_chairs_and_refuses_a_pedestal_with_why() {
+    let (out, library) = import();
+    let mut ids: Vec<&str> = library.meshes.iter().map(|m| m.id.as_str()).collect();
+    ids.sort();
+    assert_eq!(ids, ["Blend Swap CC-0#chair2", "Blend Swap CC-0#table", "Scopia#table4"]);
+    assert_eq!(library.refused.len(), 1);
+    assert_eq!(library.refused[0].id, "Scopia#coffee_table");
+    assert!(library.refused[0].reason.contains("legs do not stand apart"), "{}", library.refused[0].reason);
+    for m in &library.meshes {
+        assert!(out.path().join(&m.obj).is_file(), "{} copied", m.obj.display());
+        assert!(!m.license.is_empty() && !m.creator.is_empty(), "{}: licence and creator kept", m.id);
+        assert!(m.basis_residual <= 0.1);
+    }
+    assert!(out.path().join("blendswap-cc-0/LICENSE.TXT").is_file());
+    assert!(out.path().join(LIBRARY_FILE).is_file());
+}
+
+#[test]
+fn placed_keypoints_sit_where_their_names_say() {
+    let (_out, library) = import();
+    for id in ["Blend Swap CC-0#table", "Scopia#table4"] {
+        let k = |n: &str| keypoint(&library, id, n);
+        let height = k("top_front_left").y;
+        for side in ["front_left", "front_right", "back_left", "back_right"] {
+            assert!(k(&format!("leg_{side}")).y < 0.04 * height, "{id}: leg {side} on the floor");
+            assert!((k(&format!("top_{side}")).y - height).abs() < 0.06 * height, "{id}: top {side} level");
+        }
+        assert!(k("top_front_left").z > k("top_back_left").z && k("leg_front_right").z > k("leg_back_right").z);
+        assert!(k("top_front_left").x > k("top_front_right").x && k("leg_back_left").x > k("leg_back_right").x);
+    }
+    let id = "Blend Swap CC-0#chair2";
+    let k = |n: &str| keypoint(&library, id, n);
+    let seat = k("seat_front_left").y;
+    assert!(k("leg_front_left").y < 0.1 * seat && seat < 0.8 * k("top_left").y, "legs < seat < back top");
+    assert!(k("seat_front_left").z > k("seat_back_left").z, "the seat's front is at +z");
+    assert!(k("top_left").z < k("seat_front_left").z, "the back is behind the seat's front");
+    assert!(k("top_left").x > k("top_right").x && k("seat_front_left").x > k("seat_front_right").x);
+    // The seat of this 86.8 cm chair is 44 cm high in its catalogue (dropOnTopElevation).
+    let height = k("top_left").y.max(k("top_right").y);
+    assert!((seat / height - 44.0 / 86.8).abs() < 0.06, "seat at {:.2} of the height", seat / height);
+}
+
+#[test]
+fn a_library_whose_keypoints_disagree_with_the_placement_is_refused() {
+    let (out, mut library) = import();
+    let skeleton = Skeleton::builtin("table").unwrap();
+    assert_eq!(MeshLibrary::load(out.path(), &skeleton, MeshSplit::Train).unwrap().len(), 2);
+    library.meshes.iter_mut().find(|m| m.id == "Scopia#table4").unwrap().keypoints[0][1] += 1.0;
+    library.write(out.path()).unwrap();
+    let err = MeshLibrary::load(out.path(), &skeleton, MeshSplit::Train).unwrap_err().to_string();
+    assert!(err.contains("import it again"), "{err}");
+    let none = MeshLibrary::load(out.path(), &Skeleton::builtin("chair").unwrap(), MeshSplit::Test).unwrap_err();
+    assert!(none.to_string().contains("no Test mesh of category chair"), "{none}");
+}
+
+#[test]
+fn every_fourth_mesh_of_a_category_is_held_out() {
+    let (_out, mut library) = import();
+    let template = library.meshes[0].clone();
+    library.meshes =
+        (0..9).map(|i| inn3d_model::meshes::LibraryMesh { id: format!("m{i}"), ..template.clone() }).collect();
+    library.assign_splits();
+    let test: Vec<&str> = library.meshes.iter().filter(|m| m.split == MeshSplit::Test).map(|m| m.id.as_str()).collect();
+    assert_eq!(test, ["m3", "m7"]);
+}
+
+fn mesh_renderer(library: &Path, category: &str) -> Renderer {
+    let config = RenderConfig {
+        max_distractors: 0,
+        occluder_probability: 0.0,
+        degradation: Degradation {
+            defocus_probability: 0.0,
+            motion_probability: 0.0,
+            gain: 0.0,
+            noise_sigma: 0.0,
+            jpeg_probability: 0.0,
+            ..Degradation::default()
+        },
+        meshes: Some(MeshSource { library: library.to_path_buf(), split: MeshSplit::Train, probability: 1.0 }),
+        ..RenderConfig::default()
+    };
+    Renderer::new(Skeleton::builtin(category).unwrap(), SynthConfig::default(), config, 9).unwrap()
+}
+
+#[test]
+fn mesh_renders_label_the_projected_mesh_keypoints_and_are_deterministic() {
+    let (out, _) = import();
+    let r = mesh_renderer(out.path(), "table");
+    let plain =
+        Renderer::new(Skeleton::builtin("table").unwrap(), SynthConfig::default(), RenderConfig::default(), 9).unwrap();
+    let [w, h] = r.skeleton().image_size;
+    let centre = [w as f64 / 2.0, h as f64 / 2.0];
+    for i in 0..6 {
+        let a = r.render(i).unwrap();
+        let x = project_shape(&a.sample.keypoints_3d, &a.sample.params, centre).unwrap();
+        assert_eq!(x, a.sample.keypoints_2d, "sample {i}");
+        // The labels' 3D shape is a mesh's, expressed in the basis for alpha.
+        let fit = r.skeleton().fit_shape(&a.sample.keypoints_3d);
+        assert_eq!(fit.alpha, a.sample.params.alpha);
+        assert_ne!(a.sample.keypoints_3d, plain.render(i).unwrap().sample.keypoints_3d, "the mesh replaced the shape");
+        assert_eq!(a.rgb, r.render(i).unwrap().rgb, "same index, same image");
+    }
+}
+
+/// Whether the segment from `point` to the camera centre (view frame; Eq. 3 puts it at
+/// z = −f) passes through a triangle farther than `margin` from `point` (Möller–Trumbore).
+fn hidden_by_ray(
+    point: Vector3<f64>,
+    inv_focal: f64,
+    view: &Matrix3xX<f64>,
+    triangles: &[[u32; 3]],
+    margin: f64,
+) -> bool {
+    let eye = Vector3::new(0.0, 0.0, -1.0 / inv_focal);
+    let dir = eye - point;
+    let length = dir.norm();
+    triangles.iter().any(|t| {
+        let [a, b, c] = t.map(|i| view.column(i as usize).into_owned());
+        let (e1, e2) = (b - a, c - a);
+        let p = dir.cross(&e2);
+        let det = e1.dot(&p);
+        if det.abs() < 1e-12 {
+            return false;
+        }
+        let s = point - a;
+        let u = s.dot(&p) / det;
+        let q = s.cross(&e1);
+        let v = dir.dot(&q) / det;
+        let t = e2.dot(&q) / det;
+        u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t * length > margin && t < 1.0
+    })
+}
+
+#[test]
+fn mesh_visibility_agrees_with_ray_casting() {
+    let (out, _) = import();
+    let r = mesh_renderer(out.path(), "chair");
+    let placed = MeshLibrary::load(out.path(), r.skeleton(), MeshSplit::Train).unwrap();
+    assert_eq!(placed.len(), 1, "one chair in the fixture, so every render is it");
+    let mesh = &placed[0];
+    let (mut agree, mut total, mut hidden) = (0, 0, 0);
+    for i in 0..30 {
+        let a = r.render(i).unwrap();
+        // Recover the render's placement of the mesh from its keypoints (scale and shift).
+        let k = &a.sample.keypoints_3d;
+        let n = k.ncols() as f64;
+        let (mk, mm) = (k.column_sum() / n, mesh.keypoints.column_sum() / n);
+        let scale = (k.column(0) - mk).norm() / (mesh.keypoints.column(0) - mm).norm();
+        let mut vertices = &mesh.mesh.vertices * scale;
+        for mut c in vertices.column_iter_mut() {
+            c += mk - mm * scale;
+        }
+        let view = camera::transform(&vertices, &a.sample.params);
+        let keypoints = camera::transform(k, &a.sample.params);
+        let margin = 0.03 * Skeleton::diagonal(k);
+        for (j, q) in keypoints.column_iter().enumerate() {
+            let ray_hidden =
+                hidden_by_ray(q.into_owned(), a.sample.params.inv_focal, &view, &mesh.mesh.triangles, margin);
+            hidden += ray_hidden as usize;
+            agree += (a.visible[j] != ray_hidden) as usize;
+            total += 1;
+        }
+    }
+    assert!(hidden > 0, "some keypoints are hidden by the chair itself");
+    assert!(agree as f64 >= 0.9 * total as f64, "z-buffer and rays agree on {agree} of {total} keypoints");
+}
