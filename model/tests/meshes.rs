@@ -33,7 +33,10 @@ fn import_places_keypoints_on_tables_and_chairs_and_refuses_a_pedestal_with_why(
     let (out, library) = import();
     let mut ids: Vec<&str> = library.meshes.iter().map(|m| m.id.as_str()).collect();
     ids.sort();
-    assert_eq!(ids, ["Blend Swap CC-0#chair2", "Blend Swap CC-0#table", "Scopia#table4"]);
+    assert_eq!(
+        ids,
+        ["Blend Swap CC-0#chair2", "Blend Swap CC-0#table", "Scopia#convertible-sofa-BZ-closed", "Scopia#table4"]
+    );
     assert_eq!(library.refused.len(), 1);
     assert_eq!(library.refused[0].id, "Scopia#coffee_table");
     assert!(library.refused[0].reason.contains("legs do not stand apart"), "{}", library.refused[0].reason);
@@ -66,6 +69,17 @@ fn placed_keypoints_sit_where_their_names_say() {
     assert!(k("seat_front_left").z > k("seat_back_left").z, "the seat's front is at +z");
     assert!(k("top_left").z < k("seat_front_left").z, "the back is behind the seat's front");
     assert!(k("top_left").x > k("top_right").x && k("seat_front_left").x > k("seat_front_right").x);
+    let id = "Scopia#convertible-sofa-BZ-closed";
+    let k = |n: &str| keypoint(&library, id, n);
+    for lr in ["left", "right"] {
+        let (front, back) = (k(&format!("arm_front_{lr}")), k(&format!("arm_back_{lr}")));
+        // This sofa's arms are as high as its back (85.8 and 84.5 units).
+        let (seat, top) = (k(&format!("seat_front_{lr}")).y, k(&format!("top_{lr}")).y);
+        assert!(front.y > seat && front.y <= 1.05 * top, "{lr} arm above the seat, not above the back");
+        assert!(front.z > back.z && back.z > k(&format!("top_{lr}")).z, "{lr} arm runs from the back forwards");
+    }
+    assert!(k("arm_front_left").x > k("seat_front_left").x - 0.2 * (k("seat_front_left").x - k("seat_front_right").x));
+    assert!(k("arm_front_left").x > 0.0 && k("arm_front_right").x < 0.0, "left at +x");
     // The seat of this 86.8 cm chair is 44 cm high in its catalogue (dropOnTopElevation).
     let height = k("top_left").y.max(k("top_right").y);
     assert!((seat / height - 44.0 / 86.8).abs() < 0.06, "seat at {:.2} of the height", seat / height);

@@ -271,7 +271,7 @@ impl TrainArgs {
 
 #[derive(Subcommand)]
 enum MeshesCommand {
-    /// Places keypoints on the tables and chairs of unpacked Sweet Home 3D catalogues
+    /// Places keypoints on the tables, chairs, sofas and beds of unpacked Sweet Home 3D catalogues
     /// (`scripts/fetch-sweethome3d DIR`) and writes a mesh library (OUT/library.json, the OBJ/MTL
     /// files, every fourth mesh of a category held out for the test set; refused meshes with why).
     Import {

@@ -11,6 +11,9 @@
 //!   and 75 % of the height (2 % bins, area-weighted); its corners are the outermost vertices per
 //!   quadrant within 5 % of that height; the back's top corners are the left- and rightmost vertices
 //!   of the highest 6 %.
+//! - **bed**: the chair's procedure, the headboard for the back and the mattress for the seat
+//!   (`frame_*` corners, `headboard_top_*`).
+//! - **sofa**: the chair's, and per side an arm (`sofa` below); a sofa without arms is refused.
 //!
 //! Checks, each refusing the mesh: every quadrant has its vertices; the legs stand apart, at the
 //! floor and at mid-height (a pedestal or a swivel column is not four legs); a table is not flat
@@ -42,7 +45,9 @@ pub fn place(skeleton: &Skeleton, mesh: &mut FurnitureMesh) -> Result<Placement,
     let named = match skeleton.category.as_str() {
         "table" => table(mesh)?,
         "chair" => chair(mesh)?,
-        other => return Err(format!("no keypoint placement procedure for {other:?} (table, chair)")),
+        "sofa" => sofa(mesh)?,
+        "bed" => bed(mesh)?,
+        other => return Err(format!("no keypoint placement procedure for {other:?} (table, chair, sofa, bed)")),
     };
     let mut keypoints = Matrix3xX::zeros(skeleton.num_keypoints());
     for (i, name) in skeleton.keypoint_names.iter().enumerate() {
@@ -92,6 +97,48 @@ fn table(mesh: &FurnitureMesh) -> Result<HashMap<String, Vector3<f64>>, String> 
 }
 
 fn chair(mesh: &mut FurnitureMesh) -> Result<HashMap<String, Vector3<f64>>, String> {
+    seat_and_back(mesh, "seat", ["top_left", "top_right"])
+}
+
+fn bed(mesh: &mut FurnitureMesh) -> Result<HashMap<String, Vector3<f64>>, String> {
+    seat_and_back(mesh, "frame", ["headboard_top_left", "headboard_top_right"])
+}
+
+/// A chair's placement, then per side the arm: the vertices in the outer 15 % of the width,
+/// above the seat and in front of the back; its top is their highest, its front and back ends
+/// the front- and backmost of them within 5 % of the height below that top.
+fn sofa(mesh: &mut FurnitureMesh) -> Result<HashMap<String, Vector3<f64>>, String> {
+    let mut named = seat_and_back(mesh, "seat", ["top_left", "top_right"])?;
+    let [w, h, d] = mesh.size();
+    let seat_y = named["seat_front_left"].y;
+    let back_z = named["top_left"].z.max(named["top_right"].z) + 0.1 * d;
+    for (sx, lr) in [(1.0, "left"), (-1.0, "right")] {
+        let arm: Vec<Vector3<f64>> = mesh
+            .vertices
+            .column_iter()
+            .filter(|c| sx * c.x > 0.35 * w && c.y > seat_y + 0.05 * h && c.z > back_z)
+            .map(|c| c.into_owned())
+            .collect();
+        let arm_y = arm.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        if arm.is_empty() || arm_y < seat_y + 0.1 * h {
+            return Err(format!("no {lr} arm above the seat"));
+        }
+        let upper: Vec<&Vector3<f64>> = arm.iter().filter(|p| p.y >= arm_y - 0.05 * h).collect();
+        let front = upper.iter().max_by(|a, b| a.z.total_cmp(&b.z)).ok_or("no arm")?;
+        let back_end = upper.iter().map(|p| p.z).fold(f64::MAX, f64::min);
+        named.insert(format!("arm_front_{lr}"), Vector3::new(front.x, arm_y, front.z));
+        named.insert(format!("arm_back_{lr}"), Vector3::new(front.x, arm_y, back_end));
+    }
+    Ok(named)
+}
+
+/// Legs, a seat (or a bed's frame) named `{seat}_{front|back}_{left|right}` and the back's (or
+/// headboard's) top corners `tops` (left, right): the chair procedure of the module docs.
+fn seat_and_back(
+    mesh: &mut FurnitureMesh,
+    seat: &str,
+    tops: [&str; 2],
+) -> Result<HashMap<String, Vector3<f64>>, String> {
     let [w, h, d] = mesh.size();
     let high = band(mesh, h * 0.85, h);
     let back_z = high.iter().map(|p| p.z).sum::<f64>() / high.len().max(1) as f64;
@@ -104,12 +151,12 @@ fn chair(mesh: &mut FurnitureMesh) -> Result<HashMap<String, Vector3<f64>>, Stri
     let feet = leg_ends(mesh)?;
     let seat_y = seat_height(mesh, w * d)?;
     legs_reach_up(mesh, &feet, seat_y)?;
-    let seat = band(mesh, seat_y - 0.05 * h, seat_y + 0.05 * h);
+    let seat_band = band(mesh, seat_y - 0.05 * h, seat_y + 0.05 * h);
     let mut named = HashMap::new();
     for (&(sx, sz, fb, lr), foot) in QUADRANTS.iter().zip(&feet) {
-        let mut corner = outermost(&seat, sx, sz).ok_or_else(|| format!("no seat at the {fb} {lr}"))?;
+        let mut corner = outermost(&seat_band, sx, sz).ok_or_else(|| format!("no {seat} at the {fb} {lr}"))?;
         corner.y = seat_y;
-        named.insert(format!("seat_{fb}_{lr}"), corner);
+        named.insert(format!("{seat}_{fb}_{lr}"), corner);
         named.insert(format!("leg_{fb}_{lr}"), *foot);
     }
     let top = band(mesh, h * 0.94, h);
@@ -118,12 +165,12 @@ fn chair(mesh: &mut FurnitureMesh) -> Result<HashMap<String, Vector3<f64>>, Stri
     if left.x - right.x < 0.2 * w {
         return Err(format!("the back's top is narrow ({:.3} of width {w:.3})", left.x - right.x));
     }
-    let seat_front = (named["seat_front_left"].z + named["seat_front_right"].z) / 2.0;
+    let seat_front = (named[&format!("{seat}_front_left")].z + named[&format!("{seat}_front_right")].z) / 2.0;
     if left.z.max(right.z) >= seat_front {
-        return Err("the back's top is not behind the seat's front".into());
+        return Err(format!("the back's top is not behind the {seat}'s front"));
     }
-    named.insert("top_left".into(), left);
-    named.insert("top_right".into(), right);
+    named.insert(tops[0].into(), left);
+    named.insert(tops[1].into(), right);
     Ok(named)
 }
 

@@ -71,7 +71,7 @@ pub fn read_catalogue(dir: &Path) -> Result<Catalogue> {
 }
 
 /// The categories `placement` has a procedure for.
-pub const CATEGORIES: [&str; 2] = ["table", "chair"];
+pub const CATEGORIES: [&str; 4] = ["table", "chair", "sofa", "bed"];
 
 /// The category a piece's English name says it is, if one we place keypoints for.
 pub fn category_of(name: &str) -> Option<&'static str> {
@@ -84,6 +84,12 @@ pub fn category_of(name: &str) -> Option<&'static str> {
     }
     if has(&["chair", "armchair"]) && !has(&["wheelchair", "deck", "beach", "relax", "ottoman", "high"]) {
         return Some("chair");
+    }
+    if has(&["sofa", "couch", "settee"]) && !has(&["corner", "opened"]) {
+        return Some("sofa");
+    }
+    if has(&["bed"]) && !has(&["bunk", "baby", "mezzanine", "hospital"]) {
+        return Some("bed");
     }
     None
 }
@@ -111,7 +117,7 @@ pub fn find_catalogues(root: &Path) -> Result<Vec<PathBuf>> {
     Ok(found)
 }
 
-/// Imports the table and chair pieces of every catalogue under `root` into a library at `out`
+/// Imports the table, chair, sofa and bed pieces of every catalogue under `root` into a library at `out`
 /// (their OBJ and MTL files copied there), calling `progress` once per piece tried.
 pub fn import(root: &Path, out: &Path, mut progress: impl FnMut(&str)) -> Result<MeshLibrary> {
     let catalogues = find_catalogues(root)?;
