@@ -209,3 +209,59 @@ fn mesh_visibility_agrees_with_ray_casting() {
     assert!(hidden > 0, "some keypoints are hidden by the chair itself");
     assert!(agree as f64 >= 0.9 * total as f64, "z-buffer and rays agree on {agree} of {total} keypoints");
 }
+
+/// An OBJ of axis-aligned boxes `(min, max)`, each as six quads.
+fn boxes_obj(boxes: &[([f64; 3], [f64; 3])]) -> String {
+    let mut obj = String::new();
+    for (b, (lo, hi)) in boxes.iter().enumerate() {
+        for i in 0..8 {
+            let pick = |axis: usize| if i >> axis & 1 == 1 { hi[axis] } else { lo[axis] };
+            obj += &format!("v {} {} {}\n", pick(0), pick(1), pick(2));
+        }
+        let o = 8 * b + 1;
+        for [a, c, d, e] in [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]] {
+            obj += &format!("f {} {} {} {}\n", o + a, o + c, o + d, o + e);
+        }
+    }
+    obj
+}
+
+#[test]
+fn keypointnet_chairs_keep_their_annotated_keypoints_and_measure_the_placement() {
+    // A box chair in ShapeNet's frame (front towards −z, so the back is at +z), and its annotation
+    // in KeypointNet's format: 0–1 back top, 2–5 seat corners, 17–20 leg ends.
+    let dir = tempfile::tempdir().unwrap();
+    let shapenet = dir.path().join("shapenet");
+    let mesh_dir = shapenet.join("03001627/boxchair/models");
+    std::fs::create_dir_all(&mesh_dir).unwrap();
+    let mut boxes = vec![([-0.25, 0.45, -0.25], [0.25, 0.5, 0.25]), ([-0.25, 0.5, 0.21], [0.25, 1.0, 0.25])];
+    for (x, z) in [(-0.25, -0.25), (0.21, -0.25), (-0.25, 0.21), (0.21, 0.21)] {
+        boxes.push(([x, 0.0, z], [x + 0.04, 0.45, z + 0.04]));
+    }
+    std::fs::write(mesh_dir.join("model_normalized.obj"), boxes_obj(&boxes)).unwrap();
+    let mut points = vec![(0, [0.25, 1.0, 0.23]), (1, [-0.25, 1.0, 0.23])];
+    for (i, (x, z)) in [(0.25, 0.25), (-0.25, 0.25), (0.25, -0.25), (-0.25, -0.25)].into_iter().enumerate() {
+        points.push((2 + i, [x, 0.5, z]));
+        points.push((17 + i, [x * 0.92, 0.0, z * 0.92]));
+    }
+    let keypoints: Vec<serde_json::Value> =
+        points.iter().map(|(id, xyz)| serde_json::json!({"semantic_id": id, "xyz": xyz})).collect();
+    let annotations = dir.path().join("chair.json");
+    let json = serde_json::json!([{"class_id": "03001627", "model_id": "boxchair", "keypoints": keypoints}]);
+    std::fs::write(&annotations, json.to_string()).unwrap();
+
+    let out = dir.path().join("library");
+    let (library, missing) = inn3d_model::meshes::keypointnet::import(&annotations, &shapenet, &out).unwrap();
+    assert_eq!(missing, 0);
+    let m = &library.meshes[0];
+    assert!(m.annotated && m.id == "KeypointNet#boxchair" && m.split == MeshSplit::Train);
+    let skeleton = Skeleton::builtin("chair").unwrap();
+    // Turned into our frame (front +z, left +x): the back top left is ShapeNet's (−0.25, 1, 0.23)
+    // turned to (0.25, 1, −0.23), then moved with the mesh (centred in x and z, on the floor).
+    let top_left = Vector3::from(m.keypoints[skeleton.keypoint_index("top_left").unwrap()]);
+    assert!((top_left - Vector3::new(0.25, 1.0, -0.23)).norm() < 1e-9, "{top_left:?}");
+    let error = m.placement_error.expect("the procedure places this chair");
+    assert!(error < 0.05, "placement against the annotation: {error:.3} of the diagonal");
+    let loaded = MeshLibrary::load(&out, &skeleton, MeshSplit::Train).unwrap();
+    assert_eq!(loaded[0].keypoints.column(9), top_left, "an annotated mesh keeps its stored keypoints");
+}

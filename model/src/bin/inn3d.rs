@@ -12,7 +12,7 @@ use inn3d_model::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use inn3d_model::image_objects::{self, ObjectReport};
 use inn3d_model::infer::{self, Backend};
 use inn3d_model::lift::{self, LiftOptions};
-use inn3d_model::meshes::{self, MeshSplit};
+use inn3d_model::meshes::{self, MeshLibrary, MeshSplit};
 use inn3d_model::nn::NetworkConfig;
 use inn3d_model::predict::{Interpreter, Predictor};
 use inn3d_model::render::{self, RenderConfig, Renderer};
@@ -276,8 +276,15 @@ enum MeshesCommand {
     /// files, every fourth mesh of a category held out for the test set; refused meshes with why).
     Import {
         /// Directory holding the catalogues (each with PluginFurnitureCatalog.properties).
-        #[arg(long)]
-        sweethome3d: PathBuf,
+        #[arg(long, required_unless_present = "keypointnet")]
+        sweethome3d: Option<PathBuf>,
+        /// KeypointNet's annotations/chair.json: add the annotated ShapeNet chairs found under
+        /// --shapenet (ShapeNetCore.v2: 03001627/<id>/models/model_normalized.obj).
+        #[arg(long, requires = "shapenet")]
+        keypointnet: Option<PathBuf>,
+        #[arg(long, requires = "keypointnet")]
+        shapenet: Option<PathBuf>,
+        /// The library directory (created, or added to).
         #[arg(long)]
         out: PathBuf,
     },
@@ -726,14 +733,28 @@ fn main() -> Result<()> {
                 out.display()
             );
         }
-        Command::Meshes(MeshesCommand::Import { sweethome3d, out }) => {
+        Command::Meshes(MeshesCommand::Import { sweethome3d, keypointnet, shapenet, out }) => {
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-            let bar = ProgressBar::new_spinner();
-            let library = meshes::sweethome3d::import(&sweethome3d, &out, |id| {
-                bar.set_message(id.to_string());
-                bar.inc(1);
-            })?;
-            bar.finish_and_clear();
+            let mut library = MeshLibrary::read_or_new(&out, "")?;
+            if let Some(root) = sweethome3d {
+                let bar = ProgressBar::new_spinner();
+                library = meshes::sweethome3d::import(&root, &out, |id| {
+                    bar.set_message(id.to_string());
+                    bar.inc(1);
+                })?;
+                bar.finish_and_clear();
+            }
+            if let (Some(annotations), Some(shapenet)) = (keypointnet, shapenet) {
+                let missing;
+                (library, missing) = meshes::keypointnet::import(&annotations, &shapenet, &out)?;
+                for m in library.meshes.iter().filter(|m| m.annotated) {
+                    let error = m
+                        .placement_error
+                        .map_or("refused by the procedure".into(), |e| format!("{e:.3} of the diagonal"));
+                    println!("{} ({:?}): the placement against the annotation: {error}", m.id, m.split);
+                }
+                println!("{missing} annotated chairs without a mesh under {}", shapenet.display());
+            }
             for r in &library.refused {
                 println!("refused {} ({}): {}", r.id, r.category, r.reason);
             }

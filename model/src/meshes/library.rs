@@ -48,6 +48,13 @@ pub struct LibraryMesh {
     /// Keypoints in the skeleton's order, in the placed mesh frame (`meshes` module docs).
     pub keypoints: Vec<[f64; 3]>,
     pub basis_residual: f64,
+    /// Keypoints annotated by people (KeypointNet), not placed: loading keeps them as stored.
+    #[serde(default)]
+    pub annotated: bool,
+    /// For an annotated mesh: the placement procedure's RMSE against the annotation over the
+    /// diagonal (`None` where the procedure refused the mesh or none was run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement_error: Option<f64>,
     pub split: MeshSplit,
     pub license: String,
     pub creator: String,
@@ -78,6 +85,42 @@ pub struct PlacedMesh {
 }
 
 impl MeshLibrary {
+    /// The library at `dir` with `source` named among its sources (an empty one where there is
+    /// none yet): importers add to what is there.
+    pub fn read_or_new(dir: &Path, source: &str) -> Result<MeshLibrary> {
+        let mut library = if dir.join(LIBRARY_FILE).is_file() {
+            MeshLibrary::read(dir)?
+        } else {
+            MeshLibrary { source: String::new(), meshes: Vec::new(), refused: Vec::new() }
+        };
+        library.add_source(source);
+        Ok(library)
+    }
+
+    /// Adds `mesh`, replacing an entry (placed or refused) of the same id.
+    pub fn insert(&mut self, mesh: LibraryMesh) {
+        self.forget(&mesh.id);
+        self.meshes.push(mesh);
+    }
+
+    /// Records a refusal, replacing an entry of the same id.
+    pub fn refuse(&mut self, refused: RefusedMesh) {
+        self.forget(&refused.id);
+        self.refused.push(refused);
+    }
+
+    fn forget(&mut self, id: &str) {
+        self.meshes.retain(|m| m.id != id);
+        self.refused.retain(|r| r.id != id);
+    }
+
+    /// Names `source` among the library's sources.
+    pub fn add_source(&mut self, source: &str) {
+        if !self.source.split("; ").any(|s| s == source) {
+            self.source = if self.source.is_empty() { source.into() } else { format!("{}; {source}", self.source) };
+        }
+    }
+
     pub fn read(dir: &Path) -> Result<MeshLibrary> {
         let path = dir.join(LIBRARY_FILE);
         let text = std::fs::read_to_string(&path).map_err(io_error(&path))?;
@@ -91,11 +134,12 @@ impl MeshLibrary {
         std::fs::write(&path, text).map_err(io_error(&path))
     }
 
-    /// Gives every category's meshes their split: sorted by id, every fourth is a test mesh.
+    /// Gives every category's placed meshes their split: sorted by id, every fourth is a test
+    /// mesh (annotated meshes keep their data set's own split).
     pub fn assign_splits(&mut self) {
         self.meshes.sort_by(|a, b| (&a.category, &a.id).cmp(&(&b.category, &b.id)));
         let mut count: std::collections::BTreeMap<String, usize> = Default::default();
-        for m in &mut self.meshes {
+        for m in self.meshes.iter_mut().filter(|m| !m.annotated) {
             let i = count.entry(m.category.clone()).or_default();
             m.split = if *i % 4 == 3 { MeshSplit::Test } else { MeshSplit::Train };
             *i += 1;
@@ -118,12 +162,21 @@ impl MeshLibrary {
 }
 
 impl LibraryMesh {
-    /// Reads the OBJ, places the keypoints again and checks them against the stored ones.
+    /// Reads the OBJ; a placed mesh's keypoints are placed again and checked against the stored ones.
     pub fn load(&self, dir: &Path, skeleton: &Skeleton) -> Result<PlacedMesh> {
         let path = dir.join(&self.obj);
         let mut mesh = FurnitureMesh::load_obj(&path, self.rotation)?;
-        let placement = place(skeleton, &mut mesh).map_err(|reason| ModelError::Mesh { path: path.clone(), reason })?;
         let stored = Matrix3xX::from_iterator(self.keypoints.len(), self.keypoints.iter().flatten().copied());
+        if self.annotated {
+            if stored.ncols() != skeleton.num_keypoints() {
+                return Err(ModelError::Mesh {
+                    path,
+                    reason: format!("{}: not {} keypoints", self.id, skeleton.num_keypoints()),
+                });
+            }
+            return Ok(PlacedMesh { id: self.id.clone(), mesh, keypoints: stored });
+        }
+        let placement = place(skeleton, &mut mesh).map_err(|reason| ModelError::Mesh { path: path.clone(), reason })?;
         let tolerance = 1e-6 * Skeleton::diagonal(&placement.keypoints);
         if stored.shape() != placement.keypoints.shape() || (&stored - &placement.keypoints).amax() > tolerance {
             return Err(ModelError::Mesh {

@@ -1,12 +1,14 @@
 //! Real furniture meshes for the renderer: OBJ files (read with `tobj`), keypoints placed on them
 //! by a checked procedure per category (`placement.rs`), gathered in a library directory with a
 //! train/test split by mesh (`library.rs`). `sweethome3d.rs` imports the CC-BY/CC0 catalogues of
-//! Debian's `sweethome3d-furniture` into such a library.
+//! Debian's `sweethome3d-furniture` into such a library; `keypointnet.rs` adds ShapeNet chairs
+//! with KeypointNet's human-annotated keypoints (and measures the placement against them).
 //!
 //! Frame of a placed mesh (the skeletons' object frame, see `model/assets/3dinn_base_shapes.json`):
 //! y up with the floor at 0, x and z centred on the bounding box, front towards +z, the object's
 //! left towards +x. The renderer scales and moves it onto each sample's skeleton (`render`).
 
+pub mod keypointnet;
 pub mod library;
 pub mod placement;
 pub mod sweethome3d;
@@ -37,6 +39,12 @@ impl FurnitureMesh {
     /// Reads an OBJ file (and its MTL when present), applies `rotation` (row-major 3×3, the
     /// Sweet Home 3D catalogue's `modelRotation`) and moves it onto the floor, centred in x, z.
     pub fn load_obj(path: &Path, rotation: Option<[f64; 9]>) -> Result<FurnitureMesh> {
+        Ok(Self::load_obj_with_shift(path, rotation)?.0)
+    }
+
+    /// `load_obj`, and the shift it applied after the rotation (to move points given in the
+    /// OBJ's frame, such as annotated keypoints, with the mesh).
+    pub fn load_obj_with_shift(path: &Path, rotation: Option<[f64; 9]>) -> Result<(FurnitureMesh, Vector3<f64>)> {
         let bad = |reason: String| ModelError::Mesh { path: path.to_path_buf(), reason };
         let options =
             tobj::LoadOptions { triangulate: true, ignore_points: true, ignore_lines: true, ..Default::default() };
@@ -70,11 +78,11 @@ impl FurnitureMesh {
             vertices = Matrix3::from_row_slice(&r) * vertices;
         }
         let mut mesh = FurnitureMesh { vertices, triangles, triangle_material, albedo };
-        mesh.centre_on_floor();
+        let shift = mesh.centre_on_floor();
         if mesh.size().iter().any(|&s| s <= 0.0) {
             return Err(bad("flat or empty bounding box".into()));
         }
-        Ok(mesh)
+        Ok((mesh, shift))
     }
 
     /// Bounding-box extents `[x, y, z]`.
@@ -82,8 +90,8 @@ impl FurnitureMesh {
         std::array::from_fn(|r| self.vertices.row(r).max() - self.vertices.row(r).min())
     }
 
-    /// Moves the lowest vertex to y = 0 and the box's centre to x = z = 0.
-    fn centre_on_floor(&mut self) {
+    /// Moves the lowest vertex to y = 0 and the box's centre to x = z = 0; returns the shift.
+    fn centre_on_floor(&mut self) -> Vector3<f64> {
         let v = &self.vertices;
         let shift = Vector3::new(
             -(v.row(0).max() + v.row(0).min()) / 2.0,
@@ -93,6 +101,7 @@ impl FurnitureMesh {
         for mut c in self.vertices.column_iter_mut() {
             c += shift;
         }
+        shift
     }
 
     /// Turns the mesh half a turn about the vertical (front becomes back, left becomes right).

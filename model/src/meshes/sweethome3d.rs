@@ -15,6 +15,7 @@ use crate::error::{ModelError, Result, io_error};
 use crate::skeleton::Skeleton;
 
 const CATALOGUE_FILE: &str = "PluginFurnitureCatalog.properties";
+const SOURCE: &str = "Sweet Home 3D furniture catalogues (Debian sweethome3d-furniture), CC-BY 3.0 / CC0 per catalogue";
 
 /// One piece of furniture of a catalogue.
 #[derive(Debug, Clone, Default)]
@@ -117,8 +118,9 @@ pub fn find_catalogues(root: &Path) -> Result<Vec<PathBuf>> {
     Ok(found)
 }
 
-/// Imports the table, chair, sofa and bed pieces of every catalogue under `root` into a library at `out`
-/// (their OBJ and MTL files copied there), calling `progress` once per piece tried.
+/// Imports the table, chair, sofa and bed pieces of every catalogue under `root` into the library
+/// at `out` (created, or added to; their OBJ and MTL files copied there), calling `progress` once
+/// per piece tried.
 pub fn import(root: &Path, out: &Path, mut progress: impl FnMut(&str)) -> Result<MeshLibrary> {
     let catalogues = find_catalogues(root)?;
     if catalogues.is_empty() {
@@ -127,12 +129,7 @@ pub fn import(root: &Path, out: &Path, mut progress: impl FnMut(&str)) -> Result
             reason: format!("no {CATALOGUE_FILE} here (unpack the .sh3f files: scripts/fetch-sweethome3d)"),
         });
     }
-    let mut library = MeshLibrary {
-        source: "Sweet Home 3D furniture catalogues (Debian sweethome3d-furniture), CC-BY 3.0 / CC0 per catalogue"
-            .into(),
-        meshes: Vec::new(),
-        refused: Vec::new(),
-    };
+    let mut library = MeshLibrary::read_or_new(out, SOURCE)?;
     let skeletons: BTreeMap<&str, Skeleton> =
         CATEGORIES.iter().map(|&c| Ok((c, Skeleton::builtin(c)?))).collect::<Result<_>>()?;
     for dir in &catalogues {
@@ -146,14 +143,14 @@ pub fn import(root: &Path, out: &Path, mut progress: impl FnMut(&str)) -> Result
             let mut mesh = match FurnitureMesh::load_obj(&source, piece.rotation) {
                 Ok(m) => m,
                 Err(e) => {
-                    library.refused.push(refuse(e.to_string()));
+                    library.refuse(refuse(e.to_string()));
                     continue;
                 }
             };
             match place(skeleton, &mut mesh) {
                 Ok(placement) => {
                     let obj = copy_model(&source, dir, out)?;
-                    library.meshes.push(LibraryMesh {
+                    library.insert(LibraryMesh {
                         id: piece.id.clone(),
                         category: category.into(),
                         name: piece.name.clone(),
@@ -161,12 +158,14 @@ pub fn import(root: &Path, out: &Path, mut progress: impl FnMut(&str)) -> Result
                         rotation: piece.rotation,
                         keypoints: placement.keypoints.column_iter().map(|c| [c.x, c.y, c.z]).collect(),
                         basis_residual: placement.basis_residual,
+                        annotated: false,
+                        placement_error: None,
                         split: MeshSplit::Train,
                         license: catalogue.license.clone(),
                         creator: piece.creator.clone(),
                     });
                 }
-                Err(reason) => library.refused.push(refuse(reason)),
+                Err(reason) => library.refuse(refuse(reason)),
             }
         }
     }
