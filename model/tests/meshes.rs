@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use inn3d_model::camera;
 use inn3d_model::meshes::library::{LIBRARY_FILE, MeshLibrary};
 use inn3d_model::meshes::{MeshSplit, sweethome3d};
-use inn3d_model::render::{Degradation, MeshSource, RenderConfig, Renderer};
+use inn3d_model::render::{MeshSource, RenderConfig, Renderer};
 use inn3d_model::skeleton::Skeleton;
 use inn3d_model::synth::{SynthConfig, project_shape};
 use nalgebra::{Matrix3xX, Vector3};
@@ -110,20 +110,8 @@ fn every_fourth_mesh_of_a_category_is_held_out() {
 }
 
 fn mesh_renderer(library: &Path, category: &str) -> Renderer {
-    let config = RenderConfig {
-        max_distractors: 0,
-        occluder_probability: 0.0,
-        degradation: Degradation {
-            defocus_probability: 0.0,
-            motion_probability: 0.0,
-            gain: 0.0,
-            noise_sigma: 0.0,
-            jpeg_probability: 0.0,
-            ..Degradation::default()
-        },
-        meshes: Some(MeshSource { library: library.to_path_buf(), split: MeshSplit::Train, probability: 1.0 }),
-        ..RenderConfig::default()
-    };
+    let meshes = Some(MeshSource { library: library.to_path_buf(), split: MeshSplit::Train, probability: 1.0 });
+    let config = RenderConfig { meshes, ..RenderConfig::plain() };
     Renderer::new(Skeleton::builtin(category).unwrap(), SynthConfig::default(), config, 9).unwrap()
 }
 

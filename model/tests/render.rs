@@ -2,7 +2,7 @@
 //! network input exactly as training saw it.
 
 use inn3d_model::crop::{BoxXywh, CropWindow};
-use inn3d_model::render::{Degradation, RenderConfig, Renderer};
+use inn3d_model::render::{RenderConfig, Renderer};
 use inn3d_model::skeleton::Skeleton;
 use inn3d_model::synth::{SynthConfig, project_shape};
 
@@ -11,19 +11,7 @@ fn renderer(config: RenderConfig) -> Renderer {
 }
 
 fn clean() -> RenderConfig {
-    RenderConfig {
-        max_distractors: 0,
-        occluder_probability: 0.0,
-        degradation: Degradation {
-            defocus_probability: 0.0,
-            motion_probability: 0.0,
-            gain: 0.0,
-            noise_sigma: 0.0,
-            jpeg_probability: 0.0,
-            ..Degradation::default()
-        },
-        ..RenderConfig::default()
-    }
+    RenderConfig::plain()
 }
 
 #[test]

@@ -57,6 +57,25 @@ pub struct RenderConfig {
     pub degradation: Degradation,
 }
 
+impl RenderConfig {
+    /// The object alone: no distractors, occluder, blur, gain, noise or JPEG (tests, figures).
+    pub fn plain() -> RenderConfig {
+        RenderConfig {
+            max_distractors: 0,
+            occluder_probability: 0.0,
+            degradation: Degradation {
+                defocus_probability: 0.0,
+                motion_probability: 0.0,
+                gain: 0.0,
+                noise_sigma: 0.0,
+                jpeg_probability: 0.0,
+                ..Degradation::default()
+            },
+            ..RenderConfig::default()
+        }
+    }
+}
+
 /// Which meshes of a library (`inn3d meshes import`) a render draws, and how often.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MeshSource {
