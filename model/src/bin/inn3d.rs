@@ -335,7 +335,8 @@ enum EvalCommand {
         /// (azimuth-error recall) next to it.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// Store the table as `metrics.rendered_test_set` of the model directory's model.json.
+        /// Store the table as `metrics.rendered_test_set` of the model directory's model.json
+        /// (`metrics.rendered_test_meshes` with --meshes).
         #[arg(long)]
         record_metrics: bool,
         #[command(flatten)]
@@ -619,7 +620,9 @@ fn main() -> Result<()> {
                 if !contract.metrics.is_object() {
                     contract.metrics = serde_json::json!({});
                 }
-                contract.metrics["rendered_test_set"] = report.clone();
+                // Renders of held-out meshes are their own table, beside the stick-figure one.
+                let key = if render.meshes.is_some() { "rendered_test_meshes" } else { "rendered_test_set" };
+                contract.metrics[key] = report.clone();
                 contract.write(&path)?;
             }
             if let Some(j) = json {
