@@ -201,3 +201,22 @@ fn copy_model(source: &Path, catalogue: &Path, out: &Path) -> Result<PathBuf> {
     }
     Ok(relative)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::category_of;
+
+    #[test]
+    fn names_choose_the_category_by_whole_words() {
+        assert_eq!(category_of("Oak table"), Some("table"));
+        assert_eq!(category_of("Tablet"), None);
+        assert_eq!(category_of("Bedside table"), None);
+        assert_eq!(category_of("Armchair"), Some("chair"));
+        assert_eq!(category_of("Wheelchair"), None);
+        assert_eq!(category_of("Sofa 3 seats"), Some("sofa"));
+        assert_eq!(category_of("Corner sofa"), None);
+        assert_eq!(category_of("Bed"), Some("bed"));
+        assert_eq!(category_of("Bunk bed"), None);
+        assert_eq!(category_of("Bedroom lamp"), None);
+    }
+}
