@@ -212,10 +212,9 @@ impl Renderer {
         let plane = [w as f64, h as f64];
         let mut rng = self.rng(index);
         // Each opt-in draws from the stream only when on, so renders without it keep their stream.
-        let mesh = self
-            .choose_mesh(&mut rng)
-            .and_then(|m| mesh_object::substitute(&mut sample, m, self.skeleton(), [plane[0] / 2.0, plane[1] / 2.0]));
-        let mut mesh = mesh;
+        let centre = [plane[0] / 2.0, plane[1] / 2.0];
+        let mut mesh =
+            self.choose_mesh(&mut rng).and_then(|m| mesh_object::substitute(&mut sample, m, self.skeleton(), centre));
         let mut scale = 1.0;
         if !self.config.box_jitter.is_none() {
             let (s, d) = self.config.box_jitter.draw(&sample.keypoints_2d, plane, &mut rng);
