@@ -52,11 +52,24 @@ pub struct SceneMaker {
 
 impl SceneMaker {
     pub fn new(model: ModelJson, width: usize, height: usize, objects: usize, seed: u64) -> Result<Self, SceneError> {
+        Self::with_render(model, width, height, objects, seed, RenderConfig::default())
+    }
+
+    /// Scenes drawn with `render` (e.g. real furniture meshes from a library in place of the
+    /// stick figures: `RenderConfig::meshes`).
+    pub fn with_render(
+        model: ModelJson,
+        width: usize,
+        height: usize,
+        objects: usize,
+        seed: u64,
+        render: RenderConfig,
+    ) -> Result<Self, SceneError> {
         let [pw, ph] = model.plane_size();
         if !(1..=4).contains(&objects) || width < pw * objects || height < ph {
             return Err(SceneError::DoesNotFit { objects, pw, ph, width, height });
         }
-        let renderer = Renderer::new(model.skeleton(), SynthConfig::default(), RenderConfig::default(), seed)?;
+        let renderer = Renderer::new(model.skeleton(), SynthConfig::default(), render, seed)?;
         let rng = ChaCha8Rng::seed_from_u64(seed ^ 0xCA3E);
         Ok(Self { model, renderer, rng, next_index: 0, frames: 0, width, height, objects })
     }

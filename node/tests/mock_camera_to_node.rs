@@ -33,24 +33,15 @@ fn node_lifts_mock_camera_objects_close_to_ground_truth() {
     spin(&mut node);
 
     let _node = spawn("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), domain, &["-p", &model_arg]);
-    let frames = FRAMES.to_string();
-    let _camera = spawn(
-        "mock_camera",
-        env!("CARGO_BIN_EXE_mock_camera"),
-        domain,
-        &[
-            "-p",
-            &model_arg,
-            "-p",
-            "rate:=4.0",
-            "-p",
-            &format!("frames:={frames}"),
-            "-p",
-            "start_delay:=3.0",
-            "-p",
-            "objects:=2",
-        ],
-    );
+    let frames = format!("frames:={FRAMES}");
+    let mut camera_args =
+        vec!["-p", &model_arg, "-p", "rate:=4.0", "-p", &frames, "-p", "start_delay:=3.0", "-p", "objects:=2"];
+    // INN3D_TEST_MESH_LIBRARY=LIB: scenes of the library's held-out meshes (`inn3d meshes import`).
+    let meshes = std::env::var("INN3D_TEST_MESH_LIBRARY").map(|l| format!("mesh_library:={l}"));
+    if let Ok(arg) = &meshes {
+        camera_args.extend(["-p", arg]);
+    }
+    let _camera = spawn("mock_camera", env!("CARGO_BIN_EXE_mock_camera"), domain, &camera_args);
 
     let mut kps: Vec<ObjectKeypointsArray> = Vec::new();
     let mut sks: Vec<Skeleton3DArray> = Vec::new();

@@ -5,7 +5,9 @@
 //! with another seed than training, one box per object (the region its input plane covers),
 //! ground truth on `ground_truth/keypoints` (2D, image pixels) and `ground_truth/skeletons` (3D
 //! keypoints in the object frame, alpha, rotation, 1/f). A folder (`image_dir`): its PNG/JPEG
-//! files in name order, with boxes from `detections.json` when the folder has one.
+//! files in name order, with boxes from `detections.json` when the folder has one. With
+//! `mesh_library` (`inn3d meshes import`) the scenes show real furniture meshes of its
+//! `mesh_split` (default `test`: meshes no training saw) instead of stick figures.
 //!
 //! `mock_camera --ros-args -p model_dir:=models/chair -p rate:=5.0 -p frames:=0`
 //! `mock_camera --ros-args -p image_dir:=photos -p frames:=0` (frames 0: forever; a folder loops)
@@ -20,6 +22,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, Result, bail};
 use inn3d_launch::{ParamValue, RosArgs};
 use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_model::meshes::MeshSplit;
+use inn3d_model::render::{MeshSource, RenderConfig};
 use inn3d_msgs::RosMessage;
 use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
 use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
@@ -84,6 +88,18 @@ impl Recorder {
     }
 }
 
+/// How scenes are drawn: stick figures, or with `mesh_library` the meshes of its `mesh_split`
+/// (`inn3d meshes import`; the held-out test meshes by default).
+fn scene_render(p: &BTreeMap<String, ParamValue>) -> Result<RenderConfig> {
+    let Some(library) = p["mesh_library"].as_str().filter(|s| !s.is_empty()) else {
+        return Ok(RenderConfig::default());
+    };
+    let split = p["mesh_split"].as_str().unwrap_or_default();
+    let split = split.parse::<MeshSplit>().map_err(|e| anyhow::anyhow!("parameter mesh_split: {e}"))?;
+    let meshes = MeshSource { library: library.into(), split, probability: 1.0 };
+    Ok(RenderConfig { meshes: Some(meshes), ..RenderConfig::default() })
+}
+
 fn defaults() -> BTreeMap<String, ParamValue> {
     use ParamValue::*;
     [
@@ -98,6 +114,8 @@ fn defaults() -> BTreeMap<String, ParamValue> {
         ("focal_length", Double(525.0)),
         ("start_delay", Double(0.0)),
         ("image_dir", String("".into())),
+        ("mesh_library", String("".into())),
+        ("mesh_split", String("test".into())),
         ("transport", String("dds".into())),
         ("iceoryx2_service", String("".into())),
         ("bag", String("".into())),
@@ -173,7 +191,10 @@ fn main() -> Result<()> {
 
     let mut source = match image_dir {
         Some(dir) => Source::Folder(ImageFolder::open(&dir, &model.category)?),
-        None => Source::Scenes(Box::new(SceneMaker::new(model, width, height, objects as usize, seed)?)),
+        None => {
+            let render = scene_render(&p)?;
+            Source::Scenes(Box::new(SceneMaker::with_render(model, width, height, objects as usize, seed, render)?))
+        }
     };
     tracing::info!(source = source.describe(), rate, frames, "mock camera publishing");
     let period = Duration::from_secs_f64(1.0 / rate);
