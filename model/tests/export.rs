@@ -359,15 +359,24 @@ fn a_keypoint_estimator_warm_starts_from_another_estimators_onnx() {
         (tensor_values(out.initial), tensor_values(out.refined))
     };
 
-    // Same category and shapes: the trunk and the head come over, batch-norm statistics
-    // included, so the initial heatmaps are the source's; the refinement is not copied.
+    // Same category and shapes: the trunk, the head and the refinement come over, batch-norm
+    // statistics included, so both outputs are the source's (one estimator continued).
     device.seed(77);
     let mut same = KeypointNet::new(&config.keypoints, 10, &device);
     assert_ne!(forward(&same).0, forward(&source).0);
     let copied = keypoint_net_warm_start(&bytes, &mut same, &device).unwrap();
+    let refinement = config.keypoints.refinement.len() + 1;
+    assert_eq!(copied.len(), 2 * 4 + 1 + 3 + refinement, "{copied:?}");
+    assert_eq!(forward(&same), forward(&source));
+
+    // The same shapes with a residual refinement: a replacing one is not copied into it.
+    let mut residual_config = config.keypoints.clone();
+    residual_config.refinement_residual = true;
+    let mut residual = KeypointNet::new(&residual_config, 10, &device);
+    let copied = keypoint_net_warm_start(&bytes, &mut residual, &device).unwrap();
     assert_eq!(copied.len(), 2 * 4 + 1 + 3, "{copied:?}");
-    assert_eq!(forward(&same).0, forward(&source).0);
-    assert_ne!(forward(&same).1, forward(&source).1);
+    assert_eq!(forward(&residual).0, forward(&source).0);
+    assert_ne!(forward(&residual).1, forward(&source).1);
 
     // Another category (K = 14): the trunk and the first two head layers, not the K-sized ones.
     let mut sofa = KeypointNet::new(&config.keypoints, 14, &device);

@@ -142,8 +142,10 @@ pub fn interpreter_from_onnx(
 /// Starts `model` from another estimator's `keypoints.onnx` (a warm start, e.g. a new category
 /// from the chair): the convolution trunk and batch norm must have the same shapes and are copied;
 /// each head layer is copied when its shape matches too (the last depends on K, so across
-/// categories it keeps its fresh initialisation). The refinement is never copied: it is a
-/// function of one category's keypoints. Returns the copied layers' names.
+/// categories it keeps its fresh initialisation). The refinement, a function of one category's
+/// keypoints, is copied only when the whole head was (the same K) and every refinement layer and
+/// its form (residual or replacing) agree: one estimator continued on other renders. Returns the
+/// copied layers' names.
 pub fn keypoint_net_warm_start(onnx: &[u8], model: &mut KeypointNet, device: &Device) -> Result<Vec<String>> {
     let weights = float_initializers(onnx)?;
     let w = Initializers { weights: &weights, what: "keypoints.onnx" };
@@ -170,5 +172,26 @@ pub fn keypoint_net_warm_start(onnx: &[u8], model: &mut KeypointNet, device: &De
         load_conv(&w, conv, &name, device)?;
         copied.push(name);
     }
+    let linear_parts = |l: &Linear| vec![("weight", l.weight.dims().to_vec()), ("bias", vec![l.weight.dims()[1]])];
+    let same_layers =
+        model.refinement.iter().enumerate().all(|(i, l)| w.matches(&format!("refine{i}"), &linear_parts(l)));
+    let more_layers = w.weights.contains_key(&format!("refine{}.weight", model.refinement.len()));
+    if model.refinement.is_empty() || !same_layers || more_layers || residual_refinement(onnx)? != model.residual() {
+        return Ok(copied);
+    }
+    for (i, layer) in model.refinement.iter_mut().enumerate() {
+        let name = format!("refine{i}");
+        load_linear(&w, layer, &name, device)?;
+        copied.push(name);
+    }
     Ok(copied)
+}
+
+/// Whether an exported estimator adds its refinement to the initial heatmaps (an `Add` gives the
+/// output) rather than replacing them.
+fn residual_refinement(onnx: &[u8]) -> Result<bool> {
+    let model = ModelProto::decode(onnx).map_err(|e| ModelError::InvalidInput(format!("not an ONNX model: {e}")))?;
+    let graph = model.graph.unwrap_or_default();
+    let output = graph.output.first().and_then(|o| o.name.clone()).unwrap_or_default();
+    Ok(graph.node.iter().any(|n| n.op_type.as_deref() == Some("Add") && n.output.contains(&output)))
 }

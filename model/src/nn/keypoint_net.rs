@@ -73,6 +73,11 @@ pub struct KeypointOutput {
 }
 
 impl KeypointNet {
+    /// Whether the refinement is residual (`refined = initial + refinement(initial)`).
+    pub fn residual(&self) -> bool {
+        self.residual
+    }
+
     pub fn new(config: &KeypointNetConfig, num_keypoints: usize, device: &Device) -> KeypointNet {
         let branches = (0..config.scales).map(|_| ScaleBranch::new(config, device)).collect();
         let [h0, h1] = config.head_channels;
