@@ -18,7 +18,7 @@
 //! Checks, each refusing the mesh: every quadrant has its vertices; the legs stand apart, at the
 //! floor and at mid-height (a pedestal or a swivel column is not four legs); a table is not flat
 //! and its top spans the object; chair seats hold enough
-//! upward surface and lie in front of the back; and, for every category, the placed keypoints are a
+//! horizontal surface and lie in front of the back; and, for every category, the placed keypoints are a
 //! shape of the category's basis: after the least-squares fit of `Y = Σ alpha_k B_k + t` the
 //! residual is at most `MAX_BASIS_RESIDUAL` of the diagonal.
 
@@ -86,10 +86,7 @@ fn table(mesh: &FurnitureMesh) -> Result<HashMap<String, Vector3<f64>>, String> 
         named.insert(format!("top_{fb}_{lr}"), corner);
         named.insert(format!("leg_{fb}_{lr}"), *foot);
     }
-    let span = |axis: usize| {
-        let v: Vec<f64> = QUADRANTS.iter().map(|(_, _, fb, lr)| named[&format!("top_{fb}_{lr}")][axis]).collect();
-        v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
-    };
+    let span = |axis: usize| extent(QUADRANTS.iter().map(|(_, _, fb, lr)| named[&format!("top_{fb}_{lr}")][axis]));
     if span(0) < 0.6 * w || span(2) < 0.6 * d {
         return Err(format!("the top does not span the table ({:.2} × {:.2} of {w:.2} × {d:.2})", span(0), span(2)));
     }
@@ -202,12 +199,8 @@ fn leg_ends(mesh: &FurnitureMesh) -> Result<Vec<Vector3<f64>>, String> {
 /// spread over half the distance between the leg ends, in both directions.
 fn legs_reach_up(mesh: &FurnitureMesh, feet: &[Vector3<f64>], height: f64) -> Result<(), String> {
     let middle = cross_section(mesh, 0.45 * height);
-    let extent = |axis: usize, points: &[Vector3<f64>]| {
-        let v = points.iter().map(|p| p[axis]);
-        v.clone().fold(f64::MIN, f64::max) - v.fold(f64::MAX, f64::min)
-    };
     for (axis, name) in [(0, "left-right"), (2, "front-back")] {
-        let (spread, apart) = (extent(axis, &middle), extent(axis, feet));
+        let (spread, apart) = (extent(middle.iter().map(|p| p[axis])), extent(feet.iter().map(|p| p[axis])));
         if middle.is_empty() || spread < 0.5 * apart {
             return Err(format!(
                 "a pedestal, not legs: {spread:.3} {name} at mid-height against {apart:.3} between the leg ends"
@@ -218,7 +211,7 @@ fn legs_reach_up(mesh: &FurnitureMesh, feet: &[Vector3<f64>], height: f64) -> Re
 }
 
 /// The seat's height: the 2 % height bin between 15 % and 75 % of the height with the most
-/// upward-facing area (the area-weighted mean height in it), refused below 15 % of `footprint`.
+/// horizontal area (the area-weighted mean height in it), refused below 15 % of `footprint`.
 fn seat_height(mesh: &FurnitureMesh, footprint: f64) -> Result<f64, String> {
     let h = mesh.size()[1];
     let (lo, bin) = (0.15 * h, 0.02 * h);
@@ -262,6 +255,11 @@ fn cross_section(mesh: &FurnitureMesh, y: f64) -> Vec<Vector3<f64>> {
         }
     }
     points
+}
+
+/// Largest minus smallest of `values` (−∞ for none).
+fn extent(values: impl Iterator<Item = f64> + Clone) -> f64 {
+    values.clone().fold(f64::MIN, f64::max) - values.fold(f64::MAX, f64::min)
 }
 
 /// Vertices with height in `[lo, hi]`.
