@@ -10,7 +10,7 @@ use burn::nn::conv::Conv2d;
 use burn::nn::{BatchNorm, Linear};
 use prost::Message;
 
-use super::onnx::{ModelProto, TensorProto, tensor_proto::DataType};
+use super::onnx::{GraphProto, ModelProto, TensorProto, tensor_proto::DataType};
 use crate::error::{ModelError, Result};
 use crate::nn::{Interpreter, InterpreterConfig, KeypointNet, tensor_from};
 use burn::prelude::*;
@@ -20,9 +20,16 @@ pub type Weights = (Vec<usize>, Vec<f32>);
 
 /// Dimensions and values of every float initializer, by the name its layer gave it.
 pub fn float_initializers(onnx: &[u8]) -> Result<HashMap<String, Weights>> {
+    Ok(graph_initializers(&decode_graph(onnx)?))
+}
+
+fn decode_graph(onnx: &[u8]) -> Result<GraphProto> {
     let model = ModelProto::decode(onnx).map_err(|e| ModelError::InvalidInput(format!("not an ONNX model: {e}")))?;
-    let graph = model.graph.ok_or_else(|| ModelError::InvalidInput("ONNX model without a graph".into()))?;
-    Ok(graph.initializer.iter().filter_map(|t| Some((t.name.clone()?, values(t)?))).map(strip_fp16).collect())
+    model.graph.ok_or_else(|| ModelError::InvalidInput("ONNX model without a graph".into()))
+}
+
+fn graph_initializers(graph: &GraphProto) -> HashMap<String, Weights> {
+    graph.initializer.iter().filter_map(|t| Some((t.name.clone()?, values(t)?))).map(strip_fp16).collect()
 }
 
 /// `hidden0.weight_13_fp16` → `hidden0.weight`: `GraphBuilder` makes names unique with a
@@ -147,7 +154,8 @@ pub fn interpreter_from_onnx(
 /// its form (residual or replacing) agree: one estimator continued on other renders. Returns the
 /// copied layers' names.
 pub fn keypoint_net_warm_start(onnx: &[u8], model: &mut KeypointNet, device: &Device) -> Result<Vec<String>> {
-    let weights = float_initializers(onnx)?;
+    let graph = decode_graph(onnx)?;
+    let weights = graph_initializers(&graph);
     let w = Initializers { weights: &weights, what: "keypoints.onnx" };
     let mut copied = Vec::new();
     for (s, branch) in model.branches.iter_mut().enumerate() {
@@ -176,7 +184,7 @@ pub fn keypoint_net_warm_start(onnx: &[u8], model: &mut KeypointNet, device: &De
     let same_layers =
         model.refinement.iter().enumerate().all(|(i, l)| w.matches(&format!("refine{i}"), &linear_parts(l)));
     let more_layers = w.weights.contains_key(&format!("refine{}.weight", model.refinement.len()));
-    if model.refinement.is_empty() || !same_layers || more_layers || residual_refinement(onnx)? != model.residual() {
+    if model.refinement.is_empty() || !same_layers || more_layers || residual_refinement(&graph) != model.residual() {
         return Ok(copied);
     }
     for (i, layer) in model.refinement.iter_mut().enumerate() {
@@ -189,9 +197,7 @@ pub fn keypoint_net_warm_start(onnx: &[u8], model: &mut KeypointNet, device: &De
 
 /// Whether an exported estimator adds its refinement to the initial heatmaps (an `Add` gives the
 /// output) rather than replacing them.
-fn residual_refinement(onnx: &[u8]) -> Result<bool> {
-    let model = ModelProto::decode(onnx).map_err(|e| ModelError::InvalidInput(format!("not an ONNX model: {e}")))?;
-    let graph = model.graph.unwrap_or_default();
+fn residual_refinement(graph: &GraphProto) -> bool {
     let output = graph.output.first().and_then(|o| o.name.clone()).unwrap_or_default();
-    Ok(graph.node.iter().any(|n| n.op_type.as_deref() == Some("Add") && n.output.contains(&output)))
+    graph.node.iter().any(|n| n.op_type.as_deref() == Some("Add") && n.output.contains(&output))
 }

@@ -9,9 +9,10 @@
 use std::path::{Path, PathBuf};
 
 use super::FurnitureMesh;
-use super::library::{LibraryMesh, MeshLibrary, MeshSplit, RefusedMesh};
+use super::library::{LibraryMesh, MeshLibrary, MeshSplit, RefusedMesh, copy_obj};
 use super::placement::place;
 use crate::error::{Result, io_error};
+use crate::metrics::keypoint_rmse;
 use crate::skeleton::{Skeleton, keypointnet};
 
 const SOURCE: &str = "ShapeNetCore.v2 chairs (non-commercial research terms) with KeypointNet keypoints (MIT)";
@@ -53,12 +54,9 @@ pub fn import(annotations: &Path, shapenet: &Path, out: &Path) -> Result<(MeshLi
         }
         let diagonal = Skeleton::diagonal(&keypoints);
         let mut placed_on = mesh.clone();
-        let placement_error = place(&skeleton, &mut placed_on).ok().map(|p| {
-            let n = keypoints.ncols() as f64;
-            ((&p.keypoints - &keypoints).norm_squared() / n).sqrt() / diagonal
-        });
+        let placement_error = place(&skeleton, &mut placed_on).ok().map(|p| keypoint_rmse(&p.keypoints, &keypoints));
         let relative = PathBuf::from("keypointnet").join(&chair.model_id).join("model_normalized.obj");
-        copy_with_mtl(&source, &out.join(&relative))?;
+        copy_obj(&source, &out.join("keypointnet").join(&chair.model_id), |_| false)?;
         let split = if splits.test.contains(&chair.model_id) { MeshSplit::Test } else { MeshSplit::Train };
         library.insert(LibraryMesh {
             id: format!("KeypointNet#{}", chair.model_id),
@@ -78,22 +76,4 @@ pub fn import(annotations: &Path, shapenet: &Path, out: &Path) -> Result<(MeshLi
     library.assign_splits();
     library.write(out)?;
     Ok((library, missing))
-}
-
-/// Copies `source` to `target` and the MTL files beside it next to it.
-fn copy_with_mtl(source: &Path, target: &Path) -> Result<()> {
-    let dir = target.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io_error(dir))?;
-    std::fs::copy(source, target).map_err(io_error(target))?;
-    let source_dir = source.parent().unwrap_or(Path::new("."));
-    for entry in std::fs::read_dir(source_dir).map_err(io_error(source_dir))? {
-        let path = entry.map_err(io_error(source_dir))?.path();
-        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("mtl"))
-            && let Some(name) = path.file_name()
-        {
-            let to = dir.join(name);
-            std::fs::copy(&path, &to).map_err(io_error(&to))?;
-        }
-    }
-    Ok(())
 }

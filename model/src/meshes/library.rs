@@ -190,3 +190,21 @@ impl LibraryMesh {
         Ok(PlacedMesh { id: self.id.clone(), mesh, keypoints: placement.keypoints })
     }
 }
+
+/// Copies the OBJ at `source` into `target_dir` with the MTL files beside it and those whose
+/// lower-case name `also` accepts (a licence notice), keeping their names.
+pub(super) fn copy_obj(source: &Path, target_dir: &Path, also: impl Fn(&str) -> bool) -> Result<()> {
+    std::fs::create_dir_all(target_dir).map_err(io_error(target_dir))?;
+    let source_dir = source.parent().unwrap_or(Path::new("."));
+    for entry in std::fs::read_dir(source_dir).map_err(io_error(source_dir))? {
+        let path = entry.map_err(io_error(source_dir))?.path();
+        let name = path.file_name().unwrap_or_default().to_string_lossy().to_lowercase();
+        if (path == source || name.ends_with(".mtl") || also(&name))
+            && let Some(file) = path.file_name()
+        {
+            let target = target_dir.join(file);
+            std::fs::copy(&path, &target).map_err(io_error(&target))?;
+        }
+    }
+    Ok(())
+}

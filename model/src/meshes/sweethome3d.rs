@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::FurnitureMesh;
-use super::library::{LibraryMesh, MeshLibrary, MeshSplit, RefusedMesh};
+use super::library::{LibraryMesh, MeshLibrary, MeshSplit, RefusedMesh, copy_obj};
 use super::placement::place;
 use crate::error::{ModelError, Result, io_error};
 use crate::skeleton::Skeleton;
@@ -181,23 +181,12 @@ fn copy_model(source: &Path, catalogue: &Path, out: &Path) -> Result<PathBuf> {
     let relative = source.strip_prefix(catalogue).unwrap_or(source);
     let catalogue_name = Path::new(catalogue.file_name().unwrap_or_default());
     let relative = catalogue_name.join(relative);
-    let target_dir = out.join(relative.parent().unwrap_or(Path::new("")));
-    std::fs::create_dir_all(&target_dir).map_err(io_error(&target_dir))?;
+    // The geometry, its materials, and the model's own licence notice (Blend Swap's).
+    copy_obj(source, &out.join(relative.parent().unwrap_or(Path::new(""))), |name| name.contains("license"))?;
     let licence = catalogue.join("LICENSE.TXT");
     if licence.is_file() {
         let target = out.join(catalogue_name).join("LICENSE.TXT");
         std::fs::copy(&licence, &target).map_err(io_error(&target))?;
-    }
-    let source_dir = source.parent().unwrap_or(Path::new("."));
-    for entry in std::fs::read_dir(source_dir).map_err(io_error(source_dir))? {
-        let path = entry.map_err(io_error(source_dir))?.path();
-        let name = path.file_name().unwrap_or_default().to_string_lossy().to_lowercase();
-        // The geometry, its materials, and the model's own licence notice (Blend Swap's).
-        let keep = path == source || name.ends_with(".mtl") || name.contains("license");
-        if keep && let Some(name) = path.file_name() {
-            let target = target_dir.join(name);
-            std::fs::copy(&path, &target).map_err(io_error(&target))?;
-        }
     }
     Ok(relative)
 }

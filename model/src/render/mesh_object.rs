@@ -85,18 +85,11 @@ pub fn draw(
         }
     };
     for (t, tri) in mesh.triangles.iter().enumerate() {
-        let [a, b, c] = tri.map(|i| view.column(i as usize).into_owned());
-        let n = (b - a).cross(&(c - a));
-        let len = n.norm();
-        if len <= 0.0 {
-            continue;
-        }
         let m = if own_colours {
             Material { albedo: mesh.albedo[mesh.triangle_material[t] as usize], ..*material }
         } else {
             *material
         };
-        let normal = [(n.x / len) as f32, (n.y / len) as f32, (n.z / len) as f32];
-        canvas.triangle(tri.map(point), normal, &m);
+        super::flat_triangle(canvas, tri.map(point), tri.map(|i| view.column(i as usize).into_owned()), &m);
     }
 }

@@ -17,7 +17,7 @@ pub mod raster;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use nalgebra::Matrix3xX;
+use nalgebra::{Matrix3xX, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -341,16 +341,23 @@ fn draw_object(canvas: &mut Canvas, skeleton: &Skeleton, points: &[Projected], j
 fn draw_panels(canvas: &mut Canvas, panels: &[[usize; 4]], points: &[Projected], view: &Matrix3xX<f64>, m: &Material) {
     for &[a, b, c, d] in panels {
         for [i, j, k] in [[a, b, c], [a, c, d]] {
-            let (p, q, r) = (view.column(i), view.column(j), view.column(k));
-            let n = (q - p).cross(&(r - p));
-            let len = n.norm();
-            if len < 1e-12 {
-                continue;
-            }
-            let normal = [(n.x / len) as f32, (n.y / len) as f32, (n.z / len) as f32];
-            canvas.triangle([points[i], points[j], points[k]], normal, m);
+            let corners = [i, j, k].map(|v| view.column(v).into_owned());
+            flat_triangle(canvas, [points[i], points[j], points[k]], corners, m);
         }
     }
+}
+
+/// One flat-shaded triangle: `points` on the canvas, its normal from the same corners `view` in
+/// view coordinates; a degenerate one is skipped.
+fn flat_triangle(canvas: &mut Canvas, points: [Projected; 3], view: [Vector3<f64>; 3], m: &Material) {
+    let [p, q, r] = view;
+    let n = (q - p).cross(&(r - p));
+    let len = n.norm();
+    if len < 1e-12 {
+        return;
+    }
+    let normal = [(n.x / len) as f32, (n.y / len) as f32, (n.z / len) as f32];
+    canvas.triangle(points, normal, m);
 }
 
 /// A bar in front of everything, crossing the object's box somewhere.
