@@ -191,3 +191,58 @@ fn a_full_stage_1_run_of_another_category_starts_from_the_shipped_chair_estimato
         assert!(copied.contains(&"head1".to_string()), "{category}: {copied:?}");
     }
 }
+
+#[test]
+fn a_full_preset_draws_its_training_renders_as_the_category_config_says() {
+    use inn3d_model::meshes::MeshSplit;
+    use inn3d_model::render::{RenderChanges, RenderConfig};
+    use inn3d_model::train::{finetune_spec, keypoint_spec};
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut config = NetworkConfig::builtin("table").unwrap();
+    config.renders = toml::from_str("meshes = \"runs/meshes-all\"\nmesh_probability = 0.5").unwrap();
+    // The config survives its TOML form (what `--config` and model.json's recipe hold).
+    let config = NetworkConfig::from_toml(&toml::to_string(&config).unwrap()).unwrap();
+    let with = |render: RenderChanges| Overrides { network: Some(config.clone()), render, ..Overrides::default() };
+
+    let full = keypoint_spec("table", Preset::Full, &with(RenderChanges::default())).unwrap();
+    let meshes = full.render.meshes.clone().expect("the config's meshes");
+    assert_eq!(
+        (meshes.library.as_path(), meshes.split, meshes.probability),
+        (Path::new("runs/meshes-all"), MeshSplit::Train, 0.5)
+    );
+    assert_eq!(full.render.panel_probability, 0.0);
+    // The same spec as the stick-figure config with the library given on the command line.
+    let flags =
+        RenderChanges { meshes: Some("runs/meshes-all".into()), mesh_probability: Some(0.5), ..Default::default() };
+    let given = keypoint_spec("table", Preset::Full, &Overrides { render: flags, ..Overrides::default() }).unwrap();
+    assert_eq!(given.render, full.render);
+    assert_eq!(given.init_estimator, full.init_estimator);
+    // Smoke runs draw the default renders; the command line changes the preset's.
+    assert_eq!(
+        keypoint_spec("table", Preset::Smoke, &with(RenderChanges::default())).unwrap().render,
+        RenderConfig::default()
+    );
+    let off = with(RenderChanges { mesh_probability: Some(0.0), panel_probability: Some(0.3), ..Default::default() });
+    let off = keypoint_spec("table", Preset::Full, &off).unwrap().render;
+    assert_eq!((off.meshes, off.panel_probability), (None, 0.3));
+
+    // Stage 3 renders as stage 1 does, and refuses a model of another category.
+    let stage3 =
+        finetune_spec("table", &repo.join("models/table"), false, Preset::Full, &with(RenderChanges::default()))
+            .unwrap();
+    assert_eq!(stage3.render, full.render);
+    assert_eq!(stage3.learning_rate, 1e-4);
+    let faster = Overrides { learning_rate: Some(1e-3), ..with(RenderChanges::default()) };
+    assert_eq!(
+        finetune_spec("table", &repo.join("models/table"), false, Preset::Full, &faster).unwrap().learning_rate,
+        1e-3
+    );
+    let err = finetune_spec("table", &repo.join("models/sofa"), false, Preset::Full, &with(RenderChanges::default()))
+        .unwrap_err();
+    assert!(err.to_string().contains("sofa model, not table"), "{err}");
+    // A probability outside [0, 1] is refused where the config is read.
+    let text = toml::to_string(&NetworkConfig::builtin("table").unwrap()).unwrap();
+    let err = NetworkConfig::from_toml(&format!("{text}\n[renders]\nmeshes = \"lib\"\nmesh_probability = 2.0\n"))
+        .unwrap_err();
+    assert!(err.to_string().contains("mesh_probability 2: a probability in [0, 1]"), "{err}");
+}

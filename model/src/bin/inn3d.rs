@@ -210,47 +210,51 @@ struct TrainArgs {
     /// new category): its convolution trunk, and the head layers whose shapes match.
     #[arg(long)]
     init_estimator: Option<PathBuf>,
+    /// Adam's peak learning rate (default: the config's `training.learning_rate`; stage 3 1e-4,
+    /// scratch 1e-3).
+    #[arg(long)]
+    learning_rate: Option<f64>,
     /// How the training renders of stages 1 and 3 are drawn.
     #[command(flatten)]
     render: RenderArgs,
 }
 
-/// How renders are drawn (`render`, `train` stages 1 and 3, `eval rendered`). The defaults are
-/// the distribution every shipped estimator was trained on: stick figures, exact crops.
+/// How renders are drawn (`render`, `train` stages 1 and 3, `eval rendered`): changes to the
+/// default renders (stick figures, exact crops: what every estimator but the mesh-trained ones
+/// saw), or for `train --preset full` to the category config's `[renders]`.
 #[derive(Args, Clone)]
 struct RenderArgs {
     /// Probability of solid panels (seat, back, table top, car body) between the keypoints.
-    #[arg(long, default_value_t = 0.0)]
-    panels: f64,
+    #[arg(long)]
+    panels: Option<f64>,
     /// Crops like a detector's boxes: objects shifted, scaled, some cut at the frame.
     #[arg(long)]
     detector_boxes: bool,
     /// A mesh library (`inn3d meshes import`): real furniture meshes in place of the stick figure.
     #[arg(long)]
     meshes: Option<PathBuf>,
-    /// Which of the library's meshes: train, or the held-out test meshes.
-    #[arg(long, default_value = "train", requires = "meshes")]
-    mesh_split: MeshSplit,
-    /// Probability that a render is one of the meshes.
-    #[arg(long, default_value_t = 1.0, requires = "meshes")]
-    mesh_probability: f64,
+    /// Which of the library's meshes: train (default), or the held-out test meshes.
+    #[arg(long)]
+    mesh_split: Option<MeshSplit>,
+    /// Probability that a render is one of the meshes (default 1 with --meshes; 0: none).
+    #[arg(long)]
+    mesh_probability: Option<f64>,
 }
 
 impl RenderArgs {
-    /// The default render config with these panels and box jitter.
-    fn config(&self) -> Result<RenderConfig> {
-        for (flag, p) in [("--panels", self.panels), ("--mesh-probability", self.mesh_probability)] {
-            if !(0.0..=1.0).contains(&p) {
-                bail!("{flag} {p}: a probability in [0, 1]");
-            }
+    fn changes(&self) -> render::RenderChanges {
+        render::RenderChanges {
+            panel_probability: self.panels,
+            detector_boxes: self.detector_boxes.then_some(true),
+            meshes: self.meshes.clone(),
+            mesh_split: self.mesh_split,
+            mesh_probability: self.mesh_probability,
         }
-        let box_jitter = if self.detector_boxes { render::BoxJitter::detector() } else { render::BoxJitter::default() };
-        let meshes = self.meshes.clone().map(|library| render::MeshSource {
-            library,
-            split: self.mesh_split,
-            probability: self.mesh_probability,
-        });
-        Ok(RenderConfig { panel_probability: self.panels, box_jitter, meshes, ..RenderConfig::default() })
+    }
+
+    /// The default render config with these changes.
+    fn config(&self) -> Result<RenderConfig> {
+        Ok(self.changes().apply(RenderConfig::default())?)
     }
 }
 
@@ -264,7 +268,8 @@ impl TrainArgs {
             checkpoint_every: self.checkpoint_every,
             network,
             init_estimator: self.init_estimator.clone(),
-            render: self.render.config()?,
+            render: self.render.changes(),
+            learning_rate: self.learning_rate,
         })
     }
 }
@@ -589,7 +594,8 @@ fn main() -> Result<()> {
                 }
                 "finetune" | "scratch" => {
                     let from = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
-                    let spec = train::finetune_spec(&from, stage == "scratch", preset, &overrides.overrides()?)?;
+                    let spec =
+                        train::finetune_spec(&category, &from, stage == "scratch", preset, &overrides.overrides()?)?;
                     let (report, _) = train::finetune_and_export(spec, &out, &command_line(), true)?;
                     println!(
                         "{stage} {category}: {} steps in {:.0} s, validation loss {:.5}, reprojected PCK@0.1 {:.1} % -> {:.1} %; model in {}",

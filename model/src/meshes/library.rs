@@ -123,7 +123,17 @@ impl MeshLibrary {
 
     pub fn read(dir: &Path) -> Result<MeshLibrary> {
         let path = dir.join(LIBRARY_FILE);
-        let text = std::fs::read_to_string(&path).map_err(io_error(&path))?;
+        let text = match std::fs::read_to_string(&path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(ModelError::Mesh {
+                    path,
+                    reason: "no mesh library here; make one with `scripts/fetch-sweethome3d SH3D && inn3d meshes \
+                             import --sweethome3d SH3D --out DIR`"
+                        .into(),
+                });
+            }
+            read => read.map_err(io_error(&path))?,
+        };
         serde_json::from_str(&text).map_err(|e| ModelError::Mesh { path, reason: e.to_string() })
     }
 

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ModelError, Result};
+use crate::render::RenderChanges;
 use crate::skeleton::BUILTIN;
 
 /// `model/configs/<category>.toml`.
@@ -14,6 +15,11 @@ pub struct NetworkConfig {
     pub keypoints: KeypointNetConfig,
     pub interpreter: InterpreterConfig,
     pub training: TrainingConfig,
+    /// How a `full` preset draws the training renders of stages 1 and 3; absent: the default
+    /// renders (stick figures, exact crops). Smoke runs leave it out; the command line's render
+    /// flags change it (`--mesh-probability 0`: no meshes).
+    #[serde(default, skip_serializing_if = "RenderChanges::is_empty")]
+    pub renders: RenderChanges,
 }
 
 /// The keypoint estimator (paper Fig. 2a, b).
@@ -121,6 +127,7 @@ impl NetworkConfig {
         {
             return bad("keypoints.warm_start_from must name a builtin category");
         }
+        self.renders.apply(crate::render::RenderConfig::default())?;
         let t = &self.training;
         if t.batch_size == 0
             || t.learning_rate.is_nan()

@@ -6,10 +6,12 @@
 //! The keypoint labels are the projected 3D keypoints themselves (moved with the object when a
 //! detector's box jitter is on), so they are exact; visibility comes from the z-buffer. Solid
 //! panels between keypoints (`panels.rs`), box jitter (`box_jitter.rs`) and real furniture meshes
-//! in place of the stick figure (`mesh_object.rs`, from a `meshes` library) are opt-in.
+//! in place of the stick figure (`mesh_object.rs`, from a `meshes` library) are opt-in
+//! (`changes.rs`: what a training config or the command line turns on).
 
 pub mod background;
 pub mod box_jitter;
+pub mod changes;
 pub mod mesh_object;
 pub mod panels;
 pub mod raster;
@@ -24,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 pub use background::Degradation;
 pub use box_jitter::BoxJitter;
+pub use changes::RenderChanges;
 use raster::{Canvas, Material, Projected};
 
 use crate::camera::{self, SkeletonParams};

@@ -11,7 +11,7 @@ use super::keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
 use crate::error::{ModelError, Result, io_error};
 use crate::export::{INTERPRETER_FILE, KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, write_keypoints_graph};
 use crate::nn::{Interpreter, NetworkConfig, cpu_training_device};
-use crate::render::RenderConfig;
+use crate::render::{RenderChanges, RenderConfig};
 use crate::skeleton::Skeleton;
 use crate::synth::SynthConfig;
 
@@ -45,13 +45,18 @@ pub struct Overrides {
     pub network: Option<NetworkConfig>,
     /// Stage 1: start from this model directory's (or file's) `keypoints.onnx`.
     pub init_estimator: Option<std::path::PathBuf>,
-    /// How the training renders of stages 1 and 3 are drawn.
-    pub render: RenderConfig,
+    /// Changes to the preset's training renders of stages 1 and 3.
+    pub render: RenderChanges,
+    /// Adam's peak learning rate (default: the config's, for stage 3 the preset's).
+    pub learning_rate: Option<f64>,
 }
 
 /// Stage-2 spec of a preset for a category (network from `model/configs/<category>.toml`).
 pub fn interpreter_spec(category: &str, preset: Preset, o: &Overrides) -> Result<InterpreterSpec> {
     let mut network = network_config(category, o)?;
+    if let Some(rate) = o.learning_rate {
+        network.training.learning_rate = rate;
+    }
     let (steps, train_set, checkpoint_every, validation_samples) = match preset {
         Preset::Smoke => (40, 2_000, 20, 64),
         Preset::Full => (24_000, 30_000, 500, 512),
@@ -124,10 +129,10 @@ pub fn keypoint_spec(category: &str, preset: Preset, o: &Overrides) -> Result<Ke
         Preset::Full => (full_steps, 16, 60_000, 250, 256),
     };
     Ok(KeypointSpec {
-        learning_rate: network.training.learning_rate,
+        learning_rate: o.learning_rate.unwrap_or(network.training.learning_rate),
+        render: training_renders(&network, preset, o)?,
         network,
         synth: SynthConfig::default(),
-        render: o.render.clone(),
         steps: o.steps.unwrap_or(steps),
         batch_size,
         train_set: Some(o.train_set.unwrap_or(train_set)),
@@ -223,8 +228,23 @@ pub fn train_keypoints_and_export(
 }
 
 /// Stage-3 spec of a preset: fine-tune `from` (or, with `scratch`, train its interpreter anew)
-/// through the projection layer on labelled renders.
-pub fn finetune_spec(from: &Path, scratch: bool, preset: Preset, o: &Overrides) -> Result<FinetuneSpec> {
+/// through the projection layer on labelled renders, drawn as the category's stage 1 draws them.
+pub fn finetune_spec(
+    category: &str,
+    from: &Path,
+    scratch: bool,
+    preset: Preset,
+    o: &Overrides,
+) -> Result<FinetuneSpec> {
+    let network = network_config(category, o)?;
+    let source = ModelJson::read(&from.join(MODEL_JSON))?;
+    if source.category != category {
+        return Err(ModelError::InvalidConfig(format!(
+            "{} holds a {} model, not {category}",
+            from.display(),
+            source.category
+        )));
+    }
     let (steps, batch_size, train_images, validation_images, checkpoint_every) = match preset {
         Preset::Smoke => (20, 16, 64, 32, 10),
         Preset::Full => (6_000, 64, 20_000, 500, 500),
@@ -235,13 +255,23 @@ pub fn finetune_spec(from: &Path, scratch: bool, preset: Preset, o: &Overrides) 
         steps: o.steps.unwrap_or(steps),
         batch_size,
         // A fine-tune moves a trained network a little; scratch starts at stage 2's rate.
-        learning_rate: if scratch { 1e-3 } else { 1e-4 },
+        learning_rate: o.learning_rate.unwrap_or(if scratch { 1e-3 } else { 1e-4 }),
         train_images: o.train_set.map_or(train_images, |n| n as usize),
         validation_images,
         seed: o.seed.unwrap_or(13),
         checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
-        render: o.render.clone(),
+        render: training_renders(&network, preset, o)?,
     })
+}
+
+/// The training renders of stages 1 and 3: a `full` preset's are the category config's
+/// `[renders]`, a smoke run's the default ones; then the command line's changes.
+fn training_renders(network: &NetworkConfig, preset: Preset, o: &Overrides) -> Result<RenderConfig> {
+    let preset_renders = match preset {
+        Preset::Full => network.renders.apply(RenderConfig::default())?,
+        Preset::Smoke => RenderConfig::default(),
+    };
+    o.render.apply(preset_renders)
 }
 
 fn network_config(category: &str, o: &Overrides) -> Result<NetworkConfig> {
