@@ -237,6 +237,18 @@ fn a_full_preset_draws_its_training_renders_as_the_category_config_says() {
         finetune_spec("table", &repo.join("models/table"), false, Preset::Full, &faster).unwrap().learning_rate,
         1e-3
     );
+    let mut quicker = config.clone();
+    quicker.training.finetune_learning_rate = Some(3e-4);
+    let quicker = Overrides { network: Some(quicker), ..Overrides::default() };
+    assert_eq!(
+        finetune_spec("table", &repo.join("models/table"), false, Preset::Full, &quicker).unwrap().learning_rate,
+        3e-4
+    );
+    assert_eq!(
+        finetune_spec("table", &repo.join("models/table"), true, Preset::Full, &quicker).unwrap().learning_rate,
+        1e-3,
+        "scratch keeps stage 2's rate"
+    );
     let err = finetune_spec("table", &repo.join("models/sofa"), false, Preset::Full, &with(RenderChanges::default()))
         .unwrap_err();
     assert!(err.to_string().contains("sofa model, not table"), "{err}");

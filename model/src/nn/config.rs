@@ -78,6 +78,9 @@ pub struct TrainingConfig {
     pub salt_pepper_max: f64,
     /// Weight of the 3D keypoint loss (object frame, in units of the skeleton diagonal).
     pub keypoint_3d_weight: f64,
+    /// Stage 3's peak learning rate (fine-tuning through the projection layer); absent: 1e-4.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finetune_learning_rate: Option<f64>,
 }
 
 impl NetworkConfig {
@@ -133,8 +136,9 @@ impl NetworkConfig {
             || t.learning_rate.is_nan()
             || t.learning_rate <= 0.0
             || !(0.0..=1.0).contains(&t.salt_pepper_max)
+            || t.finetune_learning_rate.is_some_and(|r| r.is_nan() || r <= 0.0)
         {
-            return bad("training: batch_size > 0, learning_rate > 0, salt_pepper_max in [0, 1]");
+            return bad("training: batch_size > 0, learning rates > 0, salt_pepper_max in [0, 1]");
         }
         Ok(())
     }

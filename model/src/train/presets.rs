@@ -254,8 +254,12 @@ pub fn finetune_spec(
         scratch,
         steps: o.steps.unwrap_or(steps),
         batch_size,
-        // A fine-tune moves a trained network a little; scratch starts at stage 2's rate.
-        learning_rate: o.learning_rate.unwrap_or(if scratch { 1e-3 } else { 1e-4 }),
+        // A fine-tune moves a trained network, by default a little; scratch starts at stage 2's
+        // rate (both 1e-3 for the sofa: at 1e-4 its scratch beat its fine-tuning).
+        learning_rate: o.learning_rate.unwrap_or(match scratch {
+            true => 1e-3,
+            false => network.training.finetune_learning_rate.unwrap_or(1e-4),
+        }),
         train_images: o.train_set.map_or(train_images, |n| n as usize),
         validation_images,
         seed: o.seed.unwrap_or(13),
