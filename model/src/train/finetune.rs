@@ -23,7 +23,7 @@ use super::checkpoint::{CheckpointDir, CheckpointState};
 use super::interpreter::learning_rate;
 use crate::error::{ModelError, Result, io_error};
 use crate::export::import::interpreter_from_onnx;
-use crate::export::model_json::GraphIo;
+use crate::export::model_json::{GraphIo, KeypointNaming};
 use crate::export::{INTERPRETER_FILE, LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson, interpreter_onnx};
 use crate::infer::Backend;
 use crate::nn::projection::reprojection_loss;
@@ -322,6 +322,8 @@ pub fn finetune_and_export(
         fs::copy(&from, out.join(&keypoints.file)).map_err(io_error(&from))?;
     }
     json.graphs.interpreter.file = INTERPRETER_FILE.into();
+    // A source exported before model.json named keypoints for COCO files gains the names.
+    json.keypoint_naming.get_or_insert_with(|| KeypointNaming::for_skeleton(&trainer.skeleton));
     // Lifting labels wants the interpreter that learnt from drawn heatmaps: keep the source's.
     let labels =
         json.graphs.labels_interpreter.clone().unwrap_or_else(|| trainer.model_json.graphs.interpreter.clone());

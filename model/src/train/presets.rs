@@ -9,7 +9,10 @@ use super::finetune::FinetuneSpec;
 use super::interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer};
 use super::keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
 use crate::error::{ModelError, Result, io_error};
-use crate::export::{INTERPRETER_FILE, KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, write_keypoints_graph};
+use crate::export::{
+    INTERPRETER_FILE, KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, model_json::KeypointNaming,
+    write_keypoints_graph,
+};
 use crate::nn::{Interpreter, NetworkConfig, cpu_training_device};
 use crate::render::{RenderChanges, RenderConfig};
 use crate::skeleton::Skeleton;
@@ -176,6 +179,8 @@ pub fn train_keypoints_and_export(
             json.heatmap.height
         )));
     }
+    // An interpreter exported before model.json named keypoints for COCO files gains the names.
+    json.keypoint_naming.get_or_insert_with(|| KeypointNaming::for_skeleton(&skeleton));
     let mut trainer = KeypointTrainer::new(spec, skeleton, run_dir)?;
     trainer.show_progress = show_progress;
     let (model, report) = trainer.run(&cpu_training_device())?;
