@@ -198,10 +198,11 @@ fn a_full_preset_draws_its_training_renders_as_the_category_config_says() {
     use inn3d_model::render::{RenderChanges, RenderConfig};
     use inn3d_model::train::{finetune_spec, keypoint_spec};
     let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let mut config = NetworkConfig::builtin("table").unwrap();
-    config.renders = toml::from_str("meshes = \"runs/meshes-all\"\nmesh_probability = 0.5").unwrap();
+    // The shipped table's recipe: half its training renders are the library's meshes.
+    let config = NetworkConfig::builtin("table").unwrap();
+    assert_eq!(config.renders, toml::from_str("meshes = \"runs/meshes-all\"\nmesh_probability = 0.5").unwrap());
     // The config survives its TOML form (what `--config` and model.json's recipe hold).
-    let config = NetworkConfig::from_toml(&toml::to_string(&config).unwrap()).unwrap();
+    assert_eq!(NetworkConfig::from_toml(&toml::to_string(&config).unwrap()).unwrap(), config);
     let with = |render: RenderChanges| Overrides { network: Some(config.clone()), render, ..Overrides::default() };
 
     let full = keypoint_spec("table", Preset::Full, &with(RenderChanges::default())).unwrap();
@@ -211,10 +212,16 @@ fn a_full_preset_draws_its_training_renders_as_the_category_config_says() {
         (Path::new("runs/meshes-all"), MeshSplit::Train, 0.5)
     );
     assert_eq!(full.render.panel_probability, 0.0);
-    // The same spec as the stick-figure config with the library given on the command line.
+    // The same spec as a stick-figure config with the library given on the command line.
+    let sticks = NetworkConfig { renders: RenderChanges::default(), ..config.clone() };
     let flags =
         RenderChanges { meshes: Some("runs/meshes-all".into()), mesh_probability: Some(0.5), ..Default::default() };
-    let given = keypoint_spec("table", Preset::Full, &Overrides { render: flags, ..Overrides::default() }).unwrap();
+    let given = keypoint_spec(
+        "table",
+        Preset::Full,
+        &Overrides { network: Some(sticks), render: flags, ..Overrides::default() },
+    )
+    .unwrap();
     assert_eq!(given.render, full.render);
     assert_eq!(given.init_estimator, full.init_estimator);
     // Smoke runs draw the default renders; the command line changes the preset's.
@@ -231,21 +238,21 @@ fn a_full_preset_draws_its_training_renders_as_the_category_config_says() {
         finetune_spec("table", &repo.join("models/table"), false, Preset::Full, &with(RenderChanges::default()))
             .unwrap();
     assert_eq!(stage3.render, full.render);
-    assert_eq!(stage3.learning_rate, 1e-4);
-    let faster = Overrides { learning_rate: Some(1e-3), ..with(RenderChanges::default()) };
+    assert_eq!(stage3.learning_rate, config.training.learning_rate, "stage 2's rate");
+    let given = Overrides { learning_rate: Some(2e-4), ..with(RenderChanges::default()) };
     assert_eq!(
-        finetune_spec("table", &repo.join("models/table"), false, Preset::Full, &faster).unwrap().learning_rate,
-        1e-3
+        finetune_spec("table", &repo.join("models/table"), false, Preset::Full, &given).unwrap().learning_rate,
+        2e-4
     );
-    let mut quicker = config.clone();
-    quicker.training.finetune_learning_rate = Some(3e-4);
-    let quicker = Overrides { network: Some(quicker), ..Overrides::default() };
+    let mut slower = config.clone();
+    slower.training.finetune_learning_rate = Some(1e-4);
+    let slower = Overrides { network: Some(slower), ..Overrides::default() };
     assert_eq!(
-        finetune_spec("table", &repo.join("models/table"), false, Preset::Full, &quicker).unwrap().learning_rate,
-        3e-4
+        finetune_spec("table", &repo.join("models/table"), false, Preset::Full, &slower).unwrap().learning_rate,
+        1e-4
     );
     assert_eq!(
-        finetune_spec("table", &repo.join("models/table"), true, Preset::Full, &quicker).unwrap().learning_rate,
+        finetune_spec("table", &repo.join("models/table"), true, Preset::Full, &slower).unwrap().learning_rate,
         1e-3,
         "scratch keeps stage 2's rate"
     );
@@ -253,8 +260,7 @@ fn a_full_preset_draws_its_training_renders_as_the_category_config_says() {
         .unwrap_err();
     assert!(err.to_string().contains("sofa model, not table"), "{err}");
     // A probability outside [0, 1] is refused where the config is read.
-    let text = toml::to_string(&NetworkConfig::builtin("table").unwrap()).unwrap();
-    let err = NetworkConfig::from_toml(&format!("{text}\n[renders]\nmeshes = \"lib\"\nmesh_probability = 2.0\n"))
-        .unwrap_err();
+    let text = toml::to_string(&config).unwrap().replace("mesh_probability = 0.5", "mesh_probability = 2.0");
+    let err = NetworkConfig::from_toml(&text).unwrap_err();
     assert!(err.to_string().contains("mesh_probability 2: a probability in [0, 1]"), "{err}");
 }

@@ -78,7 +78,8 @@ pub struct TrainingConfig {
     pub salt_pepper_max: f64,
     /// Weight of the 3D keypoint loss (object frame, in units of the skeleton diagonal).
     pub keypoint_3d_weight: f64,
-    /// Stage 3's peak learning rate (fine-tuning through the projection layer); absent: 1e-4.
+    /// Stage 3's peak learning rate (fine-tuning through the projection layer); absent:
+    /// `learning_rate`, stage 2's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub finetune_learning_rate: Option<f64>,
 }

@@ -259,11 +259,11 @@ pub fn finetune_spec(
         scratch,
         steps: o.steps.unwrap_or(steps),
         batch_size,
-        // A fine-tune moves a trained network, by default a little; scratch starts at stage 2's
-        // rate (both 1e-3 for the sofa: at 1e-4 its scratch beat its fine-tuning).
+        // Stage 3 and scratch both at stage 2's rate unless the config says otherwise: at a
+        // tenth of it, every category but the bed fine-tuned worse than at it (README).
         learning_rate: o.learning_rate.unwrap_or(match scratch {
-            true => 1e-3,
-            false => network.training.finetune_learning_rate.unwrap_or(1e-4),
+            true => network.training.learning_rate,
+            false => network.training.finetune_learning_rate.unwrap_or(network.training.learning_rate),
         }),
         train_images: o.train_set.map_or(train_images, |n| n as usize),
         validation_images,
