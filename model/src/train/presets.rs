@@ -260,7 +260,7 @@ pub fn finetune_spec(
         steps: o.steps.unwrap_or(steps),
         batch_size,
         // Stage 3 and scratch both at stage 2's rate unless the config says otherwise: at a
-        // tenth of it, every category but the bed fine-tuned worse than at it (README).
+        // tenth of it, every category fine-tuned worse than at it (README).
         learning_rate: o.learning_rate.unwrap_or(match scratch {
             true => network.training.learning_rate,
             false => network.training.finetune_learning_rate.unwrap_or(network.training.learning_rate),
