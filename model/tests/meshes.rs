@@ -96,6 +96,9 @@ fn a_library_whose_keypoints_disagree_with_the_placement_is_refused() {
     assert!(err.contains("import it again"), "{err}");
     let none = MeshLibrary::load(out.path(), &Skeleton::builtin("chair").unwrap(), MeshSplit::Test).unwrap_err();
     assert!(none.to_string().contains("no Test mesh of category chair"), "{none}");
+    // A preset whose config names a library that was never made says how to make it.
+    let missing = MeshLibrary::load(&out.path().join("runs/meshes-all"), &skeleton, MeshSplit::Train).unwrap_err();
+    assert!(missing.to_string().contains("inn3d meshes import --sweethome3d"), "{missing}");
 }
 
 #[test]
