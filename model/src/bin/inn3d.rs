@@ -210,8 +210,8 @@ struct TrainArgs {
     /// new category): its convolution trunk, and the head layers whose shapes match.
     #[arg(long)]
     init_estimator: Option<PathBuf>,
-    /// Adam's peak learning rate (default: the config's `training.learning_rate`; stage 3 1e-4,
-    /// scratch 1e-3).
+    /// Adam's peak learning rate (default: the config's `training.learning_rate`, for stage 3
+    /// its `training.finetune_learning_rate` when set).
     #[arg(long)]
     learning_rate: Option<f64>,
     /// How the training renders of stages 1 and 3 are drawn.
