@@ -56,7 +56,7 @@ pub fn import(annotations: &Path, shapenet: &Path, out: &Path) -> Result<(MeshLi
         let mut placed_on = mesh.clone();
         let placement_error = place(&skeleton, &mut placed_on).ok().map(|p| keypoint_rmse(&p.keypoints, &keypoints));
         let relative = PathBuf::from("keypointnet").join(&chair.model_id).join("model_normalized.obj");
-        copy_obj(&source, &out.join("keypointnet").join(&chair.model_id), |_| false)?;
+        copy_obj(&source, &out.join(relative.parent().unwrap_or(Path::new(""))), |_| false)?;
         let split = if splits.test.contains(&chair.model_id) { MeshSplit::Test } else { MeshSplit::Train };
         library.insert(LibraryMesh {
             id: format!("KeypointNet#{}", chair.model_id),

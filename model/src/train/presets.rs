@@ -161,15 +161,7 @@ pub fn train_keypoints_and_export(
     show_progress: bool,
 ) -> Result<(KeypointReport, ModelJson)> {
     let skeleton = Skeleton::builtin(&spec.network.category)?;
-    let mut json = ModelJson::read(&interpreter_dir.join(MODEL_JSON))?;
-    if json.category != skeleton.category {
-        return Err(ModelError::InvalidConfig(format!(
-            "{} holds a {} model, not {}",
-            interpreter_dir.display(),
-            json.category,
-            skeleton.category
-        )));
-    }
+    let mut json = model_json_of(interpreter_dir, &skeleton.category)?;
     let [w, h] = spec.network.keypoints.heatmap_size();
     if [json.heatmap.width, json.heatmap.height] != [w, h] {
         return Err(ModelError::InvalidConfig(format!(
@@ -242,14 +234,7 @@ pub fn finetune_spec(
     o: &Overrides,
 ) -> Result<FinetuneSpec> {
     let network = network_config(category, o)?;
-    let source = ModelJson::read(&from.join(MODEL_JSON))?;
-    if source.category != category {
-        return Err(ModelError::InvalidConfig(format!(
-            "{} holds a {} model, not {category}",
-            from.display(),
-            source.category
-        )));
-    }
+    model_json_of(from, category)?;
     let (steps, batch_size, train_images, validation_images, checkpoint_every) = match preset {
         Preset::Smoke => (20, 16, 64, 32, 10),
         Preset::Full => (6_000, 64, 20_000, 500, 500),
@@ -281,6 +266,19 @@ fn training_renders(network: &NetworkConfig, preset: Preset, o: &Overrides) -> R
         Preset::Smoke => RenderConfig::default(),
     };
     o.render.apply(preset_renders)
+}
+
+/// The model.json of the model directory `dir`, refused when it holds another category.
+fn model_json_of(dir: &Path, category: &str) -> Result<ModelJson> {
+    let json = ModelJson::read(&dir.join(MODEL_JSON))?;
+    if json.category != category {
+        return Err(ModelError::InvalidConfig(format!(
+            "{} holds a {} model, not {category}",
+            dir.display(),
+            json.category
+        )));
+    }
+    Ok(json)
 }
 
 fn network_config(category: &str, o: &Overrides) -> Result<NetworkConfig> {
