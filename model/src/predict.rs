@@ -123,7 +123,7 @@ impl Interpreter {
     /// Lifts one object's heatmaps (`[K, h, w]`) and parameter vector to a prediction.
     fn object(&self, heatmaps: &[f32], params: &[f32]) -> Result<Prediction> {
         let k = self.skeleton.num_keypoints();
-        let (keypoints_2d, scores) = heatmap::argmax(heatmaps, k, &self.geometry);
+        let (keypoints_2d, scores) = heatmap::decode(heatmaps, k, &self.geometry, self.model.heatmap.sigma);
         let values: Vec<f64> = params.iter().map(|&v| v as f64).collect();
         let params = SkeletonParams::from_vector(self.skeleton.num_bases(), &values)?;
         let shape = self.skeleton.shape(params.alpha.as_slice())?;

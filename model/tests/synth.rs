@@ -148,6 +148,49 @@ proptest! {
         // The nearest cell centre is at most half a cell away on each axis.
         prop_assert!(f64::from(score[0]) >= (-0.5 / (2.0 * sigma * sigma)).exp() - 1e-6 && score[0] <= 1.0);
     }
+
+    #[test]
+    fn sub_cell_peaks_recover_a_gaussian_keypoint_exactly(x in 8.0f64..312.0, y in 8.0f64..232.0, sigma in 0.5f64..2.5) {
+        let geometry = HeatmapGeometry { width: 40, height: 30, input_size: [320, 240] };
+        let kp = Matrix2xX::from_column_slice(&[x, y]);
+        let maps = heatmap::render(&kp, &geometry, sigma);
+        let (found, score) = heatmap::peaks(&maps, 1, &geometry);
+        // A Gaussian's logarithm is a parabola: the vertex is the keypoint (f32 rounding aside).
+        prop_assert!((found[(0, 0)] - x).abs() < 0.02 && (found[(1, 0)] - y).abs() < 0.02, "{found} vs ({x}, {y})");
+        prop_assert_eq!(score, heatmap::argmax(&maps, 1, &geometry).1);
+    }
+
+    #[test]
+    fn decoding_finds_a_clean_keypoint_within_a_tenth_of_a_cell(x in 32.0f64..208.0, y in 32.0f64..288.0) {
+        let geometry = HeatmapGeometry { width: 30, height: 40, input_size: [240, 320] };
+        let kp = Matrix2xX::from_column_slice(&[x, y]);
+        let maps = heatmap::render(&kp, &geometry, 1.0);
+        let (found, score) = heatmap::decode(&maps, 1, &geometry, 1.0);
+        prop_assert!((found[(0, 0)] - x).abs() < 0.8 && (found[(1, 0)] - y).abs() < 0.8, "{found} vs ({x}, {y})");
+        // The score is the raw heatmap's (at most 1), not the smoothed one's.
+        prop_assert_eq!(score, heatmap::argmax(&maps, 1, &geometry).1);
+    }
+}
+
+#[test]
+fn decoding_skips_non_finite_cells_and_outvotes_isolated_salt() {
+    let geometry = HeatmapGeometry { width: 30, height: 40, input_size: [240, 320] };
+    let kp = Matrix2xX::from_column_slice(&[100.0, 200.0, 60.0, 50.0]);
+    let mut maps = heatmap::render(&kp, &geometry, 1.0);
+    let cells = geometry.cells();
+    for i in [5usize, 310, 1111] {
+        maps[i] = 1.0;
+    }
+    maps[cells + 7] = f32::NAN;
+    maps[cells + 8] = f32::INFINITY;
+    let (found, scores) = heatmap::decode(&maps, 2, &geometry, 1.0);
+    for (k, [x, y]) in [[100.0, 200.0], [60.0, 50.0]].into_iter().enumerate() {
+        assert!((found[(0, k)] - x).abs() < 1.0 && (found[(1, k)] - y).abs() < 1.0, "{k}: {found}");
+        assert!(scores[k] > 0.8 && scores[k] <= 1.0, "{scores:?}");
+    }
+    let (p, s) =
+        heatmap::decode(&[f32::NAN; 24], 2, &HeatmapGeometry { width: 4, height: 3, input_size: [32, 24] }, 1.0);
+    assert!(p.iter().all(|v| v.is_nan()) && s == [0.0, 0.0]);
 }
 
 #[test]

@@ -227,9 +227,10 @@ struct RenderArgs {
     /// Probability of solid panels (seat, back, table top, car body) between the keypoints.
     #[arg(long)]
     panels: Option<f64>,
-    /// Crops like a detector's boxes: objects shifted, scaled, some cut at the frame.
-    #[arg(long)]
-    detector_boxes: bool,
+    /// Crops like a detector's boxes: objects shifted, scaled, some cut at the frame
+    /// (`--detector-boxes false` turns off what a category config's `[renders]` turned on).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    detector_boxes: Option<bool>,
     /// A mesh library (`inn3d meshes import`): real furniture meshes in place of the stick figure.
     #[arg(long)]
     meshes: Option<PathBuf>,
@@ -245,7 +246,7 @@ impl RenderArgs {
     fn changes(&self) -> render::RenderChanges {
         render::RenderChanges {
             panel_probability: self.panels,
-            detector_boxes: self.detector_boxes.then_some(true),
+            detector_boxes: self.detector_boxes,
             meshes: self.meshes.clone(),
             mesh_split: self.mesh_split,
             mesh_probability: self.mesh_probability,

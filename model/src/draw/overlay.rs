@@ -14,7 +14,7 @@ const OBJECT_COLOURS: [Rgba; 4] = [[0, 220, 90, 255], [255, 200, 0, 255], [0, 20
 const KEYPOINT: Rgba = [230, 30, 30, 255];
 
 /// The image with, per object, its box and crop window (thin), the reprojected 3D wireframe
-/// (the object's colour) and the heatmap maxima (red dots).
+/// (the object's colour) and the estimator's keypoints, its decoded heatmap peaks (red dots).
 pub fn prediction_overlay(image: &RgbImage, objects: &[ImageObject], edges: &[[usize; 2]]) -> Result<Pixmap> {
     let mut pixmap = pixmap_from_rgb(&image.rgb, image.width as u32, image.height as u32)?;
     let line = (image.width.max(image.height) as f32 / 240.0).clamp(1.5, 5.0);

@@ -2,7 +2,7 @@
 //! a seed no training run uses go through a model's keypoint estimator, and every method lifts
 //! the same estimated heatmaps — the model's 3D interpreter, Zhou-perp, and any further model
 //! directories (e.g. fine-tuned or trained from scratch). 2D: PCK@0.1, PCP, average error of
-//! the heatmap maxima and of the reprojected skeleton; 3D: RMSE–recall and average recall,
+//! the estimator's decoded heatmap peaks and of the reprojected skeleton; 3D: RMSE–recall and average recall,
 //! azimuth accuracy at 30° and median error. A last row lifts heatmaps drawn from the true
 //! keypoints with the model's interpreter for labels (`inn3d lift`'s; the stage-2 one of a
 //! fine-tuned model): what lifting does with perfect 2D keypoints.
@@ -38,7 +38,7 @@ pub struct RenderedRow {
     pub method: String,
     /// Objects it gave an answer for, out of the test set.
     pub answered: usize,
-    /// PCK@0.1 of the 2D keypoints it reports (heatmap maxima for the estimator rows, the
+    /// PCK@0.1 of the 2D keypoints it reports (decoded heatmap peaks for the estimator rows, the
     /// reprojected skeleton for the lifting rows), all keypoints, 0.1 × the box's larger side.
     pub pck: f64,
     pub pcp: f64,
@@ -65,7 +65,8 @@ pub struct RenderedEval {
     pub samples: usize,
     /// How the test renders were drawn.
     pub render: RenderConfig,
-    /// PCK@0.1 of the keypoint estimator's heatmap maxima (the 2D half of every row).
+    /// PCK@0.1 of the keypoint estimator's answers, its heatmaps decoded by `synth::heatmap::decode`
+    /// (the 2D half of every row).
     pub estimator_pck: f64,
     pub estimator_pcp: f64,
     pub estimator_average_error: f64,
@@ -110,8 +111,9 @@ pub fn evaluate(
     }
     let cells = skeleton.num_keypoints() * geometry.cells();
     let per_sample: Vec<&[f32]> = heatmaps.chunks(cells).collect();
+    let sigma = predictor.model().heatmap.sigma;
     let estimated: Vec<Matrix2xX<f64>> =
-        per_sample.iter().map(|h| heatmap::argmax(h, skeleton.num_keypoints(), &geometry).0).collect();
+        per_sample.iter().map(|h| heatmap::decode(h, skeleton.num_keypoints(), &geometry, sigma).0).collect();
     let (estimator_pck, estimator_pcp, estimator_average_error) = two_d(&samples, &estimated);
 
     let mut rows = vec![row("3D-INN", &samples, &inn)];

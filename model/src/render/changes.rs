@@ -85,6 +85,9 @@ mod tests {
         let m = config.meshes.as_ref().unwrap();
         assert_eq!((m.library.to_str(), m.split, m.probability), (Some("lib"), MeshSplit::Test, 0.5));
         assert_eq!(config.box_jitter, BoxJitter::detector());
+        let no_boxes =
+            RenderChanges { detector_boxes: Some(false), ..Default::default() }.apply(config.clone()).unwrap();
+        assert_eq!(no_boxes.box_jitter, BoxJitter::default(), "--detector-boxes false turns them off");
         // Another library keeps the split and probability; no change is no change.
         let other = RenderChanges { meshes: Some("other".into()), ..Default::default() }.apply(config.clone()).unwrap();
         assert_eq!(other.meshes.unwrap().split, MeshSplit::Test);

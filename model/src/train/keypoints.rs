@@ -56,7 +56,8 @@ pub struct KeypointReport {
     pub wall_time_s: f64,
     pub final_train_loss: f64,
     pub final_validation_loss: f64,
-    /// PCK@0.1 (of the keypoints' bounding box) of argmax-decoded refined heatmaps, held-out renders.
+    /// PCK@0.1 (of the keypoints' bounding box) of the refined heatmaps decoded as the estimator's
+    /// answers are (`synth::heatmap::decode`), held-out renders.
     pub final_validation_pck: f64,
     pub parameters: usize,
 }
@@ -249,7 +250,8 @@ impl KeypointTrainer {
             losses.push(tensor_values(loss)[0] as f64 * n as f64);
             let values = tensor_values(refined);
             for (i, s) in samples.iter().enumerate() {
-                let (points, _) = heatmap::argmax(&values[i * cells..(i + 1) * cells], k, &g);
+                let maps = &values[i * cells..(i + 1) * cells];
+                let (points, _) = heatmap::decode(maps, k, &g, self.spec.synth.heatmap_sigma);
                 pcks.push(pck_of_box(&points, &s.sample.keypoints_2d));
             }
         }
