@@ -116,12 +116,15 @@ pub fn decode(
     (points, scores)
 }
 
-/// [`peaks`], with each heatmap's highest cell (column, row).
+/// A heatmap cell: (column, row).
+type Cell = (usize, usize);
+
+/// [`peaks`], with each heatmap's highest cell.
 fn sub_cell_peaks(
     heatmaps: &[f32],
     num_keypoints: usize,
     geometry: &HeatmapGeometry,
-) -> (Matrix2xX<f64>, Vec<f32>, Vec<Option<(usize, usize)>>) {
+) -> (Matrix2xX<f64>, Vec<f32>, Vec<Option<Cell>>) {
     let highest = highest_cells(heatmaps, num_keypoints, geometry);
     let (mut points, scores) = centres(&highest, geometry);
     let cells = geometry.cells();

@@ -237,7 +237,10 @@ pub fn finetune_spec(
     model_json_of(from, category)?;
     let (steps, batch_size, train_images, validation_images, checkpoint_every) = match preset {
         Preset::Smoke => (20, 16, 64, 32, 10),
-        Preset::Full => (6_000, 64, 20_000, 500, 500),
+        // 40,000 labelled renders for 12,000 steps: on the chair, against 20,000 for 6,000, the
+        // held-out reprojected PCK@0.1 went 68.1 -> 73.3 % (the smaller set overfits: training
+        // loss 0.007 against validation 0.0135).
+        Preset::Full => (12_000, 64, 40_000, 500, 500),
     };
     Ok(FinetuneSpec {
         from: from.to_path_buf(),
