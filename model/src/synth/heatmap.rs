@@ -104,7 +104,7 @@ pub fn decode(
     for (k, cell) in peak_cells.into_iter().enumerate() {
         let map = &heatmaps[k * cells..(k + 1) * cells];
         match cell {
-            Some((col, row)) if map.iter().any(|v| v.is_finite()) => {
+            Some((col, row, _)) if map.iter().any(|v| v.is_finite()) => {
                 scores[k] = finite[k * cells + row * geometry.width + col]
             }
             _ => {
@@ -116,15 +116,15 @@ pub fn decode(
     (points, scores)
 }
 
-/// A heatmap cell: (column, row).
-type Cell = (usize, usize);
+/// A heatmap's highest cell: (column, row, value).
+type Peak = (usize, usize, f32);
 
 /// [`peaks`], with each heatmap's highest cell.
 fn sub_cell_peaks(
     heatmaps: &[f32],
     num_keypoints: usize,
     geometry: &HeatmapGeometry,
-) -> (Matrix2xX<f64>, Vec<f32>, Vec<Option<Cell>>) {
+) -> (Matrix2xX<f64>, Vec<f32>, Vec<Option<Peak>>) {
     let highest = highest_cells(heatmaps, num_keypoints, geometry);
     let (mut points, scores) = centres(&highest, geometry);
     let cells = geometry.cells();
@@ -140,15 +140,11 @@ fn sub_cell_peaks(
             points[(1, k)] += sy * parabola_vertex(at(col, row - 1), at(col, row), at(col, row + 1));
         }
     }
-    (points, scores, highest.into_iter().map(|c| c.map(|(col, row, _)| (col, row))).collect())
+    (points, scores, highest)
 }
 
 /// Each heatmap's highest finite cell (column, row, value); ties go to the first in row-major order.
-fn highest_cells(
-    heatmaps: &[f32],
-    num_keypoints: usize,
-    geometry: &HeatmapGeometry,
-) -> Vec<Option<(usize, usize, f32)>> {
+fn highest_cells(heatmaps: &[f32], num_keypoints: usize, geometry: &HeatmapGeometry) -> Vec<Option<Peak>> {
     let cells = geometry.cells();
     (0..num_keypoints)
         .map(|k| {
@@ -166,7 +162,7 @@ fn highest_cells(
 }
 
 /// The centres (input pixels) and values of the cells [`highest_cells`] found; NaN and 0 where none.
-fn centres(highest: &[Option<(usize, usize, f32)>], geometry: &HeatmapGeometry) -> (Matrix2xX<f64>, Vec<f32>) {
+fn centres(highest: &[Option<Peak>], geometry: &HeatmapGeometry) -> (Matrix2xX<f64>, Vec<f32>) {
     let mut points = Matrix2xX::from_element(highest.len(), f64::NAN);
     let mut scores = vec![0f32; highest.len()];
     for (k, &(col, row, v)) in highest.iter().enumerate().filter_map(|(k, c)| c.as_ref().map(|c| (k, c))) {
