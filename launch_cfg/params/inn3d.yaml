@@ -28,6 +28,9 @@
     input_depth: 5
     # Keypoints whose heatmap peak is below this are published with visible = false.
     keypoint_score_threshold: 0.2
+    # Run the keypoint estimator on each crop and on its mirror image and average the heatmaps,
+    # left and right swapped back: more accurate keypoints for twice the estimator's time.
+    mirror_averaging: false
     # Size prior that fixes the metric scale: the object's skeleton diagonal in metres, and its
     # relative standard deviation (the depth variance in the pose covariance).
     object_size: 1.1

@@ -4,7 +4,9 @@
 //!
 //! `cargo bench -p inn3d-model --bench inference` (needs onnxruntime: `scripts/test-all` puts it
 //! in `.venv`). Times are medians over repeated runs after a warm-up; threads: ONNX Runtime's
-//! default (all cores), tract single-threaded.
+//! default (all cores), tract single-threaded. Then the shipped chair model's whole answer
+//! (`Predictor::predict`: estimator, decoding, interpreter) per object, with and without
+//! test-time mirror averaging, in the same run.
 
 use std::time::{Duration, Instant};
 
@@ -13,6 +15,7 @@ use inn3d_model::export::{INTERPRETER_FILE, KEYPOINTS_FILE, ModelExport};
 use inn3d_model::infer::{self, Backend, Graph};
 use inn3d_model::nn::flops::{interpreter_flops, keypoint_net_flops};
 use inn3d_model::nn::{Interpreter, KeypointNet, NetworkConfig, ParamCodec, cpu_device};
+use inn3d_model::predict::{Inference, Predictor};
 use inn3d_model::skeleton::Skeleton;
 use inn3d_model::synth::{Generator, SynthConfig};
 
@@ -100,6 +103,42 @@ fn main() {
                     flops as f64 * batch as f64 / secs / 1e9,
                 );
             }
+        }
+    }
+    mirror_averaging_table();
+}
+
+/// The shipped chair's `predict` per batch, plain and with mirror averaging (same inputs).
+fn mirror_averaging_table() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair");
+    println!();
+    println!("| models/chair predict | backend | objects | plain ms | mirror averaging ms | ratio |");
+    println!("|---|---|---|---|---|---|");
+    for (backend, threads) in [(Backend::Ort, 0), (Backend::Tract, 1)] {
+        let timed = |mirror_averaging: bool, batch: usize| -> Option<(String, Duration)> {
+            let mut p = Predictor::open(&dir, Inference { backend, mirror_averaging }, threads)
+                .map_err(|e| println!("| | {backend:?} | | skipped: {e} | | |"))
+                .ok()?;
+            let crops: Vec<f32> = (0..batch * p.crop_values()).map(|i| (i % 89) as f32 / 89.0).collect();
+            p.predict(&crops, batch).expect("warm-up");
+            let mut times = Vec::new();
+            let start = Instant::now();
+            while times.len() < 5 || (start.elapsed() < Duration::from_secs(3) && times.len() < 200) {
+                let t = Instant::now();
+                p.predict(&crops, batch).expect("predict");
+                times.push(t.elapsed());
+            }
+            times.sort();
+            Some((p.backend().to_string(), times[times.len() / 2]))
+        };
+        for batch in [1, 2, 4] {
+            let (Some((name, plain)), Some((_, mirrored))) = (timed(false, batch), timed(true, batch)) else { break };
+            println!(
+                "| | {name} | {batch} | {:.2} | {:.2} | {:.2} |",
+                plain.as_secs_f64() * 1e3,
+                mirrored.as_secs_f64() * 1e3,
+                mirrored.as_secs_f64() / plain.as_secs_f64()
+            );
         }
     }
 }

@@ -24,6 +24,7 @@ pub mod draw;
 pub mod error;
 pub mod eval;
 pub mod export;
+pub mod flip;
 pub mod image_objects;
 pub mod infer;
 pub mod lift;

@@ -10,6 +10,7 @@ use nalgebra::{Matrix2xX, Matrix3xX};
 use crate::camera::{self, SkeletonParams};
 use crate::error::{ModelError, Result};
 use crate::export::{MODEL_JSON, ModelJson};
+use crate::flip;
 use crate::infer::{self, Backend, Graph};
 use crate::skeleton::Skeleton;
 use crate::synth::{HeatmapGeometry, heatmap, project_shape};
@@ -108,6 +109,17 @@ impl Interpreter {
     /// Lifts `batch` stacks of heatmaps (`[batch, K, h, w]`) to predictions. Per object, an error
     /// when the network's output is not finite or puts the skeleton behind the camera.
     pub fn lift(&mut self, heatmaps: &[f32], batch: usize) -> Result<Vec<Result<Prediction>>> {
+        self.lift_decoding(heatmaps, heatmaps, batch)
+    }
+
+    /// [`Interpreter::lift`] of `heatmaps`, with the 2D keypoints decoded from `keypoint_heatmaps`
+    /// (same layout; the mirror-averaged ones, see [`EstimatorMaps`]).
+    pub fn lift_decoding(
+        &mut self,
+        heatmaps: &[f32],
+        keypoint_heatmaps: &[f32],
+        batch: usize,
+    ) -> Result<Vec<Result<Prediction>>> {
         self.outputs.resize(self.graph.output_names().len(), Vec::new());
         self.graph.run(heatmaps, batch, &mut self.outputs)?;
         let per_heatmaps = heatmaps.len() / batch.max(1);
@@ -115,15 +127,17 @@ impl Interpreter {
         let per_params = params.len() / batch.max(1);
         Ok((0..batch)
             .map(|b| {
-                self.object(&heatmaps[b * per_heatmaps..][..per_heatmaps], &params[b * per_params..][..per_params])
+                let maps = &keypoint_heatmaps[b * per_heatmaps..][..per_heatmaps];
+                self.object(maps, &params[b * per_params..][..per_params])
             })
             .collect())
     }
 
-    /// Lifts one object's heatmaps (`[K, h, w]`) and parameter vector to a prediction.
-    fn object(&self, heatmaps: &[f32], params: &[f32]) -> Result<Prediction> {
+    /// One object's prediction from its parameter vector, its 2D keypoints decoded from
+    /// `keypoint_heatmaps` (`[K, h, w]`).
+    fn object(&self, keypoint_heatmaps: &[f32], params: &[f32]) -> Result<Prediction> {
         let k = self.skeleton.num_keypoints();
-        let (keypoints_2d, scores) = heatmap::decode(heatmaps, k, &self.geometry, self.model.heatmap.sigma);
+        let (keypoints_2d, scores) = heatmap::decode(keypoint_heatmaps, k, &self.geometry, self.model.heatmap.sigma);
         let values: Vec<f64> = params.iter().map(|&v| v as f64).collect();
         let params = SkeletonParams::from_vector(self.skeleton.num_bases(), &values)?;
         let shape = self.skeleton.shape(params.alpha.as_slice())?;
@@ -141,11 +155,42 @@ impl Interpreter {
     }
 }
 
+/// How a model directory's graphs are run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Inference {
+    pub backend: Backend,
+    /// Test-time mirror averaging of the estimator's heatmaps ([`flip`]).
+    pub mirror_averaging: bool,
+}
+
+impl Inference {
+    /// `backend`, one pass per crop.
+    pub fn plain(backend: Backend) -> Inference {
+        Inference { backend, mirror_averaging: false }
+    }
+}
+
 /// A loaded model directory: keypoint estimator and interpreter.
 pub struct Predictor {
     pub interpreter: Interpreter,
     keypoints: Box<dyn Graph>,
     keypoint_outputs: Vec<Vec<f32>>,
+    /// Mirror partners of the keypoints while test-time mirror averaging is on ([`flip`]).
+    mirror_partners: Option<Vec<Option<usize>>>,
+    /// The crops and their mirror images, one batch, while mirror averaging is on.
+    mirror_batch: Vec<f32>,
+    /// The last batch's mirror-averaged heatmaps (while mirror averaging is on).
+    averaged: Vec<f32>,
+}
+
+/// The keypoint estimator's answer for a batch of crops.
+pub struct EstimatorMaps<'a> {
+    /// The heatmaps of the crops themselves, `[batch, K, h, w]`: what the interpreter lifts (stage 3
+    /// fine-tuned it on these) and what the baseline fits.
+    pub heatmaps: &'a [f32],
+    /// What the 2D keypoints are decoded from: with mirror averaging, `heatmaps` averaged with the
+    /// mirrored crops' ([`flip`]); without, `heatmaps` itself.
+    pub keypoint_heatmaps: &'a [f32],
 }
 
 impl Predictor {
@@ -174,7 +219,35 @@ impl Predictor {
                 got: keypoints.output_values()[0],
             });
         }
-        Ok(Predictor { interpreter, keypoints, keypoint_outputs: Vec::new() })
+        Ok(Predictor {
+            interpreter,
+            keypoints,
+            keypoint_outputs: Vec::new(),
+            mirror_partners: None,
+            mirror_batch: Vec::new(),
+            averaged: Vec::new(),
+        })
+    }
+
+    /// [`Predictor::load`] run as `inference` says.
+    pub fn open(dir: &Path, inference: Inference, threads: usize) -> Result<Predictor> {
+        let mut predictor = Predictor::load(dir, inference.backend, threads)?;
+        predictor.set_mirror_averaging(inference.mirror_averaging);
+        Ok(predictor)
+    }
+
+    /// Turns test-time mirror averaging on or off ([`flip`]): each crop and its mirror image go
+    /// through the estimator, twice its time, and the 2D keypoints are decoded from the averaged
+    /// heatmaps. The interpreter still lifts the crop's own heatmaps, the ones stage 3 fitted it
+    /// to (averaged ones moved the reprojected PCK@0.1 by −0.6 to +1.4 points across categories),
+    /// so the 3D answer does not change.
+    pub fn set_mirror_averaging(&mut self, on: bool) {
+        self.mirror_partners = on.then(|| flip::mirror_partners(&self.skeleton().keypoint_names));
+    }
+
+    /// Whether test-time mirror averaging is on.
+    pub fn mirror_averaging(&self) -> bool {
+        self.mirror_partners.is_some()
     }
 
     /// The model directory's contract.
@@ -210,14 +283,49 @@ impl Predictor {
     /// Runs `batch` crops (`[batch, 3, H, W]`, row-major) through both graphs. Per object, an
     /// error when the network's output is not finite or puts the skeleton behind the camera.
     pub fn predict(&mut self, crops: &[f32], batch: usize) -> Result<Vec<Result<Prediction>>> {
-        self.heatmaps(crops, batch)?;
-        self.interpreter.lift(&self.keypoint_outputs[0], batch)
+        self.run_estimator(crops, batch)?;
+        let heatmaps = &self.keypoint_outputs[0];
+        let keypoint_heatmaps = if self.mirror_partners.is_some() { &self.averaged } else { heatmaps };
+        self.interpreter.lift_decoding(heatmaps, keypoint_heatmaps, batch)
     }
 
-    /// The keypoint estimator alone: `[batch, K, h, w]` heatmaps of `batch` crops.
+    /// The keypoint estimator alone on `batch` crops, one pass each (whatever
+    /// [`Predictor::set_mirror_averaging`] says): `[batch, K, h, w]` heatmaps.
     pub fn heatmaps(&mut self, crops: &[f32], batch: usize) -> Result<&[f32]> {
         self.keypoint_outputs.resize(self.keypoints.output_names().len(), Vec::new());
         self.keypoints.run(crops, batch, &mut self.keypoint_outputs)?;
         Ok(&self.keypoint_outputs[0])
+    }
+
+    /// The keypoint estimator on `batch` crops, mirror-averaged when that is on.
+    pub fn estimate(&mut self, crops: &[f32], batch: usize) -> Result<EstimatorMaps<'_>> {
+        self.run_estimator(crops, batch)?;
+        let heatmaps = &self.keypoint_outputs[0];
+        let keypoint_heatmaps = if self.mirror_partners.is_some() { &self.averaged } else { heatmaps };
+        Ok(EstimatorMaps { heatmaps, keypoint_heatmaps })
+    }
+
+    /// Fills `keypoint_outputs` with the crops' own outputs and, with mirror averaging, `averaged`.
+    fn run_estimator(&mut self, crops: &[f32], batch: usize) -> Result<()> {
+        let Some(partners) = &self.mirror_partners else {
+            self.heatmaps(crops, batch)?;
+            return Ok(());
+        };
+        self.keypoint_outputs.resize(self.keypoints.output_names().len(), Vec::new());
+        self.mirror_batch.clear();
+        self.mirror_batch.extend_from_slice(crops);
+        flip::mirror_images(crops, self.model().input.width, &mut self.mirror_batch);
+        self.keypoints.run(&self.mirror_batch, 2 * batch, &mut self.keypoint_outputs)?;
+        let own_values = batch * self.keypoints.output_values()[0];
+        let (own, mirrored) = self.keypoint_outputs[0].split_at(own_values);
+        self.averaged.clear();
+        self.averaged.extend_from_slice(own);
+        let size = [self.interpreter.geometry.width, self.interpreter.geometry.height];
+        flip::average_mirrored(&mut self.averaged, mirrored, partners, size);
+        // Every output keeps the crops' own part: all hold `batch` samples.
+        for (output, values) in self.keypoint_outputs.iter_mut().zip(self.keypoints.output_values()) {
+            output.truncate(batch * values);
+        }
+        Ok(())
     }
 }

@@ -27,6 +27,7 @@ pub const RUNTIME_PARAMETERS: &[&str] = &[
     "crop_margin",
     "max_objects",
     "keypoint_score_threshold",
+    "mirror_averaging",
     "object_size",
     "object_size_rel_std",
     "marker_lifetime",
@@ -76,6 +77,8 @@ pub struct NodeConfig {
     pub input_depth: usize,
     /// Keypoints whose heatmap peak is below this are published as not visible.
     pub keypoint_score_threshold: f64,
+    /// Run the estimator on each crop and its mirror image and average the heatmaps (twice its time).
+    pub mirror_averaging: bool,
     /// Size prior: the object's 3D skeleton diagonal in metres (fixes the metric scale).
     pub object_size: f64,
     /// Relative standard deviation of that prior (the depth variance in the pose covariance).
@@ -115,6 +118,7 @@ impl NodeConfig {
             ("input_reliability", String("best_effort".into())),
             ("input_depth", Integer(5)),
             ("keypoint_score_threshold", Double(0.2)),
+            ("mirror_averaging", Bool(false)),
             ("object_size", Double(1.1)),
             ("object_size_rel_std", Double(0.25)),
             ("marker_lifetime", Double(0.5)),
@@ -157,6 +161,7 @@ impl NodeConfig {
             input_reliability: reliability,
             input_depth: r.positive("input_depth")?,
             keypoint_score_threshold: r.double("keypoint_score_threshold")?,
+            mirror_averaging: r.bool("mirror_averaging")?,
             object_size: r.double("object_size")?,
             object_size_rel_std: r.double("object_size_rel_std")?,
             marker_lifetime: r.double("marker_lifetime")?,
@@ -279,6 +284,7 @@ mod tests {
         let p = NodeConfig::defaults();
         let c = check_update(&p, "min_detection_score", &ParamValue::Double(0.5)).unwrap();
         assert_eq!(c.min_detection_score, 0.5);
+        assert!(check_update(&p, "mirror_averaging", &ParamValue::Bool(true)).unwrap().mirror_averaging);
         let e = check_update(&p, "model_dir", &ParamValue::String("other".into())).unwrap_err();
         assert!(matches!(e, ConfigError::ReadOnly(_)), "{e}");
         // A start-up parameter set to its current value is no change (ros2-client checks every

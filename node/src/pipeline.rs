@@ -7,8 +7,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use inn3d_model::crop::{BoxXywh, CropWindow, Interleaved8};
-use inn3d_model::infer::Backend;
-use inn3d_model::predict::{Prediction, Predictor};
+use inn3d_model::predict::{Inference, Prediction, Predictor};
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::{Detection2D, Detection2DArray};
 use nalgebra::Matrix2xX;
@@ -98,8 +97,8 @@ impl DetectionInput {
 impl Pipeline {
     /// Loads the model; a missing or broken model directory is an error here, at start-up.
     pub fn new(model_dir: &Path, config: NodeConfig) -> inn3d_model::Result<Pipeline> {
-        let backend: Backend = config.backend.parse()?;
-        let predictor = Predictor::load(model_dir, backend, config.inference_threads)?;
+        let inference = Inference { backend: config.backend.parse()?, mirror_averaging: config.mirror_averaging };
+        let predictor = Predictor::open(model_dir, inference, config.inference_threads)?;
         Ok(Pipeline { predictor, config, crops: Vec::new() })
     }
 
@@ -173,6 +172,10 @@ impl Pipeline {
         }
         if accepted.is_empty() {
             return result;
+        }
+        // A runtime parameter: `ros2 param set` may have changed it since the last frame.
+        if self.predictor.mirror_averaging() != self.config.mirror_averaging {
+            self.predictor.set_mirror_averaging(self.config.mirror_averaging);
         }
         let t = Instant::now();
         let predictions = match self.predictor.predict(&self.crops, accepted.len()) {

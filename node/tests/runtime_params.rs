@@ -1,6 +1,7 @@
 //! `ros2 param set` while the node runs, over the node's rcl_interfaces/SetParameters service
 //! (the service the ros2 CLI calls): a runtime parameter takes effect on the next frames, a
-//! start-up one, a bad value and an unknown name are refused with a reason.
+//! start-up one, a bad value and an unknown name are refused with a reason; mirror averaging can
+//! be switched on while serving.
 
 mod common;
 
@@ -89,4 +90,15 @@ fn runtime_parameters_change_the_answers_and_start_up_ones_are_refused() {
         answers[restored_at..].iter().filter(|a| !a.objects.is_empty()).count() >= 2
     });
     assert!(back, "objects did not come back after restoring the threshold");
+    // Mirror averaging switched on while running: accepted, and objects keep being answered.
+    let r = set("mirror_averaging", ParameterValue::Boolean(true));
+    assert!(r.successful, "mirror_averaging refused: {}", r.reason);
+    std::thread::sleep(Duration::from_millis(500));
+    drain(&answers_sub, &mut answers);
+    let mirrored_at = answers.len();
+    let served = poll_until(Duration::from_secs(10), || {
+        drain(&answers_sub, &mut answers);
+        answers[mirrored_at..].iter().filter(|a| !a.objects.is_empty()).count() >= 2
+    });
+    assert!(served, "no objects with mirror averaging on");
 }

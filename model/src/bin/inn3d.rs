@@ -14,7 +14,7 @@ use inn3d_model::infer::{self, Backend};
 use inn3d_model::lift::{self, LiftOptions};
 use inn3d_model::meshes::{self, MeshLibrary, MeshSplit};
 use inn3d_model::nn::NetworkConfig;
-use inn3d_model::predict::{Interpreter, Predictor};
+use inn3d_model::predict::{Inference, Interpreter, Predictor};
 use inn3d_model::render::{self, RenderConfig, Renderer};
 use inn3d_model::retrieve::{self, RetrieveBy};
 use inn3d_model::skeleton::{Skeleton, cad_cars, keypointnet, validation};
@@ -115,6 +115,9 @@ enum Command {
         /// Inference backend: ort, tract or auto.
         #[arg(long, default_value = "auto")]
         backend: Backend,
+        /// Average the estimator's heatmaps with those of the mirrored crop (twice its time).
+        #[arg(long)]
+        mirror_averaging: bool,
     },
     /// Lift 2D keypoint labels in COCO keypoint format to 3D skeletons with a model's interpreter.
     Lift {
@@ -337,6 +340,9 @@ enum EvalCommand {
         seed: u64,
         #[arg(long, default_value = "auto")]
         backend: Backend,
+        /// Every estimator's heatmaps averaged with those of the mirrored crop (twice its time).
+        #[arg(long)]
+        mirror_averaging: bool,
         /// Write the evaluation as JSON, and STEM_recall.png (RMSE–recall) and STEM_azimuth.png
         /// (azimuth-error recall) next to it.
         #[arg(long)]
@@ -499,8 +505,8 @@ fn main() -> Result<()> {
         .init();
     let cli = Cli::parse();
     match cli.command {
-        Command::Predict { model, image, bbox, margin, out, backend } => {
-            predict_image(&model, &image, &bbox, margin, &out, backend)?
+        Command::Predict { model, image, bbox, margin, out, backend, mirror_averaging } => {
+            predict_image(&model, &image, &bbox, margin, &out, Inference { backend, mirror_averaging })?
         }
         Command::Lift { model, coco, json, rename, category_id, margin, backend } => {
             let mut interpreter = Interpreter::load_for_labels(&model, backend, 0)?;
@@ -613,11 +619,23 @@ fn main() -> Result<()> {
                 ),
             }
         }
-        Command::Eval(EvalCommand::Rendered { model, also, count, seed, backend, json, record_metrics, render }) => {
+        Command::Eval(EvalCommand::Rendered {
+            model,
+            also,
+            count,
+            seed,
+            backend,
+            mirror_averaging,
+            json,
+            record_metrics,
+            render,
+        }) => {
             let others: Vec<(String, PathBuf)> = also.into_iter().map(|(n, d)| (n, PathBuf::from(d))).collect();
             let bar = progress(count as u64, "rendered test set");
             let render = render.config()?;
-            let evaluation = eval::rendered::evaluate(&model, &others, count, seed, &render, backend, &|n| bar.inc(n))?;
+            let inference = Inference { backend, mirror_averaging };
+            let evaluation =
+                eval::rendered::evaluate(&model, &others, count, seed, &render, inference, &|n| bar.inc(n))?;
             bar.finish_and_clear();
             print!("{}", eval::rendered::format_table(&evaluation));
             let report = serde_json::json!({ "command": command_line(), "evaluation": evaluation });
@@ -899,9 +917,9 @@ fn predict_image(
     boxes: &[[f64; 4]],
     margin: Option<f64>,
     out: &Path,
-    backend: Backend,
+    inference: Inference,
 ) -> Result<()> {
-    let mut predictor = Predictor::load(model, backend, 0)?;
+    let mut predictor = Predictor::open(model, inference, 0)?;
     let boxes: Vec<_> = boxes.iter().map(|b| image_objects::box_from_corner(*b)).collect();
     let (picture, margin, results) = image_objects::predict_file(&mut predictor, image, &boxes, margin)?;
     let skeleton = predictor.skeleton().clone();

@@ -16,10 +16,9 @@ use serde::Serialize;
 use crate::baseline::{self, BaselineConfig};
 use crate::error::Result;
 use crate::export::{MODEL_JSON, ModelJson};
-use crate::infer::Backend;
 use crate::metrics;
 use crate::plot::{LinePlot, Series};
-use crate::predict::{Interpreter, Predictor};
+use crate::predict::{Inference, Interpreter, Predictor};
 use crate::render::{RenderConfig, RenderedSample, Renderer, render_batch};
 use crate::synth::{SynthConfig, heatmap};
 use crate::train::pck_of_box;
@@ -70,6 +69,9 @@ pub struct RenderedEval {
     pub estimator_pck: f64,
     pub estimator_pcp: f64,
     pub estimator_average_error: f64,
+    /// Whether every estimator's 2D keypoints were decoded from mirror-averaged heatmaps
+    /// (`crate::flip`; the interpreters and Zhou-perp lift the single pass's either way).
+    pub mirror_averaging: bool,
     pub rows: Vec<RenderedRow>,
 }
 
@@ -90,35 +92,41 @@ pub fn evaluate(
     count: usize,
     seed: u64,
     render: &RenderConfig,
-    backend: Backend,
+    inference: Inference,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<RenderedEval> {
-    let mut predictor = Predictor::load(model_dir, backend, 0)?;
+    let backend = inference.backend;
+    let mut predictor = Predictor::open(model_dir, inference, 0)?;
     let skeleton = predictor.skeleton().clone();
     let renderer = Renderer::new(skeleton.clone(), SynthConfig::default(), render.clone(), seed)?;
     let [iw, _] = predictor.input_size();
     let geometry = predictor.interpreter.geometry();
-    let (mut samples, mut heatmaps) = (Vec::with_capacity(count), Vec::new());
+    let (mut samples, mut heatmaps, mut keypoint_heatmaps) = (Vec::with_capacity(count), Vec::new(), Vec::new());
     let mut inn = Vec::with_capacity(count);
     for chunk in (0..count as u64).collect::<Vec<_>>().chunks(16) {
         let batch = render_batch(&renderer, chunk)?;
         let crops: Vec<f32> = batch.iter().flat_map(|s| s.network_input(iw)).collect();
-        let maps = predictor.heatmaps(&crops, batch.len())?.to_vec();
-        inn.extend(predictor.interpreter.lift(&maps, batch.len())?.into_iter().map(|r| r.ok().map(lifted)));
+        let answer = predictor.estimate(&crops, batch.len())?;
+        let (maps, keypoint_maps) = (answer.heatmaps.to_vec(), answer.keypoint_heatmaps.to_vec());
+        let answers = predictor.interpreter.lift_decoding(&maps, &keypoint_maps, batch.len())?;
+        inn.extend(answers.into_iter().map(|r| r.ok().map(lifted)));
         heatmaps.extend(maps);
+        keypoint_heatmaps.extend(keypoint_maps);
         samples.extend(batch);
         progress(chunk.len() as u64);
     }
     let cells = skeleton.num_keypoints() * geometry.cells();
     let per_sample: Vec<&[f32]> = heatmaps.chunks(cells).collect();
     let sigma = predictor.model().heatmap.sigma;
-    let estimated: Vec<Matrix2xX<f64>> =
-        per_sample.iter().map(|h| heatmap::decode(h, skeleton.num_keypoints(), &geometry, sigma).0).collect();
+    let estimated: Vec<Matrix2xX<f64>> = keypoint_heatmaps
+        .chunks(cells)
+        .map(|h| heatmap::decode(h, skeleton.num_keypoints(), &geometry, sigma).0)
+        .collect();
     let (estimator_pck, estimator_pcp, estimator_average_error) = two_d(&samples, &estimated);
 
     let mut rows = vec![row("3D-INN", &samples, &inn)];
     for (name, dir) in others {
-        rows.push(row(name, &samples, &lift_with(dir, backend, &samples, &heatmaps, cells)?));
+        rows.push(row(name, &samples, &lift_with(dir, inference, &samples, &heatmaps, cells)?));
     }
     let baseline_cfg = BaselineConfig::for_heatmaps();
     let principal_point = predictor.model().crop.principal_point;
@@ -143,6 +151,7 @@ pub fn evaluate(
         estimator_pck,
         estimator_pcp,
         estimator_average_error,
+        mirror_averaging: inference.mirror_averaging,
         rows,
     })
 }
@@ -155,21 +164,21 @@ fn lifted(p: crate::predict::Prediction) -> Lifted {
 /// estimator, else its interpreter on the main model's heatmaps.
 fn lift_with(
     dir: &Path,
-    backend: Backend,
+    inference: Inference,
     samples: &[RenderedSample],
     heatmaps: &[f32],
     cells: usize,
 ) -> Result<Vec<Option<Lifted>>> {
     let mut out = Vec::with_capacity(samples.len());
     if ModelJson::read(&dir.join(MODEL_JSON))?.graphs.keypoints.is_some() {
-        let mut predictor = Predictor::load(dir, backend, 0)?;
+        let mut predictor = Predictor::open(dir, inference, 0)?;
         let [iw, _] = predictor.input_size();
         for chunk in samples.chunks(16) {
             let crops: Vec<f32> = chunk.iter().flat_map(|s| s.network_input(iw)).collect();
             out.extend(predictor.predict(&crops, chunk.len())?.into_iter().map(|r| r.ok().map(lifted)));
         }
     } else {
-        let mut interpreter = Interpreter::load(dir, backend, 0)?;
+        let mut interpreter = Interpreter::load(dir, inference.backend, 0)?;
         for chunk in heatmaps.chunks(16 * cells) {
             let n = chunk.len() / cells;
             out.extend(interpreter.lift(chunk, n)?.into_iter().map(|r| r.ok().map(lifted)));
@@ -254,12 +263,13 @@ fn row(method: &str, samples: &[RenderedSample], answers: &[Option<Lifted>]) -> 
 /// The table as Markdown (what the CLI prints and the README shows).
 pub fn format_table(e: &RenderedEval) -> String {
     let mut s = format!(
-        "Held-out rendered test set, category {} ({} renders, seed {}; keypoint estimator PCK@0.1 {:.1} %, PCP {:.1} %, AE {:.2})\n\
+        "Held-out rendered test set, category {} ({} renders, seed {}{}; keypoint estimator PCK@0.1 {:.1} %, PCP {:.1} %, AE {:.2})\n\
          | method | answered | reprojected PCK@0.1 % | PCP % | AE | 3D RMSE median | aligned median | 3D avg recall % | azimuth acc@30° % | azimuth median ° |\n\
          |---|---|---|---|---|---|---|---|---|---|\n",
         e.category,
         e.samples,
         e.test_seed,
+        if e.mirror_averaging { ", mirror averaging" } else { "" },
         100.0 * e.estimator_pck,
         100.0 * e.estimator_pcp,
         e.estimator_average_error,
