@@ -112,6 +112,57 @@ fn every_fourth_mesh_of_a_category_is_held_out() {
     assert_eq!(test, ["m3", "m7"]);
 }
 
+#[test]
+fn the_listed_held_out_meshes_stay_held_out_when_another_mesh_is_refused() {
+    let (_out, mut library) = import();
+    let template = inn3d_model::meshes::LibraryMesh { category: "chair".into(), ..library.meshes[0].clone() };
+    let chair = |id: &str| inn3d_model::meshes::LibraryMesh { id: id.into(), ..template.clone() };
+    // Three of the held-out chairs (HELD_OUT_MESHES) among the training chairs beside them by id.
+    let ids = [
+        "Blend Swap CC-0#chair",
+        "Blend Swap CC-0#chair2",
+        "Blend Swap CC-0#oakChair",
+        "Scopia#bar_chair",
+        "Scopia#bar_stool",
+        "Scopia#kids_desk_chair",
+        "Scopia#ryokanChair",
+    ];
+    library.meshes = ids.iter().map(|id| chair(id)).collect();
+    let held_out = |library: &MeshLibrary| -> Vec<String> {
+        library.meshes.iter().filter(|m| m.split == MeshSplit::Test).map(|m| m.id.clone()).collect()
+    };
+    library.assign_splits();
+    assert_eq!(held_out(&library), ["Blend Swap CC-0#chair", "Blend Swap CC-0#oakChair", "Scopia#bar_chair"]);
+    // Refusing one (the kids' desk chair, since the 60 % cross-section check) moves no other.
+    library.meshes.retain(|m| m.id != "Scopia#kids_desk_chair");
+    library.assign_splits();
+    assert_eq!(held_out(&library), ["Blend Swap CC-0#chair", "Blend Swap CC-0#oakChair", "Scopia#bar_chair"]);
+}
+
+#[test]
+fn a_pedestal_whose_feet_flare_past_mid_height_is_refused_and_four_legs_are_placed() {
+    let skeleton = Skeleton::builtin("table").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let top = ([-0.5, 0.70, -0.4], [0.5, 0.75, 0.4]);
+    let place = |boxes: &[([f64; 3], [f64; 3])]| {
+        let path = dir.path().join("table.obj");
+        std::fs::write(&path, boxes_obj(boxes)).unwrap();
+        let mut mesh = inn3d_model::meshes::FurnitureMesh::load_obj(&path, None).unwrap();
+        inn3d_model::meshes::placement::place(&skeleton, &mut mesh)
+    };
+    let corners = [(-0.48, -0.38), (0.43, -0.38), (-0.48, 0.33), (0.43, 0.33)];
+    // Four legs up to the top: placed.
+    let mut legs = vec![top];
+    legs.extend(corners.iter().map(|&(x, z)| ([x, 0.0, z], [x + 0.05, 0.70, z + 0.05])));
+    assert!(place(&legs).is_ok(), "{:?}", place(&legs).err());
+    // A column on feet that reach 0.2 up: wide at 45 % of half the height (0.17), a column at 60 % (0.225).
+    let mut pedestal = vec![top, ([-0.05, 0.0, -0.05], [0.05, 0.70, 0.05])];
+    pedestal.extend(corners.iter().map(|&(x, z)| ([x, 0.0, z], [x + 0.05, 0.2, z + 0.05])));
+    pedestal.extend([([-0.48, 0.15, -0.03], [0.48, 0.2, 0.03]), ([-0.03, 0.15, -0.38], [0.03, 0.2, 0.38])]);
+    let err = place(&pedestal).unwrap_err();
+    assert!(err.contains("a pedestal, not legs") && err.contains("at height 0.225"), "{err}");
+}
+
 fn mesh_renderer(library: &Path, category: &str) -> Renderer {
     let meshes = Some(MeshSource { library: library.to_path_buf(), split: MeshSplit::Train, probability: 1.0 });
     let config = RenderConfig { meshes, ..RenderConfig::plain() };

@@ -282,7 +282,8 @@ impl TrainArgs {
 enum MeshesCommand {
     /// Places keypoints on the tables, chairs, sofas and beds of unpacked Sweet Home 3D catalogues
     /// (`scripts/fetch-sweethome3d DIR`) and writes a mesh library (OUT/library.json, the OBJ/MTL
-    /// files, every fourth mesh of a category held out for the test set; refused meshes with why).
+    /// files, a quarter of each category held out for the test set: model/assets/heldout_meshes.txt,
+    /// else every fourth by id; refused meshes with why).
     Import {
         /// Directory holding the catalogues (each with PluginFurnitureCatalog.properties).
         #[arg(long, required_unless_present = "keypointnet")]

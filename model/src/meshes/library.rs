@@ -1,15 +1,20 @@
 //! A mesh library: a directory with `library.json` and the OBJ/MTL files it names. Every mesh has
 //! its placed keypoints, the basis fit's residual, its licence and creator, and a split: a
-//! quarter of each category's meshes (every fourth by id) is kept for the test set and never
-//! rendered for training. Loading re-runs the placement and refuses a library whose stored
+//! quarter of each category's meshes is kept for the test set and never rendered for training
+//! (the Sweet Home 3D ones listed in `assets/heldout_meshes.txt`, else every fourth by id). Loading re-runs the placement and refuses a library whose stored
 //! keypoints disagree with it (one written by another version of the procedure).
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use nalgebra::Matrix3xX;
 use serde::{Deserialize, Serialize};
 
 use super::FurnitureMesh;
+
+/// The held-out Sweet Home 3D meshes, frozen when the shipped models were trained: every fourth
+/// placed mesh of each category by id at the time (see the file's header).
+pub const HELD_OUT_MESHES: &str = include_str!("../../assets/heldout_meshes.txt");
 use super::placement::place;
 use crate::error::{ModelError, Result, io_error};
 use crate::skeleton::Skeleton;
@@ -144,15 +149,26 @@ impl MeshLibrary {
         std::fs::write(&path, text).map_err(io_error(&path))
     }
 
-    /// Gives every category's placed meshes their split: sorted by id, every fourth is a test
-    /// mesh (annotated meshes keep their data set's own split).
+    /// Gives every category's placed meshes their split (annotated meshes keep their data set's
+    /// own). A category with meshes in [`HELD_OUT_MESHES`] holds out exactly those, so a stricter
+    /// placement check that refuses a mesh moves no other mesh between training and test; any
+    /// other category holds out every fourth of its meshes by id.
     pub fn assign_splits(&mut self) {
+        let held_out: BTreeSet<&str> =
+            HELD_OUT_MESHES.lines().map(str::trim).filter(|line| !line.is_empty() && !line.starts_with('#')).collect();
         self.meshes.sort_by(|a, b| (&a.category, &a.id).cmp(&(&b.category, &b.id)));
-        let mut count: std::collections::BTreeMap<String, usize> = Default::default();
+        let frozen: BTreeSet<String> =
+            self.meshes.iter().filter(|m| held_out.contains(m.id.as_str())).map(|m| m.category.clone()).collect();
+        let mut count: BTreeMap<String, usize> = Default::default();
         for m in self.meshes.iter_mut().filter(|m| !m.annotated) {
-            let i = count.entry(m.category.clone()).or_default();
-            m.split = if *i % 4 == 3 { MeshSplit::Test } else { MeshSplit::Train };
-            *i += 1;
+            let test = if frozen.contains(&m.category) {
+                held_out.contains(m.id.as_str())
+            } else {
+                let i = count.entry(m.category.clone()).or_default();
+                *i += 1;
+                i.is_multiple_of(4)
+            };
+            m.split = if test { MeshSplit::Test } else { MeshSplit::Train };
         }
     }
 
