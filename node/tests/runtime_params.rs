@@ -80,25 +80,21 @@ fn runtime_parameters_change_the_answers_and_start_up_ones_are_refused() {
         answers[changed_at..].iter().all(|a| a.objects.is_empty()),
         "detections below the new threshold were lifted"
     );
+    // Objects answered again in the frames after a change settles.
+    let objects_after_change = |answers: &mut Vec<ObjectKeypointsArray>| {
+        std::thread::sleep(Duration::from_millis(500));
+        drain(&answers_sub, answers);
+        let changed_at = answers.len();
+        poll_until(Duration::from_secs(10), || {
+            drain(&answers_sub, answers);
+            answers[changed_at..].iter().filter(|a| !a.objects.is_empty()).count() >= 2
+        })
+    };
     // And back.
     assert!(set("min_detection_score", ParameterValue::Double(0.0)).successful);
-    std::thread::sleep(Duration::from_millis(500));
-    drain(&answers_sub, &mut answers);
-    let restored_at = answers.len();
-    let back = poll_until(Duration::from_secs(10), || {
-        drain(&answers_sub, &mut answers);
-        answers[restored_at..].iter().filter(|a| !a.objects.is_empty()).count() >= 2
-    });
-    assert!(back, "objects did not come back after restoring the threshold");
+    assert!(objects_after_change(&mut answers), "objects did not come back after restoring the threshold");
     // Mirror averaging switched on while running: accepted, and objects keep being answered.
     let r = set("mirror_averaging", ParameterValue::Boolean(true));
     assert!(r.successful, "mirror_averaging refused: {}", r.reason);
-    std::thread::sleep(Duration::from_millis(500));
-    drain(&answers_sub, &mut answers);
-    let mirrored_at = answers.len();
-    let served = poll_until(Duration::from_secs(10), || {
-        drain(&answers_sub, &mut answers);
-        answers[mirrored_at..].iter().filter(|a| !a.objects.is_empty()).count() >= 2
-    });
-    assert!(served, "no objects with mirror averaging on");
+    assert!(objects_after_change(&mut answers), "no objects with mirror averaging on");
 }
