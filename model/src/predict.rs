@@ -163,13 +163,6 @@ pub struct Inference {
     pub mirror_averaging: bool,
 }
 
-impl Inference {
-    /// `backend`, one pass per crop.
-    pub fn plain(backend: Backend) -> Inference {
-        Inference { backend, mirror_averaging: false }
-    }
-}
-
 /// A loaded model directory: keypoint estimator and interpreter.
 pub struct Predictor {
     pub interpreter: Interpreter,

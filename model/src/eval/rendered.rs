@@ -101,8 +101,10 @@ pub fn evaluate(
     let renderer = Renderer::new(skeleton.clone(), SynthConfig::default(), render.clone(), seed)?;
     let [iw, _] = predictor.input_size();
     let geometry = predictor.interpreter.geometry();
-    let (mut samples, mut heatmaps, mut keypoint_heatmaps) = (Vec::with_capacity(count), Vec::new(), Vec::new());
-    let mut inn = Vec::with_capacity(count);
+    let sigma = predictor.model().heatmap.sigma;
+    let cells = skeleton.num_keypoints() * geometry.cells();
+    let (mut samples, mut heatmaps) = (Vec::with_capacity(count), Vec::new());
+    let (mut inn, mut estimated) = (Vec::with_capacity(count), Vec::<Matrix2xX<f64>>::with_capacity(count));
     for chunk in (0..count as u64).collect::<Vec<_>>().chunks(16) {
         let batch = render_batch(&renderer, chunk)?;
         let crops: Vec<f32> = batch.iter().flat_map(|s| s.network_input(iw)).collect();
@@ -110,18 +112,14 @@ pub fn evaluate(
         let (maps, keypoint_maps) = (answer.heatmaps.to_vec(), answer.keypoint_heatmaps.to_vec());
         let answers = predictor.interpreter.lift_decoding(&maps, &keypoint_maps, batch.len())?;
         inn.extend(answers.into_iter().map(|r| r.ok().map(lifted)));
+        estimated.extend(
+            keypoint_maps.chunks(cells).map(|h| heatmap::decode(h, skeleton.num_keypoints(), &geometry, sigma).0),
+        );
         heatmaps.extend(maps);
-        keypoint_heatmaps.extend(keypoint_maps);
         samples.extend(batch);
         progress(chunk.len() as u64);
     }
-    let cells = skeleton.num_keypoints() * geometry.cells();
     let per_sample: Vec<&[f32]> = heatmaps.chunks(cells).collect();
-    let sigma = predictor.model().heatmap.sigma;
-    let estimated: Vec<Matrix2xX<f64>> = keypoint_heatmaps
-        .chunks(cells)
-        .map(|h| heatmap::decode(h, skeleton.num_keypoints(), &geometry, sigma).0)
-        .collect();
     let (estimator_pck, estimator_pcp, estimator_average_error) = two_d(&samples, &estimated);
 
     let mut rows = vec![row("3D-INN", &samples, &inn)];
