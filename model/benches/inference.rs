@@ -19,19 +19,25 @@ use inn3d_model::predict::{Inference, Predictor};
 use inn3d_model::skeleton::Skeleton;
 use inn3d_model::synth::{Generator, SynthConfig};
 
-fn median_time(graph: &mut dyn Graph, batch: usize, budget: Duration) -> Duration {
-    let input: Vec<f32> = (0..batch * graph.input_values()).map(|i| (i % 97) as f32 / 97.0).collect();
-    let mut out = vec![Vec::new(); graph.output_names().len()];
-    graph.run(&input, batch, &mut out).expect("warm-up run");
+/// The median time of `run` over at least 5 and at most 200 calls within `budget`, after one
+/// warm-up call.
+fn median_of(budget: Duration, mut run: impl FnMut()) -> Duration {
+    run();
     let mut times = Vec::new();
     let start = Instant::now();
     while times.len() < 5 || (start.elapsed() < budget && times.len() < 200) {
         let t = Instant::now();
-        graph.run(&input, batch, &mut out).expect("run");
+        run();
         times.push(t.elapsed());
     }
     times.sort();
     times[times.len() / 2]
+}
+
+fn median_time(graph: &mut dyn Graph, batch: usize, budget: Duration) -> Duration {
+    let input: Vec<f32> = (0..batch * graph.input_values()).map(|i| (i % 97) as f32 / 97.0).collect();
+    let mut out = vec![Vec::new(); graph.output_names().len()];
+    median_of(budget, || graph.run(&input, batch, &mut out).expect("run"))
 }
 
 fn main() {
@@ -120,16 +126,10 @@ fn mirror_averaging_table() {
                 .map_err(|e| println!("| | {backend:?} | | skipped: {e} | | |"))
                 .ok()?;
             let crops: Vec<f32> = (0..batch * p.crop_values()).map(|i| (i % 89) as f32 / 89.0).collect();
-            p.predict(&crops, batch).expect("warm-up");
-            let mut times = Vec::new();
-            let start = Instant::now();
-            while times.len() < 5 || (start.elapsed() < Duration::from_secs(3) && times.len() < 200) {
-                let t = Instant::now();
+            let median = median_of(Duration::from_secs(3), || {
                 p.predict(&crops, batch).expect("predict");
-                times.push(t.elapsed());
-            }
-            times.sort();
-            Some((p.backend().to_string(), times[times.len() / 2]))
+            });
+            Some((p.backend().to_string(), median))
         };
         for batch in [1, 2, 4] {
             let (Some((name, plain)), Some((_, mirrored))) = (timed(false, batch), timed(true, batch)) else { break };

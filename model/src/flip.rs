@@ -2,8 +2,9 @@
 //! the two heatmap sets are averaged with left and right swapped back. The categories are
 //! left-right symmetric, so the mirror image of a chair is a chair whose `leg_front_left` sits
 //! where the original's `leg_front_right` is; averaging the two estimates halves independent
-//! errors of the one network (not in the paper; a common pose-estimation practice). The 3D
-//! interpreter then lifts the averaged heatmaps.
+//! errors of the one network (not in the paper; a common pose-estimation practice). The 2D
+//! keypoints are decoded from the averaged heatmaps; the 3D interpreter keeps lifting the single
+//! pass's, which stage 3 fitted it to (`Predictor::set_mirror_averaging`).
 
 /// Per keypoint, the index of its mirror partner: the keypoint whose name has `left` and `right`
 /// swapped, the keypoint itself when its name has neither (`base_center`), and `None` when the
@@ -12,8 +13,9 @@
 pub fn mirror_partners(names: &[String]) -> Vec<Option<usize>> {
     names
         .iter()
-        .map(|name| match swap_sides(name) {
-            None => names.iter().position(|n| n == name),
+        .enumerate()
+        .map(|(k, name)| match swap_sides(name) {
+            None => Some(k),
             Some(mirrored) => names.iter().position(|n| *n == mirrored),
         })
         .collect()

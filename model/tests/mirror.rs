@@ -12,25 +12,23 @@ use inn3d_model::skeleton::Skeleton;
 use inn3d_model::synth::{HeatmapGeometry, SynthConfig, heatmap};
 use nalgebra::Matrix2xX;
 
-fn partners_of(category: &str) -> (Vec<String>, Vec<Option<usize>>) {
-    let names = Skeleton::builtin(category).unwrap().keypoint_names;
-    let partners = mirror_partners(&names);
-    (names, partners)
+/// The category's keypoint index by name, and its mirror partners.
+fn partners_of(category: &str) -> (impl Fn(&str) -> usize, Vec<Option<usize>>) {
+    let skeleton = Skeleton::builtin(category).unwrap();
+    let partners = mirror_partners(&skeleton.keypoint_names);
+    (move |name: &str| skeleton.keypoint_index(name).unwrap(), partners)
 }
 
 #[test]
 fn partners_swap_left_and_right_and_keep_the_middle() {
-    let (names, partners) = partners_of("chair");
-    let index = |n: &str| names.iter().position(|m| m == n).unwrap();
+    let (index, partners) = partners_of("chair");
     assert_eq!(partners[index("leg_front_left")], Some(index("leg_front_right")));
     assert_eq!(partners[index("top_right")], Some(index("top_left")));
-    let (names, partners) = partners_of("car");
-    let index = |n: &str| names.iter().position(|m| m == n).unwrap();
+    let (index, partners) = partners_of("car");
     assert_eq!(partners[index("left_back_trunk")], Some(index("right_back_trunk")));
     assert_eq!(partners[index("upper_right_windshield")], Some(index("upper_left_windshield")));
     // The swivel chair's centre points are their own partners; its fifth wheel has none.
-    let (names, partners) = partners_of("swivelchair");
-    let index = |n: &str| names.iter().position(|m| m == n).unwrap();
+    let (index, partners) = partners_of("swivelchair");
     assert_eq!(partners[index("base_center")], Some(index("base_center")));
     assert_eq!(partners[index("wheel_left")], None);
     // Every category: the partner relation is its own inverse.
@@ -46,9 +44,10 @@ fn partners_swap_left_and_right_and_keep_the_middle() {
 
 #[test]
 fn mirrored_heatmaps_of_the_mirrored_skeleton_average_back_to_the_original() {
-    let (names, partners) = partners_of("chair");
+    let (_, partners) = partners_of("chair");
     let geometry = HeatmapGeometry { width: 30, height: 40, input_size: [120, 160] };
-    let x = Matrix2xX::from_fn(names.len(), |r, c| if r == 0 { 20.0 + 7.3 * c as f64 } else { 30.0 + 9.1 * c as f64 });
+    let x =
+        Matrix2xX::from_fn(partners.len(), |r, c| if r == 0 { 20.0 + 7.3 * c as f64 } else { 30.0 + 9.1 * c as f64 });
     // The mirror image: x → width − x, and keypoint k is drawn as its partner.
     let mut mirrored_x = x.clone();
     for (k, p) in partners.iter().enumerate() {
@@ -64,7 +63,7 @@ fn mirrored_heatmaps_of_the_mirrored_skeleton_average_back_to_the_original() {
     assert!(worst < 1e-5, "averaged maps differ from the original by {worst}");
     // A wrong partner table moves the peaks: the check above can fail.
     let mut wrong = original.clone();
-    let identity: Vec<Option<usize>> = (0..names.len()).map(Some).collect();
+    let identity: Vec<Option<usize>> = (0..partners.len()).map(Some).collect();
     average_mirrored(&mut wrong, &mirrored, &identity, [30, 40]);
     assert!(wrong.iter().zip(&original).any(|(a, o)| (a - o).abs() > 0.1));
 }

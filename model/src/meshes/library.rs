@@ -1,8 +1,9 @@
 //! A mesh library: a directory with `library.json` and the OBJ/MTL files it names. Every mesh has
 //! its placed keypoints, the basis fit's residual, its licence and creator, and a split: a
 //! quarter of each category's meshes is kept for the test set and never rendered for training
-//! (the Sweet Home 3D ones listed in `assets/heldout_meshes.txt`, else every fourth by id). Loading re-runs the placement and refuses a library whose stored
-//! keypoints disagree with it (one written by another version of the procedure).
+//! (the Sweet Home 3D ones listed in `assets/heldout_meshes.txt`, else every fourth by id).
+//! Loading re-runs the placement and refuses a library whose stored keypoints disagree with it
+//! (one written by another version of the procedure).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -11,13 +12,13 @@ use nalgebra::Matrix3xX;
 use serde::{Deserialize, Serialize};
 
 use super::FurnitureMesh;
+use super::placement::place;
+use crate::error::{ModelError, Result, io_error};
+use crate::skeleton::Skeleton;
 
 /// The held-out Sweet Home 3D meshes, frozen when the shipped models were trained: every fourth
 /// placed mesh of each category by id at the time (see the file's header).
 pub const HELD_OUT_MESHES: &str = include_str!("../../assets/heldout_meshes.txt");
-use super::placement::place;
-use crate::error::{ModelError, Result, io_error};
-use crate::skeleton::Skeleton;
 
 pub const LIBRARY_FILE: &str = "library.json";
 

@@ -16,8 +16,8 @@
 //! - **sofa**: the chair's, and per side an arm (`sofa` below); a sofa without arms is refused.
 //!
 //! Checks, each refusing the mesh: every quadrant has its vertices; the legs stand apart, at the
-//! floor and at 45 % and 60 % of the way up to the seat (a pedestal or a swivel column is not four legs); a table is not flat
-//! and its top spans the object; chair seats hold enough
+//! floor and at 45 % and 60 % of the way up to the seat (a pedestal or a swivel column is not
+//! four legs); a table is not flat and its top spans the object; chair seats hold enough
 //! horizontal surface and lie in front of the back; and, for every category, the placed keypoints are a
 //! shape of the category's basis: after the least-squares fit of `Y = Σ alpha_k B_k + t` the
 //! residual is at most `MAX_BASIS_RESIDUAL` of the diagonal.
@@ -196,9 +196,8 @@ fn leg_ends(mesh: &FurnitureMesh) -> Result<Vec<Vector3<f64>>, String> {
 }
 
 /// Refuses a pedestal or a swivel column (`height`: a seat's height, half a table's): the mesh's
-/// cross-section at 45 % of `height` must
-/// spread over half the distance between the leg ends, in both directions, and at 60 % over 0.4
-/// of it (a pedestal whose feet flare up past mid-height: a kids' swivel desk chair spans 0.06
+/// cross-section at 45 % of `height` must spread over half the distance between the leg ends, in
+/// both directions, and at 60 % over 0.4 of it (a pedestal whose feet flare up past mid-height: a kids' swivel desk chair spans 0.06
 /// there, a pedestal table on four feet 0.27, every four-legged piece of the Debian catalogues
 /// ≥ 0.48).
 fn legs_reach_up(mesh: &FurnitureMesh, feet: &[Vector3<f64>], height: f64) -> Result<(), String> {
