@@ -23,6 +23,10 @@
     # Approximate sync: largest stamp difference (s) of a pair, and how many messages wait per topic.
     sync_slop: 0.05
     sync_queue_size: 10
+    # A stamp more than this many seconds from the other topic's newest (a far-future stamp, a
+    # clock jump) may still pair but cannot expire other messages; unpaired, it is counted as
+    # image_stamp_skewed / detections_stamp_skewed. The first pair after a clock jump recovers.
+    max_stamp_skew: 5.0
     # QoS of the inputs (sensor data): best_effort or reliable, keep-last depth. Outputs are reliable.
     input_reliability: best_effort
     input_depth: 5
@@ -31,6 +35,12 @@
     # Run the keypoint estimator on each crop and on its mirror image and average the heatmaps,
     # left and right swapped back: more accurate keypoints for twice the estimator's time.
     mirror_averaging: false
+    # Refine each object after the interpreter: a few Levenberg-Marquardt steps fitting the
+    # skeleton's projection to the decoded keypoints (weighted by their scores), pulled towards
+    # the interpreter's answer and kept in the category's ranges. Off: with today's estimators
+    # it fits their keypoint errors (chair renders: reprojected PCK@0.1 75.9 -> 46.5 %); it
+    # helps where the keypoints are good (real labels: `inn3d lift`, on by default there).
+    refine: false
     # Size prior that fixes the metric scale: the object's skeleton diagonal in metres, and its
     # relative standard deviation (the depth variance in the pose covariance).
     object_size: 1.1

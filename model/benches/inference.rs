@@ -6,7 +6,8 @@
 //! in `.venv`). Times are medians over repeated runs after a warm-up; threads: ONNX Runtime's
 //! default (all cores), tract single-threaded. Then the shipped chair model's whole answer
 //! (`Predictor::predict`: estimator, decoding, interpreter) per object, with and without
-//! test-time mirror averaging, in the same run.
+//! test-time mirror averaging, in the same run; and the refinement after the interpreter
+//! (`inn3d_model::refine`) per object, alone and beside the interpreter's own time.
 
 use std::time::{Duration, Instant};
 
@@ -112,6 +113,42 @@ fn main() {
         }
     }
     mirror_averaging_table();
+    refinement_table(&skeleton);
+}
+
+/// The refinement after the interpreter per object: LM from a perturbed answer to exact and to
+/// noisy keypoints (scores as weights), median over 200 synthetic chairs, one thread.
+fn refinement_table(skeleton: &Skeleton) {
+    use inn3d_model::camera::project;
+    use inn3d_model::refine::Refinement;
+    let generator = Generator::new(skeleton.clone(), SynthConfig::default(), 9).expect("synth");
+    let refinement = Refinement::default();
+    println!();
+    println!(
+        "| refinement ({} iterations at most) | objects | median µs/object | p90 µs/object |",
+        refinement.iterations
+    );
+    println!("|---|---|---|---|");
+    for (name, noise) in [("exact keypoints", 0.0), ("keypoints ± 3 px", 3.0)] {
+        let mut times = Vec::new();
+        for i in 0..200 {
+            let truth = generator.sample(i).expect("sample").params;
+            let mut x = project(skeleton, &truth).expect("projects");
+            for (j, v) in x.iter_mut().enumerate() {
+                *v += noise * (((j * 7 + i as usize * 13) % 11) as f64 / 5.0 - 1.0);
+            }
+            let mut start = truth.clone();
+            start.angles.azimuth += 0.1;
+            start.alpha[1] += 0.1 * start.alpha[0];
+            let weights = vec![0.8f32; skeleton.num_keypoints()];
+            let t = Instant::now();
+            std::hint::black_box(refinement.refine(skeleton, &start, &x, &weights));
+            times.push(t.elapsed());
+        }
+        times.sort();
+        let us = |q: usize| times[q * times.len() / 100].as_secs_f64() * 1e6;
+        println!("| {name} | {} | {:.0} | {:.0} |", times.len(), us(50), us(90));
+    }
 }
 
 /// The shipped chair's `predict` per batch, plain and with mirror averaging (same inputs).
@@ -122,7 +159,7 @@ fn mirror_averaging_table() {
     println!("|---|---|---|---|---|---|");
     for (backend, threads) in [(Backend::Ort, 0), (Backend::Tract, 1)] {
         let timed = |mirror_averaging: bool, batch: usize| -> Option<(String, Duration)> {
-            let mut p = Predictor::open(&dir, Inference { backend, mirror_averaging }, threads)
+            let mut p = Predictor::open(&dir, Inference { backend, mirror_averaging, refinement: None }, threads)
                 .map_err(|e| println!("| | {backend:?} | | skipped: {e} | | |"))
                 .ok()?;
             let crops: Vec<f32> = (0..batch * p.crop_values()).map(|i| (i % 89) as f32 / 89.0).collect();

@@ -18,6 +18,9 @@ use crate::skeleton::Skeleton;
 /// The parts of a COCO keypoint file inn3d reads and writes.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CocoFile {
+    /// The file's own description (`description`, `url`, …), kept as it is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub info: Option<serde_json::Value>,
     #[serde(default)]
     pub images: Vec<CocoImage>,
     pub annotations: Vec<CocoAnnotation>,
@@ -74,10 +77,11 @@ impl CocoFile {
         let category = CocoCategory {
             id: 1,
             name: skeleton.category.clone(),
-            keypoints: skeleton.keypoint_names.clone(),
+            // The names `inn3d lift` reads (Keypoint-5's for the paper's categories).
+            keypoints: crate::export::model_json::KeypointNaming::for_skeleton(skeleton).coco_names,
             skeleton: skeleton.edges.iter().map(|&[a, b]| [a + 1, b + 1]).collect(),
         };
-        let mut file = CocoFile { images: Vec::new(), annotations: Vec::new(), categories: vec![category] };
+        let mut file = CocoFile { info: None, images: Vec::new(), annotations: Vec::new(), categories: vec![category] };
         for (i, (s, name)) in samples.iter().zip(file_names).enumerate() {
             let x = &s.sample.keypoints_2d;
             let keypoints = (0..x.ncols()).flat_map(|k| [x[(0, k)], x[(1, k)], if s.visible[k] { 2.0 } else { 1.0 }]);

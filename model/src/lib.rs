@@ -33,6 +33,7 @@ pub mod metrics;
 pub mod nn;
 pub mod plot;
 pub mod predict;
+pub mod refine;
 pub mod render;
 pub mod retrieve;
 pub mod skeleton;

@@ -14,20 +14,72 @@ use std::collections::BTreeMap;
 use nalgebra::Matrix2xX;
 use serde::Serialize;
 
+use crate::baseline::{self, BaselineConfig};
+use crate::camera::{Angles, angle_distance};
 use crate::coco::{CocoAnnotation, CocoCategory, CocoFile};
 use crate::crop::CropWindow;
 use crate::error::{ModelError, Result};
+use crate::export::ModelJson;
 use crate::image_objects::{SkeletonReport, box_from_corner, box_to_corner, keypoint_box, mean_distance};
 use crate::metrics;
 use crate::predict::Interpreter;
+use crate::refine::Refinement;
+use crate::skeleton::Skeleton;
+
+/// What a given box is, and so how the crop window is made from it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoxRule {
+    /// A detector's box, tight around the object: grown by the tight-box margin
+    /// (`image_objects::tight_box_margin`) so the object covers the crop like a training one.
+    Tight,
+    /// A hand-drawn object box with room around the object (Keypoint-5's: the keypoints' box
+    /// spans a median 85 % of it along the side that decides the crop): grown by
+    /// [`LOOSE_BOX_MARGIN`].
+    Loose,
+    /// Ignore the given box: the labels' own tight box, grown by the tight-box margin (the
+    /// crop a perfect detector would give; uses the labels, so it is an upper bound).
+    Keypoints,
+}
+
+/// Margin for [`BoxRule::Loose`]: the chair's tight-box margin (1.48) times the median, over the
+/// Keypoint-5 chair train labels, of how much of the hand-drawn box the keypoints' box spans
+/// along the side that decides the crop (0.851; 0.849 on val): the crop that the tight rule
+/// makes from the keypoints, made from the hand-drawn box.
+pub const LOOSE_BOX_MARGIN: f64 = 1.26;
+
+impl BoxRule {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BoxRule::Tight => "tight",
+            BoxRule::Loose => "loose",
+            BoxRule::Keypoints => "keypoints",
+        }
+    }
+}
+
+impl std::str::FromStr for BoxRule {
+    type Err = ModelError;
+
+    fn from_str(s: &str) -> Result<BoxRule> {
+        [BoxRule::Tight, BoxRule::Loose, BoxRule::Keypoints]
+            .into_iter()
+            .find(|r| r.as_str() == s)
+            .ok_or_else(|| ModelError::InvalidInput(format!("box rule {s:?}: expected tight, loose or keypoints")))
+    }
+}
 
 /// How lifting is set up.
 #[derive(Debug, Clone)]
 pub struct LiftOptions {
-    /// Box margin (the box is grown by it before the window takes the plane's aspect). `None`:
-    /// the margin that makes a box tight around the keypoints cover the plane like the training
-    /// objects (`image_objects::tight_box_margin`).
+    /// What the annotations' boxes are (how the crop window is made).
+    pub box_rule: BoxRule,
+    /// Box margin (the box is grown by it before the window takes the plane's aspect), in place
+    /// of the box rule's.
     pub margin: Option<f64>,
+    /// The refinement after the interpreter (`None`: the interpreter's answer as it is). The
+    /// report's rows give both either way.
+    pub refinement: Option<Refinement>,
     /// COCO name → model name, applied before matching.
     pub renames: BTreeMap<String, String>,
     /// Lift only this COCO category (default: every category whose names match the model's).
@@ -40,7 +92,15 @@ pub struct LiftOptions {
 
 impl Default for LiftOptions {
     fn default() -> Self {
-        LiftOptions { margin: None, renames: BTreeMap::new(), category_id: None, min_keypoints: 3, batch: 64 }
+        LiftOptions {
+            box_rule: BoxRule::Tight,
+            margin: None,
+            refinement: Some(Refinement::default()),
+            renames: BTreeMap::new(),
+            category_id: None,
+            min_keypoints: 3,
+            batch: 64,
+        }
     }
 }
 
@@ -115,7 +175,31 @@ pub struct LiftSummary {
     #[serde(rename = "pck@0.1")]
     pub pck: f64,
     pub mean_reprojection_error_px: f64,
+    pub box_rule: BoxRule,
     pub margin: f64,
+    /// Whether the annotations' skeletons are refined after the interpreter.
+    pub refined: bool,
+    /// Every method on the same annotations: the interpreter, the interpreter + refinement,
+    /// Zhou-perp (optimisation alone).
+    pub methods: Vec<MethodRow>,
+}
+
+/// One lifting method over every lifted annotation (pooled over their labels).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MethodRow {
+    pub method: String,
+    /// Annotations it gave an answer for.
+    pub answered: usize,
+    #[serde(rename = "pck@0.1")]
+    pub pck: f64,
+    pub mean_reprojection_error_px: f64,
+    /// Fraction of its answers within 30° of the interpreter's azimuth, and the median
+    /// difference: whether it keeps the viewpoint the network chose.
+    pub azimuth_within_30_of_interpreter: f64,
+    pub azimuth_vs_interpreter_median_deg: f64,
+    /// Fraction of its answers that see the object from above the horizon (as people
+    /// photograph furniture; a depth flip of a view from above is a view from below).
+    pub from_above: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -127,18 +211,30 @@ pub struct LiftReport {
     pub skipped: Vec<Skipped>,
 }
 
-/// An annotation ready for the interpreter.
-struct Prepared {
-    annotation: usize,
-    bbox: [f64; 4],
-    window: CropWindow,
-    labels: Matrix2xX<f64>,
-    present: Vec<bool>,
+/// An annotation placed in the model's input plane, ready for the interpreter.
+pub struct Prepared {
+    /// Its index in the file's annotations.
+    pub annotation: usize,
+    /// The box PCK refers to (`[x, y, w, h]`): the annotation's, else the labels' extent.
+    pub bbox: [f64; 4],
+    pub window: CropWindow,
+    /// The labels in model keypoint order, image pixels (zero where not `present`).
+    pub labels: Matrix2xX<f64>,
+    pub present: Vec<bool>,
 }
 
-/// Lifts every annotation of `coco` whose category matches the model.
-pub fn lift_coco(interpreter: &mut Interpreter, coco: &CocoFile, options: &LiftOptions) -> Result<LiftReport> {
-    let model = &interpreter.model;
+/// The annotations of a COCO file placed in a model's input plane.
+pub struct Placement {
+    pub categories: Vec<CategoryMatch>,
+    /// The margin the boxes were grown by.
+    pub margin: f64,
+    pub placed: Vec<Prepared>,
+    pub skipped: Vec<Skipped>,
+}
+
+/// Matches `coco`'s categories to the model's keypoints and places every annotation of a
+/// matching category in the model's input plane by `options`' box rule.
+pub fn place(model: &ModelJson, skeleton: &Skeleton, coco: &CocoFile, options: &LiftOptions) -> Result<Placement> {
     let coco_names = model.coco_names();
     let categories: Vec<CategoryMatch> = coco
         .categories
@@ -153,12 +249,13 @@ pub fn lift_coco(interpreter: &mut Interpreter, coco: &CocoFile, options: &LiftO
             options.min_keypoints, model.category, coco_names
         )));
     }
-    let margin = match options.margin {
-        Some(m) => m,
-        None => crate::image_objects::tight_box_margin(&interpreter.skeleton, 400)?,
+    let margin = match (options.margin, options.box_rule) {
+        (Some(m), _) => m,
+        (None, BoxRule::Loose) => LOOSE_BOX_MARGIN,
+        (None, BoxRule::Tight | BoxRule::Keypoints) => crate::image_objects::tight_box_margin(skeleton, 400)?,
     };
     let plane = model.plane_size();
-    let (mut prepared, mut skipped) = (Vec::new(), Vec::new());
+    let (mut placed, mut skipped) = (Vec::new(), Vec::new());
     for (a, annotation) in coco.annotations.iter().enumerate() {
         let Some(category) = categories.iter().find(|c| c.id == annotation.category_id) else {
             skipped
@@ -166,37 +263,106 @@ pub fn lift_coco(interpreter: &mut Interpreter, coco: &CocoFile, options: &LiftO
             continue;
         };
         let coco_category = coco.categories.iter().find(|c| c.id == category.id).expect("matched from the list");
-        match prepare(a, annotation, coco_category, category, margin, plane, options.min_keypoints) {
-            Ok(p) => prepared.push(p),
+        match prepare(a, annotation, coco_category, category, margin, plane, options) {
+            Ok(p) => placed.push(p),
             Err(reason) => skipped.push(Skipped { id: annotation.id, reason }),
         }
     }
+    Ok(Placement { categories, margin, placed, skipped })
+}
+
+/// A figure of the first `count` lifted annotations of `report` ([`crate::draw::lift_sheet`]):
+/// labels and reprojection, then the 3D skeleton from two other viewpoints.
+pub fn sheet(
+    report: &LiftReport,
+    model: &ModelJson,
+    skeleton: &Skeleton,
+    coco: &CocoFile,
+    options: &LiftOptions,
+    count: usize,
+) -> Result<tiny_skia::Pixmap> {
+    let placement = place(model, skeleton, coco, options)?;
+    let mut rows = Vec::new();
+    for lifted in report.annotations.iter().take(count) {
+        let Some(p) = placement.placed.iter().find(|p| coco.annotations[p.annotation].id == lifted.id) else {
+            continue;
+        };
+        let s = &lifted.skeleton;
+        let shape = nalgebra::Matrix3xX::from_fn(s.keypoints_3d.len(), |r, c| {
+            let q = &s.keypoints_3d[c];
+            [q.x, q.y, q.z][r]
+        });
+        let reprojected =
+            Matrix2xX::from_fn(s.reprojected_2d.len(), |r, c| [s.reprojected_2d[c].x, s.reprojected_2d[c].y][r]);
+        let seen = crate::camera::Angles {
+            elevation: s.pose.elevation_deg.to_radians(),
+            azimuth: s.pose.azimuth_deg.to_radians(),
+            roll: s.pose.roll_deg.to_radians(),
+        };
+        rows.push((p, shape, reprojected, seen));
+    }
+    let views: Vec<crate::draw::LiftedView<'_>> = rows
+        .iter()
+        .map(|(p, shape, reprojected, seen)| crate::draw::LiftedView {
+            labels: &p.labels,
+            present: &p.present,
+            reprojected,
+            shape,
+            seen: *seen,
+        })
+        .collect();
+    crate::draw::lift_sheet(&views, &skeleton.edges, 3)
+}
+
+/// Lifts every annotation of `coco` whose category matches the model.
+pub fn lift_coco(interpreter: &mut Interpreter, coco: &CocoFile, options: &LiftOptions) -> Result<LiftReport> {
+    let Placement { categories, margin, placed: prepared, mut skipped } =
+        place(&interpreter.model, &interpreter.skeleton, coco, options)?;
     let mut lifted = Vec::with_capacity(prepared.len());
+    let mut methods = [Method::new("interpreter"), Method::new("interpreter + refinement"), Method::new("Zhou-perp")];
+    let refinement = options.refinement.unwrap_or_default();
+    let baseline_cfg = BaselineConfig::for_heatmaps();
     for chunk in prepared.chunks(options.batch.max(1)) {
         let mut heatmaps = Vec::new();
         for p in chunk {
-            heatmaps.extend(interpreter.heatmaps_for(&p.window.image_to_plane(&p.labels), &p.present));
+            heatmaps.extend(interpreter.heatmaps_for(&p.plane_labels(), &p.present));
         }
         for (p, result) in chunk.iter().zip(interpreter.lift(&heatmaps, chunk.len())?) {
             let annotation = &coco.annotations[p.annotation];
-            match result {
-                Ok(prediction) => {
-                    let reprojected = p.window.plane_to_image(&prediction.projected);
-                    let size = [p.bbox[2], p.bbox[3]];
-                    lifted.push(LiftedAnnotation {
-                        id: annotation.id,
-                        image_id: annotation.image_id,
-                        category_id: annotation.category_id,
-                        bbox: p.bbox,
-                        crop_window: box_to_corner(&p.window.region),
-                        keypoints_given: p.present.iter().filter(|v| **v).count(),
-                        reprojection_error_px: mean_distance(&p.labels, &reprojected, Some(&p.present)),
-                        pck: metrics::pck(&reprojected, &p.labels, &p.present, size, 0.1),
-                        skeleton: SkeletonReport::new(&interpreter.skeleton, &prediction, &reprojected),
-                    });
+            let network = match result {
+                Ok(prediction) => prediction,
+                Err(e) => {
+                    skipped.push(Skipped { id: annotation.id, reason: e.to_string() });
+                    continue;
                 }
-                Err(e) => skipped.push(Skipped { id: annotation.id, reason: e.to_string() }),
+            };
+            let plane_labels = p.plane_labels();
+            let weights: Vec<f32> = p.present.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
+            let refined = interpreter.refined(&network, &refinement, &plane_labels, &weights).ok();
+            let seen = network.params.angles;
+            methods[0].add(p, &p.window.plane_to_image(&network.projected), seen, seen);
+            if let Some(r) = &refined {
+                methods[1].add(p, &p.window.plane_to_image(&r.projected), r.params.angles, seen);
             }
+            if let Some((projected, angles)) = zhou_perp(interpreter, &plane_labels, &p.present, &baseline_cfg) {
+                methods[2].add(p, &p.window.plane_to_image(&projected), angles, seen);
+            }
+            let prediction = match (&options.refinement, refined) {
+                (Some(_), Some(r)) => r,
+                _ => network,
+            };
+            let reprojected = p.window.plane_to_image(&prediction.projected);
+            lifted.push(LiftedAnnotation {
+                id: annotation.id,
+                image_id: annotation.image_id,
+                category_id: annotation.category_id,
+                bbox: p.bbox,
+                crop_window: box_to_corner(&p.window.region),
+                keypoints_given: p.given(),
+                reprojection_error_px: mean_distance(&p.labels, &reprojected, Some(&p.present)),
+                pck: p.pck(&reprojected),
+                skeleton: SkeletonReport::new(&interpreter.skeleton, &prediction, &reprojected),
+            });
         }
     }
     let given: usize = lifted.iter().map(|l| l.keypoints_given).sum();
@@ -210,7 +376,10 @@ pub fn lift_coco(interpreter: &mut Interpreter, coco: &CocoFile, options: &LiftO
         keypoints_given: given,
         pck: weighted(|l| l.pck),
         mean_reprojection_error_px: weighted(|l| l.reprojection_error_px),
+        box_rule: options.box_rule,
         margin,
+        refined: options.refinement.is_some(),
+        methods: methods.into_iter().map(Method::row).collect(),
     };
     Ok(LiftReport {
         model_category: interpreter.model.category.clone(),
@@ -221,6 +390,96 @@ pub fn lift_coco(interpreter: &mut Interpreter, coco: &CocoFile, options: &LiftO
     })
 }
 
+impl Prepared {
+    /// How many of the model's keypoints are labelled.
+    pub fn given(&self) -> usize {
+        self.present.iter().filter(|v| **v).count()
+    }
+
+    /// The labels in input-plane pixels.
+    pub fn plane_labels(&self) -> Matrix2xX<f64> {
+        self.window.image_to_plane(&self.labels)
+    }
+
+    /// PCK@0.1 of `reprojected` (image pixels) against the labels, 0.1 × the box's larger side.
+    pub fn pck(&self, reprojected: &Matrix2xX<f64>) -> f64 {
+        metrics::pck(reprojected, &self.labels, &self.present, [self.bbox[2], self.bbox[3]], 0.1)
+    }
+}
+
+/// A method's running totals, weighted by labels.
+struct Method {
+    name: &'static str,
+    answered: usize,
+    labels: usize,
+    pck: f64,
+    error: f64,
+    /// Per answer, its azimuth's distance to the interpreter's (degrees).
+    azimuth_offsets: Vec<f64>,
+    from_above: usize,
+}
+
+impl Method {
+    fn new(name: &'static str) -> Method {
+        Method { name, answered: 0, labels: 0, pck: 0.0, error: 0.0, azimuth_offsets: Vec::new(), from_above: 0 }
+    }
+
+    /// One answer: its reprojection (image pixels), its viewpoint and the interpreter's.
+    fn add(&mut self, p: &Prepared, reprojected: &Matrix2xX<f64>, seen: Angles, interpreter: Angles) {
+        let n = p.given();
+        self.answered += 1;
+        self.labels += n;
+        self.pck += p.pck(reprojected) * n as f64;
+        self.error += mean_distance(&p.labels, reprojected, Some(&p.present)) * n as f64;
+        self.azimuth_offsets.push(angle_distance(seen.azimuth, interpreter.azimuth).to_degrees());
+        // Elevation π is a level camera; (π, 2π) looks down on the object.
+        if (seen.elevation.rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI) > 0.0 {
+            self.from_above += 1;
+        }
+    }
+
+    fn row(self) -> MethodRow {
+        let n = self.labels.max(1) as f64;
+        let answered = self.answered.max(1) as f64;
+        MethodRow {
+            method: self.name.into(),
+            answered: self.answered,
+            pck: self.pck / n,
+            mean_reprojection_error_px: self.error / n,
+            azimuth_within_30_of_interpreter: self.azimuth_offsets.iter().filter(|d| **d <= 30.0).count() as f64
+                / answered,
+            azimuth_vs_interpreter_median_deg: if self.azimuth_offsets.is_empty() {
+                f64::NAN
+            } else {
+                metrics::median(&self.azimuth_offsets)
+            },
+            from_above: self.from_above as f64 / answered,
+        }
+    }
+}
+
+/// Zhou-perp on the labels (plane pixels) alone: its reprojection in plane pixels and its
+/// viewpoint. It fits every keypoint, so an annotation with a label missing gets no answer.
+fn zhou_perp(
+    interpreter: &Interpreter,
+    plane_labels: &Matrix2xX<f64>,
+    present: &[bool],
+    config: &BaselineConfig,
+) -> Option<(Matrix2xX<f64>, Angles)> {
+    if present.iter().any(|p| !p) {
+        return None;
+    }
+    let centre = interpreter.model.crop.principal_point;
+    let mut x = plane_labels.clone();
+    for mut c in x.column_iter_mut() {
+        c[0] -= centre[0];
+        c[1] -= centre[1];
+    }
+    let fit = baseline::fit_keypoints(&interpreter.skeleton, &x, config).ok()?;
+    let projected = crate::synth::project_shape(&fit.keypoints_3d, &fit.params, centre).ok()?;
+    Some((projected, fit.params.angles))
+}
+
 /// Reads one annotation's labels in model order and its crop window; the reason when it cannot be lifted.
 fn prepare(
     index: usize,
@@ -229,8 +488,9 @@ fn prepare(
     category: &CategoryMatch,
     margin: f64,
     plane: [usize; 2],
-    min_keypoints: usize,
+    options: &LiftOptions,
 ) -> std::result::Result<Prepared, String> {
+    let min_keypoints = options.min_keypoints;
     let triples = &annotation.keypoints;
     if triples.len() != 3 * coco_category.keypoints.len() {
         return Err(format!(
@@ -257,12 +517,20 @@ fn prepare(
     if given < min_keypoints {
         return Err(format!("{given} labelled keypoints the model knows, fewer than {min_keypoints}"));
     }
-    let bbox = match annotation.bbox {
-        Some(b) if b.iter().all(|v| v.is_finite()) && b[2] > 0.0 && b[3] > 0.0 => box_from_corner(b),
-        _ => keypoint_box(&labels, &present).expect("at least min_keypoints labels"),
+    let labels_box = keypoint_box(&labels, &present).expect("at least min_keypoints labels");
+    let given_box = match annotation.bbox {
+        Some(b) if b.iter().all(|v| v.is_finite()) && b[2] > 0.0 && b[3] > 0.0 => Some(box_from_corner(b)),
+        _ => None,
+    };
+    let crop_box = match options.box_rule {
+        BoxRule::Keypoints => labels_box,
+        BoxRule::Tight | BoxRule::Loose => given_box.unwrap_or(labels_box),
     };
     // Lifting needs no image: the window only has to lie in a plane as large as the box.
-    let extent = [(bbox.cx + bbox.width).max(1.0) as usize + 1, (bbox.cy + bbox.height).max(1.0) as usize + 1];
-    let window = CropWindow::new(bbox, margin, plane, extent).map_err(|e| e.to_string())?;
-    Ok(Prepared { annotation: index, bbox: box_to_corner(&bbox), window, labels, present })
+    let far = |b: &crate::crop::BoxXywh| [b.cx + b.width, b.cy + b.height];
+    let [fx, fy] = far(&crop_box);
+    let extent = [fx.max(1.0) as usize + 1, fy.max(1.0) as usize + 1];
+    let window = CropWindow::new(crop_box, margin, plane, extent).map_err(|e| e.to_string())?;
+    let bbox = box_to_corner(&given_box.unwrap_or(labels_box));
+    Ok(Prepared { annotation: index, bbox, window, labels, present })
 }

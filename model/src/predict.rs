@@ -12,6 +12,7 @@ use crate::error::{ModelError, Result};
 use crate::export::{MODEL_JSON, ModelJson};
 use crate::flip;
 use crate::infer::{self, Backend, Graph};
+use crate::refine::Refinement;
 use crate::skeleton::Skeleton;
 use crate::synth::{HeatmapGeometry, heatmap, project_shape};
 
@@ -41,6 +42,8 @@ pub struct Interpreter {
     graph: Box<dyn Graph>,
     geometry: HeatmapGeometry,
     outputs: Vec<Vec<f32>>,
+    /// The refinement after the network ([`Refinement`]; off unless set).
+    refinement: Option<Refinement>,
 }
 
 impl Interpreter {
@@ -81,7 +84,7 @@ impl Interpreter {
                 got: graph.input_values(),
             });
         }
-        Ok(Interpreter { model, skeleton, graph, geometry, outputs: Vec::new() })
+        Ok(Interpreter { model, skeleton, graph, geometry, outputs: Vec::new(), refinement: None })
     }
 
     /// Which inference backend runs the graph (`ort` or `tract`).
@@ -92,6 +95,38 @@ impl Interpreter {
     /// The heatmap cells over the input plane.
     pub fn geometry(&self) -> HeatmapGeometry {
         self.geometry
+    }
+
+    /// Turns the refinement after the network on (with these settings) or off: each lifted
+    /// object's parameters are then fitted to its decoded keypoints, weighted by their scores.
+    pub fn set_refinement(&mut self, refinement: Option<Refinement>) {
+        self.refinement = refinement;
+    }
+
+    /// The refinement after the network, when it is on.
+    pub fn refinement(&self) -> Option<&Refinement> {
+        self.refinement.as_ref()
+    }
+
+    /// `prediction` with its parameters refined by `refinement` against `points` (2×N, plane
+    /// pixels), keypoint `i` weighted by `weights[i]`, and the skeleton, camera points and
+    /// reprojection recomputed; its 2D keypoints and scores are kept.
+    pub fn refined(
+        &self,
+        prediction: &Prediction,
+        refinement: &Refinement,
+        points: &Matrix2xX<f64>,
+        weights: &[f32],
+    ) -> Result<Prediction> {
+        let centre = self.model.crop.principal_point;
+        let mut about_centre = points.clone();
+        for mut c in about_centre.column_iter_mut() {
+            c[0] -= centre[0];
+            c[1] -= centre[1];
+        }
+        let ranges = self.model.parameters.refinement_ranges.as_ref().unwrap_or(&self.skeleton.ranges);
+        let params = refinement.refine_within(&self.skeleton, ranges, &prediction.params, &about_centre, weights);
+        self.with_params(params, prediction.keypoints_2d.clone(), prediction.scores.clone())
     }
 
     /// The heatmaps the interpreter was trained on for keypoints at input-plane positions
@@ -134,33 +169,57 @@ impl Interpreter {
     }
 
     /// One object's prediction from its parameter vector, its 2D keypoints decoded from
-    /// `keypoint_heatmaps` (`[K, h, w]`).
+    /// `keypoint_heatmaps` (`[K, h, w]`), refined against them when the refinement is on.
     fn object(&self, keypoint_heatmaps: &[f32], params: &[f32]) -> Result<Prediction> {
         let k = self.skeleton.num_keypoints();
         let (keypoints_2d, scores) = heatmap::decode(keypoint_heatmaps, k, &self.geometry, self.model.heatmap.sigma);
         let values: Vec<f64> = params.iter().map(|&v| v as f64).collect();
         let params = SkeletonParams::from_vector(self.skeleton.num_bases(), &values)?;
-        let shape = self.skeleton.shape(params.alpha.as_slice())?;
-        let camera_points = camera::transform(&shape, &params);
-        let centre = self.model.crop.principal_point;
-        let projected = project_shape(&shape, &params, centre)?;
         if let Some(i) = (0..k).find(|&i| !keypoints_2d[(0, i)].is_finite()) {
             return Err(ModelError::NonFinite {
                 name: format!("heatmap of {}", self.skeleton.keypoint_names[i]),
                 value: f64::NAN,
             });
         }
+        let prediction = self.with_params(params, keypoints_2d, scores)?;
+        match &self.refinement {
+            Some(r) => self.refined(&prediction, r, &prediction.keypoints_2d, &prediction.scores),
+            None => Ok(prediction),
+        }
+    }
+
+    /// The prediction of `params`: skeleton (Eq. 1), camera points and projection (Eq. 2, 3).
+    fn with_params(
+        &self,
+        params: SkeletonParams,
+        keypoints_2d: Matrix2xX<f64>,
+        scores: Vec<f32>,
+    ) -> Result<Prediction> {
+        let k = self.skeleton.num_keypoints();
+        let shape = self.skeleton.shape(params.alpha.as_slice())?;
+        let camera_points = camera::transform(&shape, &params);
+        let centre = self.model.crop.principal_point;
+        let projected = project_shape(&shape, &params, centre)?;
         let confidence = scores.iter().map(|s| s.clamp(0.0, 1.0)).sum::<f32>() / k.max(1) as f32;
         Ok(Prediction { keypoints_2d, scores, params, shape, camera_points, projected, confidence })
     }
 }
 
 /// How a model directory's graphs are run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inference {
     pub backend: Backend,
     /// Test-time mirror averaging of the estimator's heatmaps ([`flip`]).
     pub mirror_averaging: bool,
+    /// The refinement after the interpreter ([`Refinement`]; `None`: off).
+    pub refinement: Option<Refinement>,
+}
+
+impl Inference {
+    /// `backend`, with neither mirror averaging nor refinement.
+    pub fn plain(backend: Backend) -> Inference {
+        Inference { backend, mirror_averaging: false, refinement: None }
+    }
 }
 
 /// A loaded model directory: keypoint estimator and interpreter.
@@ -226,6 +285,7 @@ impl Predictor {
     pub fn open(dir: &Path, inference: Inference, threads: usize) -> Result<Predictor> {
         let mut predictor = Predictor::load(dir, inference.backend, threads)?;
         predictor.set_mirror_averaging(inference.mirror_averaging);
+        predictor.interpreter.set_refinement(inference.refinement);
         Ok(predictor)
     }
 
@@ -241,6 +301,16 @@ impl Predictor {
     /// Whether test-time mirror averaging is on.
     pub fn mirror_averaging(&self) -> bool {
         self.mirror_partners.is_some()
+    }
+
+    /// Turns the refinement after the interpreter on or off ([`Interpreter::set_refinement`]).
+    pub fn set_refinement(&mut self, refinement: Option<Refinement>) {
+        self.interpreter.set_refinement(refinement);
+    }
+
+    /// Whether the refinement after the interpreter is on.
+    pub fn refinement(&self) -> bool {
+        self.interpreter.refinement().is_some()
     }
 
     /// The model directory's contract.

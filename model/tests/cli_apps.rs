@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use inn3d_model::export::model_json::KeypointNaming;
 use inn3d_model::image_objects::RgbImage;
 use inn3d_model::metrics;
 use inn3d_model::render::{RenderConfig, RenderedSample, Renderer};
@@ -162,8 +163,9 @@ fn coco_fixture(count: u64) -> (Value, Vec<Matrix3xX<f64>>) {
     let chair = Skeleton::builtin("chair").unwrap();
     let generator = Generator::new(chair.clone(), SynthConfig::default(), 4_242).unwrap();
     let (mut annotations, mut truth) = (Vec::new(), Vec::new());
-    // Our names in reverse order: matching is by name, not position.
-    let names: Vec<String> = chair.keypoint_names.iter().rev().cloned().collect();
+    // The model's COCO names (Keypoint-5's, sides mirrored) in reverse order: matching is by
+    // name, not position.
+    let names: Vec<String> = KeypointNaming::for_skeleton(&chair).coco_names.into_iter().rev().collect();
     for i in 0..count {
         let s = generator.sample(i).unwrap();
         let (ox, oy) = (50.0 + 30.0 * (i % 7) as f64, 20.0 + 10.0 * (i % 5) as f64);
@@ -314,7 +316,8 @@ fn render_images_writes_pngs_with_their_exact_labels_as_coco_which_lift_reads() 
     );
     let coco = read_json(&images.join("annotations.json"));
     assert_eq!(coco["images"].as_array().unwrap().len(), 6);
-    assert_eq!(coco["categories"][0]["keypoints"][0], "leg_front_right");
+    // Keypoint-5's names, whose sides are the mirror of ours: our leg_front_right is its leg_front_left.
+    assert_eq!(coco["categories"][0]["keypoints"][0], "leg_front_left");
     for (i, s) in renders(6).iter().enumerate() {
         let png = RgbImage::read(&images.join(format!("{i:04}.png"))).unwrap();
         assert_eq!(png.rgb, s.rgb, "image {i} is the render, losslessly");
@@ -362,16 +365,21 @@ fn eval_rendered_compares_lifting_methods_on_the_same_estimated_heatmaps() {
     let e = &read_json(&json_path)["evaluation"];
     let rows = e["rows"].as_array().unwrap();
     let methods: Vec<&str> = rows.iter().map(|r| r["method"].as_str().unwrap()).collect();
-    assert_eq!(methods, ["3D-INN", "copy", "Zhou-perp", "interpreter for labels on true keypoints"]);
-    let same = |k: &str| rows[0][k] == rows[1][k];
+    assert_eq!(
+        methods,
+        ["3D-INN", "3D-INN + refinement", "copy", "Zhou-perp", "interpreter for labels on true keypoints"]
+    );
+    let same = |k: &str| rows[0][k] == rows[2][k];
     assert!(
         ["pck", "rmse_3d_median", "azimuth_error_median_deg"].iter().all(|k| same(k)),
         "a copy of the model scores the same"
     );
     let pck = e["estimator_pck"].as_f64().unwrap();
     assert!((0.2..=1.0).contains(&pck), "estimator PCK {pck}");
-    let oracle = &rows[3];
-    // Measured on 1,000 renders: 0.633 (the fine-tuned interpreter; the stage-2 one: 0.90).
+    assert_ne!(rows[0]["pck"], rows[1]["pck"], "the refinement row refines");
+    let oracle = &rows[4];
+    // Measured on 300 renders: 0.793 (the interpreter for labels of stage 3 on Keypoint-5 labels;
+    // the fine-tuned image-path interpreter: 0.681).
     assert!(oracle["pck"].as_f64().unwrap() >= 0.5, "the interpreter on exact keypoints reprojects close: {oracle}");
     assert!(oracle["azimuth_accuracy_30"].as_f64().unwrap() >= 90.0, "{oracle}");
     for plot in ["rendered_recall.png", "rendered_azimuth.png"] {

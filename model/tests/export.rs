@@ -286,8 +286,9 @@ fn the_model_contract_is_enough_to_run_a_shipped_model_from_python() {
     }
 }
 
-/// Issue 4's limits on what the repository ships: each model directory at most 15 MB, all of
-/// them at most 60 MB; a model.json that says `float16` has float16 weights in its graphs.
+/// The limits on what the repository ships (issues 18, 19: raised from issue 4's 15 and 60 MB):
+/// each model directory at most 25 MB, all of them at most 100 MB; a model.json that says
+/// `float16` has float16 weights in its graphs.
 #[test]
 fn shipped_models_fit_the_size_limits_and_say_how_their_weights_are_stored() {
     use inn3d_model::export::onnx::{ModelProto, tensor_proto::DataType};
@@ -299,7 +300,7 @@ fn shipped_models_fit_the_size_limits_and_say_how_their_weights_are_stored() {
         let dir = entry.unwrap().path();
         let Ok(json) = ModelJson::read(&dir.join(MODEL_JSON)) else { continue };
         let size: u64 = std::fs::read_dir(&dir).unwrap().map(|f| f.unwrap().metadata().unwrap().len()).sum();
-        assert!(size <= 15_000_000, "{}: {size} bytes", dir.display());
+        assert!(size <= 25_000_000, "{}: {size} bytes", dir.display());
         total += size;
         let graphs = std::iter::once(&json.graphs.interpreter)
             .chain(&json.graphs.keypoints)
@@ -310,7 +311,7 @@ fn shipped_models_fit_the_size_limits_and_say_how_their_weights_are_stored() {
             assert_eq!(half, json.weights == "float16", "{}/{}: weights {:?}", dir.display(), g.file, json.weights);
         }
     }
-    assert!(total <= 60_000_000, "all models: {total} bytes");
+    assert!(total <= 100_000_000, "all models: {total} bytes");
 }
 
 #[test]

@@ -133,7 +133,8 @@ pub fn evaluate(
     mut progress: impl FnMut(u64),
 ) -> Result<EvalReport, crate::bag::BagError> {
     let mut state = State {
-        sync: ApproximateSync::new(pipeline.config.sync_slop, pipeline.config.sync_queue_size),
+        sync: ApproximateSync::new(pipeline.config.sync_slop, pipeline.config.sync_queue_size)
+            .with_max_stamp_skew(pipeline.config.max_stamp_skew),
         intrinsics: None,
         images: 0,
         last_image_stamp: None,
@@ -245,6 +246,8 @@ impl State {
                 SyncEvent::Pair(image, detections) => self.frame(pipeline, &image, Some(&detections)),
                 SyncEvent::UnmatchedImage(_) => self.skip("image_without_detections", 1),
                 SyncEvent::UnmatchedDetections(_) => self.skip("detections_without_image", 1),
+                SyncEvent::SkewedImage(_) => self.skip("image_stamp_skewed", 1),
+                SyncEvent::SkewedDetections(_) => self.skip("detections_stamp_skewed", 1),
             }
         }
     }

@@ -28,6 +28,7 @@ pub const RUNTIME_PARAMETERS: &[&str] = &[
     "max_objects",
     "keypoint_score_threshold",
     "mirror_averaging",
+    "refine",
     "object_size",
     "object_size_rel_std",
     "marker_lifetime",
@@ -73,12 +74,18 @@ pub struct NodeConfig {
     pub max_objects: usize,
     pub sync_slop: f64,
     pub sync_queue_size: usize,
+    /// Seconds a stamp may lie from the other topic's newest before it is treated as skewed
+    /// (it may pair, but cannot expire other messages; see `sync`).
+    pub max_stamp_skew: f64,
     pub input_reliability: InputReliability,
     pub input_depth: usize,
     /// Keypoints whose heatmap peak is below this are published as not visible.
     pub keypoint_score_threshold: f64,
     /// Run the estimator on each crop and its mirror image and average the heatmaps (twice its time).
     pub mirror_averaging: bool,
+    /// Refine each object after the interpreter (Levenberg–Marquardt on its decoded keypoints,
+    /// weighted by their scores, pulled towards the interpreter's answer; `inn3d_model::refine`).
+    pub refine: bool,
     /// Size prior: the object's 3D skeleton diagonal in metres (fixes the metric scale).
     pub object_size: f64,
     /// Relative standard deviation of that prior (the depth variance in the pose covariance).
@@ -115,10 +122,12 @@ impl NodeConfig {
             ("max_objects", Integer(16)),
             ("sync_slop", Double(0.05)),
             ("sync_queue_size", Integer(10)),
+            ("max_stamp_skew", Double(crate::sync::DEFAULT_MAX_STAMP_SKEW_S)),
             ("input_reliability", String("best_effort".into())),
             ("input_depth", Integer(5)),
             ("keypoint_score_threshold", Double(0.2)),
             ("mirror_averaging", Bool(false)),
+            ("refine", Bool(false)),
             ("object_size", Double(1.1)),
             ("object_size_rel_std", Double(0.25)),
             ("marker_lifetime", Double(0.5)),
@@ -158,10 +167,12 @@ impl NodeConfig {
             max_objects: r.positive("max_objects")?,
             sync_slop: r.double("sync_slop")?,
             sync_queue_size: r.positive("sync_queue_size")?,
+            max_stamp_skew: r.double("max_stamp_skew")?,
             input_reliability: reliability,
             input_depth: r.positive("input_depth")?,
             keypoint_score_threshold: r.double("keypoint_score_threshold")?,
             mirror_averaging: r.bool("mirror_averaging")?,
+            refine: r.bool("refine")?,
             object_size: r.double("object_size")?,
             object_size_rel_std: r.double("object_size_rel_std")?,
             marker_lifetime: r.double("marker_lifetime")?,
@@ -182,6 +193,7 @@ impl NodeConfig {
             ("diagnostics_period", config.diagnostics_period),
             ("track_min_iou", config.track_min_iou),
             ("track_timeout", config.track_timeout),
+            ("max_stamp_skew", config.max_stamp_skew),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ConfigError::Value { name: name.into(), reason: format!("{v} must be positive") });

@@ -26,6 +26,7 @@ pub mod diagnostics;
 pub mod frame_input;
 pub mod image;
 pub mod image_folder;
+pub mod logging;
 pub mod outputs;
 pub mod overlay;
 pub mod pipeline;

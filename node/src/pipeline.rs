@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use inn3d_model::crop::{BoxXywh, CropWindow, Interleaved8};
 use inn3d_model::predict::{Inference, Prediction, Predictor};
+use inn3d_model::refine::Refinement;
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::{Detection2D, Detection2DArray};
 use nalgebra::Matrix2xX;
@@ -97,7 +98,11 @@ impl DetectionInput {
 impl Pipeline {
     /// Loads the model; a missing or broken model directory is an error here, at start-up.
     pub fn new(model_dir: &Path, config: NodeConfig) -> inn3d_model::Result<Pipeline> {
-        let inference = Inference { backend: config.backend.parse()?, mirror_averaging: config.mirror_averaging };
+        let inference = Inference {
+            backend: config.backend.parse()?,
+            mirror_averaging: config.mirror_averaging,
+            refinement: config.refine.then(Refinement::default),
+        };
         let predictor = Predictor::open(model_dir, inference, config.inference_threads)?;
         Ok(Pipeline { predictor, config, crops: Vec::new() })
     }
@@ -176,6 +181,9 @@ impl Pipeline {
         // A runtime parameter: `ros2 param set` may have changed it since the last frame.
         if self.predictor.mirror_averaging() != self.config.mirror_averaging {
             self.predictor.set_mirror_averaging(self.config.mirror_averaging);
+        }
+        if self.predictor.refinement() != self.config.refine {
+            self.predictor.set_refinement(self.config.refine.then(Refinement::default));
         }
         let t = Instant::now();
         let predictions = match self.predictor.predict(&self.crops, accepted.len()) {

@@ -1,8 +1,16 @@
 //! Approximate time synchronisation of images and detection arrays by `header.stamp`
 //! (message_filters' ApproximateTime in spirit, for two topics): an image is paired with the
-//! detection array whose stamp is nearest within `slop`; exact stamps pair at once. An image
-//! that cannot be paired any more (detections newer than its stamp + slop have arrived, or the
-//! queue overflowed) is dropped and counted.
+//! detection array whose stamp is nearest within `slop`; exact stamps pair at once.
+//!
+//! No message can hold up the others (every queued image is matched on its own, not only the
+//! oldest), and every queue is bounded:
+//! - by age: a message is given up once the other topic has moved more than `slop` past it;
+//! - by count: a message is given up once `queue_size` newer ones arrived on its own topic;
+//! - by stamp skew: a message more than `max_stamp_skew` from the other topic's newest stamp
+//!   (a far-future or far-past stamp, a clock jump) may still pair, but it moves no clock: it
+//!   cannot expire the other topic's messages. It waits by count only, and is given up as
+//!   skewed when it found no partner. The first pair formed re-anchors both clocks, so a jump in either direction
+//!   (a bag looping, a camera restarting) recovers at the first frame after it.
 
 use std::collections::VecDeque;
 
@@ -14,6 +22,36 @@ pub enum SyncEvent<I, D> {
     UnmatchedImage(I),
     /// A detection array no image arrived for.
     UnmatchedDetections(D),
+    /// An image whose stamp was more than `max_stamp_skew` from the detections' and found no partner.
+    SkewedImage(I),
+    /// A detection array whose stamp was more than `max_stamp_skew` from the images' and found no partner.
+    SkewedDetections(D),
+}
+
+/// One queued message.
+#[derive(Debug)]
+struct Queued<T> {
+    stamp: i64,
+    /// Arrival number on its topic.
+    arrival: u64,
+    /// Its stamp was too far from the other topic's when it arrived.
+    skewed: bool,
+    message: T,
+}
+
+/// One topic's queue and clock.
+#[derive(Debug)]
+struct Topic<T> {
+    queue: VecDeque<Queued<T>>,
+    /// Newest stamp of a message that was not skewed (or of the last pair).
+    newest: Option<i64>,
+    arrivals: u64,
+}
+
+impl<T> Topic<T> {
+    fn new() -> Topic<T> {
+        Topic { queue: VecDeque::new(), newest: None, arrivals: 0 }
+    }
 }
 
 /// Two queues keyed by stamp (nanoseconds).
@@ -21,23 +59,34 @@ pub enum SyncEvent<I, D> {
 pub struct ApproximateSync<I, D> {
     slop_ns: i64,
     queue_size: usize,
-    images: VecDeque<(i64, I)>,
-    detections: VecDeque<(i64, D)>,
+    max_skew_ns: i64,
+    images: Topic<I>,
+    detections: Topic<D>,
 }
+
+/// Default of `max_stamp_skew`: far more than any detector's lag, far less than a clock jump.
+pub const DEFAULT_MAX_STAMP_SKEW_S: f64 = 5.0;
 
 impl<I, D> ApproximateSync<I, D> {
     pub fn new(slop_s: f64, queue_size: usize) -> ApproximateSync<I, D> {
         ApproximateSync {
-            slop_ns: (slop_s.max(0.0) * 1e9) as i64,
+            slop_ns: seconds_to_ns(slop_s),
             queue_size: queue_size.max(1),
-            images: VecDeque::new(),
-            detections: VecDeque::new(),
+            max_skew_ns: seconds_to_ns(DEFAULT_MAX_STAMP_SKEW_S),
+            images: Topic::new(),
+            detections: Topic::new(),
         }
+    }
+
+    /// Sets how far (seconds) a stamp may lie from the other topic's newest before it is skewed.
+    pub fn with_max_stamp_skew(mut self, seconds: f64) -> ApproximateSync<I, D> {
+        self.max_skew_ns = seconds_to_ns(seconds).max(self.slop_ns);
+        self
     }
 
     /// Messages waiting for a partner.
     pub fn len(&self) -> usize {
-        self.images.len() + self.detections.len()
+        self.images.queue.len() + self.detections.queue.len()
     }
 
     pub fn is_empty(&self) -> bool {
@@ -45,68 +94,106 @@ impl<I, D> ApproximateSync<I, D> {
     }
 
     pub fn push_image(&mut self, stamp_ns: i64, image: I, out: &mut Vec<SyncEvent<I, D>>) {
-        self.images.push_back((stamp_ns, image));
+        let skewed = is_skewed(stamp_ns, self.detections.newest, self.max_skew_ns);
+        enqueue(&mut self.images, stamp_ns, skewed, image);
         self.settle(out);
     }
 
     pub fn push_detections(&mut self, stamp_ns: i64, detections: D, out: &mut Vec<SyncEvent<I, D>>) {
-        self.detections.push_back((stamp_ns, detections));
+        let skewed = is_skewed(stamp_ns, self.images.newest, self.max_skew_ns);
+        enqueue(&mut self.detections, stamp_ns, skewed, detections);
         self.settle(out);
     }
 
     /// Pairs what can be paired and gives up on what cannot.
     fn settle(&mut self, out: &mut Vec<SyncEvent<I, D>>) {
-        while let Some(&(t_img, _)) = self.images.front() {
+        let mut i = 0;
+        while i < self.images.queue.len() {
+            let t_img = self.images.queue[i].stamp;
             // The nearest detection array within slop.
             let best = self
                 .detections
+                .queue
                 .iter()
                 .enumerate()
-                .filter(|(_, (t, _))| (t - t_img).abs() <= self.slop_ns)
-                .min_by_key(|(_, (t, _))| (t - t_img).abs())
-                .map(|(i, (t, _))| (i, *t));
-            let newest_detection = self.detections.back().map(|(t, _)| *t);
+                .filter(|(_, d)| (d.stamp - t_img).abs() <= self.slop_ns)
+                .min_by_key(|(_, d)| (d.stamp - t_img).abs())
+                .map(|(j, d)| (j, d.stamp));
+            // Pair now if exact, or if nothing nearer can still arrive (the detections' clock is
+            // past the image's stamp, or the image is the oldest of a full queue).
+            let ready = |t: i64| {
+                t == t_img
+                    || self.detections.newest.is_some_and(|n| n >= t_img)
+                    || self.images.arrivals - self.images.queue[i].arrival >= self.queue_size as u64
+            };
             match best {
-                // Pair now if exact, or if nothing nearer can still arrive (a newer array exists
-                // past the image's stamp, or the image would be pushed out of the queue).
-                Some((i, t))
-                    if t == t_img
-                        || newest_detection.is_some_and(|n| n >= t_img)
-                        || self.images.len() > self.queue_size =>
-                {
-                    // Older detection arrays than the chosen one can no longer pair with anything.
-                    for _ in 0..i {
-                        let (_, d) = self.detections.pop_front().expect("index in range");
-                        out.push(SyncEvent::UnmatchedDetections(d));
-                    }
-                    let (_, d) = self.detections.pop_front().expect("chosen array");
-                    let (_, img) = self.images.pop_front().expect("front image");
-                    out.push(SyncEvent::Pair(img, d));
+                Some((j, t)) if ready(t) => {
+                    let d = self.detections.queue.remove(j).expect("index in range");
+                    let img = self.images.queue.remove(i).expect("index in range");
+                    // A pair re-anchors both clocks (a clock jump recovers here).
+                    self.images.newest = Some(img.stamp);
+                    self.detections.newest = Some(d.stamp);
+                    out.push(SyncEvent::Pair(img.message, d.message));
                 }
-                Some(_) => break,
-                None => {
-                    let expired = newest_detection.is_some_and(|n| n > t_img + self.slop_ns);
-                    if expired || self.images.len() > self.queue_size {
-                        let (_, img) = self.images.pop_front().expect("front image");
-                        out.push(SyncEvent::UnmatchedImage(img));
-                    } else {
-                        break;
-                    }
-                }
+                _ => i += 1,
             }
         }
-        // Detection arrays older than every queued image by more than slop cannot pair.
-        while let Some(&(t_det, _)) = self.detections.front() {
-            let oldest_image = self.images.front().map(|(t, _)| *t);
-            let stale = oldest_image.is_some_and(|t| t_det < t - self.slop_ns);
-            if stale || self.detections.len() > self.queue_size {
-                let (_, d) = self.detections.pop_front().expect("front");
-                out.push(SyncEvent::UnmatchedDetections(d));
+        self.give_up(out);
+    }
+
+    /// Drops what can no longer pair: older than the other topic's clock by more than slop, or
+    /// `queue_size` arrivals old on its own topic.
+    fn give_up(&mut self, out: &mut Vec<SyncEvent<I, D>>) {
+        let (slop, size) = (self.slop_ns, self.queue_size as u64);
+        let detections_clock = self.detections.newest;
+        for img in drain_where(&mut self.images, |q, arrivals| expired(q, detections_clock, slop, arrivals, size)) {
+            out.push(if img.skewed {
+                SyncEvent::SkewedImage(img.message)
             } else {
-                break;
-            }
+                SyncEvent::UnmatchedImage(img.message)
+            });
+        }
+        let images_clock = self.images.newest;
+        for d in drain_where(&mut self.detections, |q, arrivals| expired(q, images_clock, slop, arrivals, size)) {
+            out.push(if d.skewed {
+                SyncEvent::SkewedDetections(d.message)
+            } else {
+                SyncEvent::UnmatchedDetections(d.message)
+            });
         }
     }
+}
+
+fn seconds_to_ns(seconds: f64) -> i64 {
+    if seconds.is_finite() { (seconds.max(0.0) * 1e9).min(i64::MAX as f64 / 4.0) as i64 } else { i64::MAX / 4 }
+}
+
+/// Whether `stamp` lies more than `max_skew` from the other topic's newest stamp.
+fn is_skewed(stamp: i64, other_newest: Option<i64>, max_skew: i64) -> bool {
+    other_newest.is_some_and(|n| stamp.abs_diff(n) > max_skew as u64)
+}
+
+fn enqueue<T>(topic: &mut Topic<T>, stamp: i64, skewed: bool, message: T) {
+    topic.arrivals += 1;
+    if !skewed {
+        topic.newest = Some(topic.newest.map_or(stamp, |n| n.max(stamp)));
+    }
+    topic.queue.push_back(Queued { stamp, arrival: topic.arrivals, skewed, message });
+}
+
+/// A queued message that cannot pair any more. A skewed one goes by count only: after a clock
+/// jump back, the first messages are far in the other clock's past and must still pair.
+fn expired<T>(q: &Queued<T>, other_clock: Option<i64>, slop: i64, arrivals: u64, queue_size: u64) -> bool {
+    let passed = !q.skewed && other_clock.is_some_and(|n| n.saturating_sub(slop) > q.stamp);
+    passed || arrivals - q.arrival >= queue_size
+}
+
+/// Removes (in queue order) the messages `gone` says are expired.
+fn drain_where<T>(topic: &mut Topic<T>, gone: impl Fn(&Queued<T>, u64) -> bool) -> Vec<Queued<T>> {
+    let arrivals = topic.arrivals;
+    let (dropped, kept): (Vec<_>, Vec<_>) = topic.queue.drain(..).partition(|q| gone(q, arrivals));
+    topic.queue = kept.into();
+    dropped
 }
 
 #[cfg(test)]
@@ -149,5 +236,70 @@ mod tests {
             s.push_image(i as i64, i, &mut out);
         }
         assert_eq!(out.iter().filter(|e| matches!(e, SyncEvent::UnmatchedImage(_))).count(), 2);
+    }
+
+    const S: i64 = 1_000_000_000;
+
+    /// Frames at 10 Hz from `from` (seconds), image then its detections, as a camera and a detector send them.
+    fn frames(s: &mut ApproximateSync<u32, u32>, from: i64, count: u32, out: &mut Vec<SyncEvent<u32, u32>>) {
+        for k in 0..count {
+            let t = from * S + k as i64 * S / 10;
+            s.push_image(t, k, out);
+            s.push_detections(t, 100 + k, out);
+        }
+    }
+
+    #[test]
+    fn a_far_future_image_costs_only_itself() {
+        let mut s = ApproximateSync::new(0.05, 10);
+        let mut out = Vec::new();
+        frames(&mut s, 100, 3, &mut out);
+        // An image from a publisher whose clock is 1000 s ahead, with no detections.
+        s.push_image(1_100 * S, 99, &mut out);
+        out.clear();
+        frames(&mut s, 101, 3, &mut out);
+        assert_eq!(pairs(&out), vec![(0, 100), (1, 101), (2, 102)], "{out:?}");
+        assert!(!out.iter().any(|e| matches!(e, SyncEvent::UnmatchedDetections(_) | SyncEvent::UnmatchedImage(_))));
+        // It goes once the queue has moved past it, counted as skewed.
+        frames(&mut s, 102, 10, &mut out);
+        assert!(out.contains(&SyncEvent::SkewedImage(99)));
+        assert_eq!(s.len(), 0);
+    }
+
+    #[test]
+    fn far_past_stamps_block_nothing() {
+        let mut s = ApproximateSync::new(0.05, 10);
+        let mut out = Vec::new();
+        frames(&mut s, 100, 3, &mut out);
+        s.push_image(S, 98, &mut out);
+        s.push_detections(2 * S, 97, &mut out);
+        out.clear();
+        frames(&mut s, 101, 2, &mut out);
+        assert_eq!(pairs(&out), vec![(0, 100), (1, 101)]);
+        frames(&mut s, 102, 10, &mut out);
+        assert!(out.contains(&SyncEvent::SkewedImage(98)) && out.contains(&SyncEvent::SkewedDetections(97)), "{out:?}");
+        assert_eq!(s.len(), 0);
+    }
+
+    #[test]
+    fn a_clock_jump_either_way_recovers_at_the_first_frame() {
+        for jump_to in [10_000, 5] {
+            let mut s = ApproximateSync::new(0.05, 10);
+            let mut out = Vec::new();
+            frames(&mut s, 1_000, 5, &mut out);
+            out.clear();
+            frames(&mut s, jump_to, 3, &mut out);
+            assert_eq!(pairs(&out), vec![(0, 100), (1, 101), (2, 102)], "jump to {jump_to} s: {out:?}");
+        }
+    }
+
+    #[test]
+    fn queues_stay_bounded_under_a_flood_of_one_topic() {
+        let mut s: ApproximateSync<u32, u32> = ApproximateSync::new(0.05, 10);
+        let mut out = Vec::new();
+        for k in 0..10_000u32 {
+            s.push_image(k as i64 * S / 100 + if k % 2 == 0 { 0 } else { 500 * S }, k, &mut out);
+            assert!(s.len() <= 10, "{} queued after {k}", s.len());
+        }
     }
 }

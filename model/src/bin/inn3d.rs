@@ -11,10 +11,11 @@ use inn3d_model::eval::synthetic::{self, Comparison};
 use inn3d_model::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use inn3d_model::image_objects::{self, ObjectReport};
 use inn3d_model::infer::{self, Backend};
-use inn3d_model::lift::{self, LiftOptions};
+use inn3d_model::lift::{self, BoxRule, LiftOptions};
 use inn3d_model::meshes::{self, MeshLibrary, MeshSplit};
 use inn3d_model::nn::NetworkConfig;
 use inn3d_model::predict::{Inference, Interpreter, Predictor};
+use inn3d_model::refine::Refinement;
 use inn3d_model::render::{self, RenderConfig, Renderer};
 use inn3d_model::retrieve::{self, RetrieveBy};
 use inn3d_model::skeleton::{Skeleton, cad_cars, keypointnet, validation};
@@ -118,6 +119,10 @@ enum Command {
         /// Average the estimator's heatmaps with those of the mirrored crop (twice its time).
         #[arg(long)]
         mirror_averaging: bool,
+        /// Refine each object's parameters after the interpreter: a few Levenberg–Marquardt steps
+        /// fitting its projection to the decoded keypoints, weighted by their scores.
+        #[arg(long)]
+        refine: bool,
     },
     /// Lift 2D keypoint labels in COCO keypoint format to 3D skeletons with a model's interpreter.
     Lift {
@@ -136,9 +141,26 @@ enum Command {
         /// Lift only this COCO category id.
         #[arg(long)]
         category_id: Option<i64>,
-        /// Grow each box by this factor (default: the margin that frames a tight box like the training objects).
+        /// What the annotations' boxes are: `tight` (a detector's box around the object, COCO's
+        /// convention: grown by the tight-box margin), `loose` (hand-drawn with room around the
+        /// object, as Keypoint-5's), `keypoints` (ignore the box: the labels' own tight box).
+        #[arg(long = "box", default_value = "tight")]
+        box_rule: BoxRule,
+        /// Grow each box by this factor instead of the box rule's margin.
         #[arg(long)]
         margin: Option<f64>,
+        /// Report the interpreter's skeletons as they are, without the refinement after it (the
+        /// summary's rows give both either way).
+        #[arg(long)]
+        no_refine: bool,
+        #[command(flatten)]
+        refinement: RefineArgs,
+        /// Also write a figure of the first --sheet-count lifted annotations: labels and
+        /// reprojection, then the 3D skeleton from two other viewpoints (depth flips show there).
+        #[arg(long)]
+        sheet: Option<PathBuf>,
+        #[arg(long, default_value_t = 12)]
+        sheet_count: usize,
         #[arg(long, default_value = "auto")]
         backend: Backend,
     },
@@ -175,8 +197,9 @@ enum Command {
         #[arg(long)]
         category: String,
         /// Which stage: `keypoints` (stage 1, rendered images), `interpreter` (stage 2, synthetic
-        /// heatmaps), `finetune` (stage 3, through the projection layer on 2D labels) or `scratch`
-        /// (the paper's ablation: stage 3 from a random interpreter).
+        /// heatmaps), `finetune` (stage 3, through the projection layer on 2D labels), `scratch`
+        /// (the paper's ablation: stage 3 from a random interpreter) or `labels` (stage 3 of the
+        /// interpreter for labels on real 2D labels: --labels, --validation-labels).
         #[arg(long, default_value = "interpreter")]
         stage: String,
         /// Stage 1: the model directory whose interpreter the keypoint estimator joins; stage 3 and
@@ -217,9 +240,50 @@ struct TrainArgs {
     /// its `training.finetune_learning_rate` when set).
     #[arg(long)]
     learning_rate: Option<f64>,
+    /// Stage `labels`: COCO keypoint files of real 2D labels to train on and to select on.
+    #[arg(long, requires = "validation_labels")]
+    labels: Option<PathBuf>,
+    #[arg(long, requires = "labels")]
+    validation_labels: Option<PathBuf>,
+    /// Stage `labels`: what the files' boxes are (tight, loose, keypoints; see `inn3d lift --box`).
+    #[arg(long = "box", default_value = "loose")]
+    box_rule: BoxRule,
+    /// Stage `labels`: weight of the synthetic 3D-supervised batch beside the labels (default 0.01).
+    #[arg(long)]
+    synthetic_weight: Option<f64>,
+    /// Stage `labels`: deviation in plane pixels of the noise the labels' heatmaps are drawn with
+    /// (default 4).
+    #[arg(long)]
+    label_jitter: Option<f64>,
     /// How the training renders of stages 1 and 3 are drawn.
     #[command(flatten)]
     render: RenderArgs,
+}
+
+/// Settings of the refinement after the interpreter (default: `Refinement::default()`).
+#[derive(Args, Clone)]
+struct RefineArgs {
+    /// Levenberg–Marquardt steps at most.
+    #[arg(long)]
+    refine_iterations: Option<usize>,
+    /// Weight of the prior towards the interpreter's answer (px² per squared deviation).
+    #[arg(long)]
+    refine_prior_weight: Option<f64>,
+    /// Let the parameters leave the category's ranges.
+    #[arg(long)]
+    refine_unbounded: bool,
+}
+
+impl RefineArgs {
+    fn refinement(&self) -> Refinement {
+        let d = Refinement::default();
+        Refinement {
+            iterations: self.refine_iterations.unwrap_or(d.iterations),
+            prior_weight: self.refine_prior_weight.unwrap_or(d.prior_weight),
+            bounded: !self.refine_unbounded,
+            ..d
+        }
+    }
 }
 
 /// How renders are drawn (`render`, `train` stages 1 and 3, `eval rendered`): changes to the
@@ -274,6 +338,8 @@ impl TrainArgs {
             init_estimator: self.init_estimator.clone(),
             render: self.render.changes(),
             learning_rate: self.learning_rate,
+            synthetic_weight: self.synthetic_weight,
+            label_jitter: self.label_jitter,
         })
     }
 }
@@ -344,6 +410,9 @@ enum EvalCommand {
         /// Every estimator's heatmaps averaged with those of the mirrored crop (twice its time).
         #[arg(long)]
         mirror_averaging: bool,
+        /// Settings of the main model's "3D-INN + refinement" row.
+        #[command(flatten)]
+        refinement: RefineArgs,
         /// Write the evaluation as JSON, and STEM_recall.png (RMSE–recall) and STEM_azimuth.png
         /// (azimuth-error recall) next to it.
         #[arg(long)]
@@ -506,15 +575,35 @@ fn main() -> Result<()> {
         .init();
     let cli = Cli::parse();
     match cli.command {
-        Command::Predict { model, image, bbox, margin, out, backend, mirror_averaging } => {
-            predict_image(&model, &image, &bbox, margin, &out, Inference { backend, mirror_averaging })?
+        Command::Predict { model, image, bbox, margin, out, backend, mirror_averaging, refine } => {
+            let refinement = refine.then(Refinement::default);
+            predict_image(&model, &image, &bbox, margin, &out, Inference { backend, mirror_averaging, refinement })?
         }
-        Command::Lift { model, coco, json, rename, category_id, margin, backend } => {
+        Command::Lift {
+            model,
+            coco,
+            json,
+            rename,
+            category_id,
+            box_rule,
+            margin,
+            no_refine,
+            refinement,
+            sheet,
+            sheet_count,
+            backend,
+        } => {
             let mut interpreter = Interpreter::load_for_labels(&model, backend, 0)?;
             let text = std::fs::read_to_string(&coco).with_context(|| format!("reading {}", coco.display()))?;
             let file = CocoFile::parse(&text, &coco.display().to_string())?;
-            let options =
-                LiftOptions { margin, renames: rename.into_iter().collect(), category_id, ..LiftOptions::default() };
+            let options = LiftOptions {
+                box_rule,
+                margin,
+                refinement: (!no_refine).then(|| refinement.refinement()),
+                renames: rename.into_iter().collect(),
+                category_id,
+                ..LiftOptions::default()
+            };
             let report = lift::lift_coco(&mut interpreter, &file, &options)?;
             for c in &report.categories {
                 println!(
@@ -528,17 +617,39 @@ fn main() -> Result<()> {
             }
             let s = &report.summary;
             println!(
-                "lifted {} of {} annotations ({} skipped), {} labelled keypoints: PCK@0.1 of the reprojected skeleton {:.1} %, mean reprojection error {:.2} px (margin {:.3})",
+                "lifted {} of {} annotations ({} skipped), {} labelled keypoints: PCK@0.1 of the reprojected skeleton {:.1} %, mean reprojection error {:.2} px (box {}, margin {:.3}{})",
                 s.lifted,
                 s.annotations,
                 s.skipped,
                 s.keypoints_given,
                 100.0 * s.pck,
                 s.mean_reprojection_error_px,
-                s.margin
+                s.box_rule.as_str(),
+                s.margin,
+                if s.refined { ", refined" } else { "" }
             );
+            println!(
+                "| method | answered | reprojected PCK@0.1 % | mean reprojection error px | azimuth within 30° of the interpreter's % | median azimuth difference ° | seen from above % |\n|---|---|---|---|---|---|---|"
+            );
+            for m in &s.methods {
+                println!(
+                    "| {} | {} | {:.1} | {:.2} | {:.1} | {:.1} | {:.1} |",
+                    m.method,
+                    m.answered,
+                    100.0 * m.pck,
+                    m.mean_reprojection_error_px,
+                    100.0 * m.azimuth_within_30_of_interpreter,
+                    m.azimuth_vs_interpreter_median_deg,
+                    100.0 * m.from_above
+                );
+            }
             for k in report.skipped.iter().take(5) {
                 println!("  skipped annotation {}: {}", k.id, k.reason);
+            }
+            if let Some(path) = &sheet {
+                let figure =
+                    lift::sheet(&report, &interpreter.model, &interpreter.skeleton, &file, &options, sheet_count)?;
+                inn3d_model::draw::save_png(&figure, path)?;
             }
             let mut value = serde_json::to_value(&report)?;
             value["command"] = serde_json::Value::String(command_line());
@@ -615,8 +726,30 @@ fn main() -> Result<()> {
                         out.join("model").display()
                     );
                 }
+                "labels" => {
+                    let from = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
+                    let (Some(labels), Some(validation)) = (&overrides.labels, &overrides.validation_labels) else {
+                        bail!(
+                            "stage labels needs --labels TRAIN.json --validation-labels VAL.json (COCO keypoint files)"
+                        );
+                    };
+                    let files = [labels.as_path(), validation.as_path()];
+                    let o = overrides.overrides()?;
+                    let spec = train::labels_spec(&category, &from, files, overrides.box_rule, preset, &o)?;
+                    let (report, _) = train::train_labels_and_export(spec, &out, &command_line(), true)?;
+                    println!(
+                        "labels {category}: {} steps in {:.0} s on {} annotations, validation reprojected PCK@0.1 {:.1} % -> best {:.1} % (step {}); model in {}",
+                        report.steps_done,
+                        report.wall_time_s,
+                        report.train_annotations,
+                        100.0 * report.initial_validation_pck,
+                        100.0 * report.best_validation_pck,
+                        report.best_step,
+                        out.join("model").display()
+                    );
+                }
                 other => bail!(
-                    "stage {other:?}: expected `keypoints` (stage 1), `interpreter` (stage 2), `finetune` (stage 3) or `scratch`"
+                    "stage {other:?}: expected `keypoints` (stage 1), `interpreter` (stage 2), `finetune` (stage 3), `scratch` or `labels` (stage 3 on real 2D labels)"
                 ),
             }
         }
@@ -627,6 +760,7 @@ fn main() -> Result<()> {
             seed,
             backend,
             mirror_averaging,
+            refinement,
             json,
             record_metrics,
             render,
@@ -634,7 +768,7 @@ fn main() -> Result<()> {
             let others: Vec<(String, PathBuf)> = also.into_iter().map(|(n, d)| (n, PathBuf::from(d))).collect();
             let bar = progress(count as u64, "rendered test set");
             let render = render.config()?;
-            let inference = Inference { backend, mirror_averaging };
+            let inference = Inference { backend, mirror_averaging, refinement: Some(refinement.refinement()) };
             let evaluation =
                 eval::rendered::evaluate(&model, &others, count, seed, &render, inference, &|n| bar.inc(n))?;
             bar.finish_and_clear();

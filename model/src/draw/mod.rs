@@ -177,7 +177,7 @@ pub fn contact_sheet(
 }
 
 mod overlay;
-pub use overlay::{prediction_overlay, retrieval_sheet, skeleton_views};
+pub use overlay::{LiftedView, lift_sheet, prediction_overlay, retrieval_sheet, skeleton_views};
 
 /// Saves a pixmap as PNG, naming the path in the error.
 pub fn save_png(pixmap: &Pixmap, path: &Path) -> Result<()> {

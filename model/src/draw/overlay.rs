@@ -1,7 +1,7 @@
 //! Figures of predictions: the overlay on the input image, the 3D skeleton from other
 //! viewpoints, and a retrieval contact sheet.
 
-use nalgebra::Matrix3xX;
+use nalgebra::{Matrix2xX, Matrix3xX};
 use tiny_skia::{Color, Pixmap, PixmapPaint, Rect, Stroke, Transform};
 
 use super::{BLUE, GREY, ORANGE, PANEL, Rgba, draw_edges, draw_points, draw_skeleton_2d, paint, pixmap_from_rgb, view};
@@ -57,6 +57,58 @@ pub fn skeleton_views(objects: &[(&Matrix3xX<f64>, Angles)], edges: &[[usize; 2]
         }
     }
     Ok(pixmap)
+}
+
+/// One lifted annotation for [`lift_sheet`]: its labels and the reprojected skeleton (image
+/// pixels), the 3D skeleton in the object frame and the viewpoint it was lifted to.
+pub struct LiftedView<'a> {
+    pub labels: &'a Matrix2xX<f64>,
+    pub present: &'a [bool],
+    pub reprojected: &'a Matrix2xX<f64>,
+    pub shape: &'a Matrix3xX<f64>,
+    pub seen: Angles,
+}
+
+/// Per lifted annotation a strip of three panels, `columns` strips a row: the labels (red) with
+/// the reprojected wireframe (orange) as the photo shows them, then [`skeleton_views`]' two
+/// other viewpoints of the 3D skeleton, where a depth flip or an implausible shape shows.
+pub fn lift_sheet(objects: &[LiftedView<'_>], edges: &[[usize; 2]], columns: u32) -> Result<Pixmap> {
+    let columns = columns.max(1);
+    let rows = (objects.len() as u32).div_ceil(columns).max(1);
+    let mut pixmap = Pixmap::new(3 * PANEL * columns, rows * PANEL)
+        .ok_or_else(|| ModelError::InvalidConfig("empty figure".into()))?;
+    pixmap.fill(Color::WHITE);
+    for (i, o) in objects.iter().enumerate() {
+        let (x0, y0) = ((i as u32 % columns) * 3 * PANEL, (i as u32 / columns) * PANEL);
+        let strip = lifted_strip(o, edges)?;
+        pixmap.draw_pixmap(x0 as i32, y0 as i32, strip.as_ref(), &PixmapPaint::default(), Transform::identity(), None);
+    }
+    Ok(pixmap)
+}
+
+/// One annotation's three panels of [`lift_sheet`].
+fn lifted_strip(o: &LiftedView<'_>, edges: &[[usize; 2]]) -> Result<Pixmap> {
+    let mut strip = Pixmap::new(3 * PANEL, PANEL).ok_or_else(|| ModelError::InvalidConfig("empty figure".into()))?;
+    strip.fill(Color::WHITE);
+    let present: Vec<usize> = (0..o.labels.ncols()).filter(|&i| o.present[i]).collect();
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for &i in &present {
+        for d in 0..2 {
+            lo[d] = lo[d].min(o.labels[(d, i)]);
+            hi[d] = hi[d].max(o.labels[(d, i)]);
+        }
+    }
+    let scale = 0.8 * PANEL as f64 / (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0);
+    let fit = |x: &Matrix2xX<f64>| {
+        Matrix2xX::from_fn(x.ncols(), |r, c| (x[(r, c)] - (lo[r] + hi[r]) / 2.0) * scale + PANEL as f64 / 2.0)
+    };
+    draw_edges(&mut strip, &fit(o.reprojected), edges, ORANGE, 2.0);
+    let labels = fit(o.labels);
+    draw_points(&mut strip, &Matrix2xX::from_fn(present.len(), |r, c| labels[(r, present[c])]), KEYPOINT, 3.5);
+    stroke_box(&mut strip, [0.5, 0.5, PANEL as f64 - 1.0, PANEL as f64 - 1.0], GREY, 1.0);
+    let views = skeleton_views(&[(o.shape, o.seen)], edges)?;
+    strip.draw_pixmap(PANEL as i32, 0, views.as_ref(), &PixmapPaint::default(), Transform::identity(), None);
+    Ok(strip)
 }
 
 /// A retrieval contact sheet: the query in the first tile (framed blue), then the results in

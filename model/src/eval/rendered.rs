@@ -5,7 +5,8 @@
 //! the estimator's decoded heatmap peaks and of the reprojected skeleton; 3D: RMSE–recall and average recall,
 //! azimuth accuracy at 30° and median error. A last row lifts heatmaps drawn from the true
 //! keypoints with the model's interpreter for labels (`inn3d lift`'s; the stage-2 one of a
-//! fine-tuned model): what lifting does with perfect 2D keypoints.
+//! fine-tuned model): what lifting does with perfect 2D keypoints. The row "3D-INN + refinement"
+//! is the model's answer refined against its own decoded keypoints ([`crate::refine`]).
 
 use std::path::{Path, PathBuf};
 
@@ -96,6 +97,10 @@ pub fn evaluate(
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<RenderedEval> {
     let backend = inference.backend;
+    // The refinement is a row of its own, on the same answers (`inference.refinement`'s
+    // settings, else the defaults); every other row lifts without it.
+    let refinement = inference.refinement.unwrap_or_default();
+    let inference = Inference { refinement: None, ..inference };
     let mut predictor = Predictor::open(model_dir, inference, 0)?;
     let skeleton = predictor.skeleton().clone();
     let renderer = Renderer::new(skeleton.clone(), SynthConfig::default(), render.clone(), seed)?;
@@ -105,13 +110,23 @@ pub fn evaluate(
     let cells = skeleton.num_keypoints() * geometry.cells();
     let (mut samples, mut heatmaps) = (Vec::with_capacity(count), Vec::new());
     let (mut inn, mut estimated) = (Vec::with_capacity(count), Vec::<Matrix2xX<f64>>::with_capacity(count));
+    let mut refined = Vec::with_capacity(count);
     for chunk in (0..count as u64).collect::<Vec<_>>().chunks(16) {
         let batch = render_batch(&renderer, chunk)?;
         let crops: Vec<f32> = batch.iter().flat_map(|s| s.network_input(iw)).collect();
         let answer = predictor.estimate(&crops, batch.len())?;
         let (maps, keypoint_maps) = (answer.heatmaps.to_vec(), answer.keypoint_heatmaps.to_vec());
         let answers = predictor.interpreter.lift_decoding(&maps, &keypoint_maps, batch.len())?;
-        inn.extend(answers.into_iter().map(|r| r.ok().map(lifted)));
+        for answer in answers {
+            let interpreter = &predictor.interpreter;
+            refined.push(
+                answer
+                    .as_ref()
+                    .ok()
+                    .and_then(|p| interpreter.refined(p, &refinement, &p.keypoints_2d, &p.scores).ok().map(lifted)),
+            );
+            inn.push(answer.ok().map(lifted));
+        }
         estimated.extend(
             keypoint_maps.chunks(cells).map(|h| heatmap::decode(h, skeleton.num_keypoints(), &geometry, sigma).0),
         );
@@ -122,7 +137,7 @@ pub fn evaluate(
     let per_sample: Vec<&[f32]> = heatmaps.chunks(cells).collect();
     let (estimator_pck, estimator_pcp, estimator_average_error) = two_d(&samples, &estimated);
 
-    let mut rows = vec![row("3D-INN", &samples, &inn)];
+    let mut rows = vec![row("3D-INN", &samples, &inn), row("3D-INN + refinement", &samples, &refined)];
     for (name, dir) in others {
         rows.push(row(name, &samples, &lift_with(dir, inference, &samples, &heatmaps, cells)?));
     }

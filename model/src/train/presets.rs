@@ -52,6 +52,9 @@ pub struct Overrides {
     pub render: RenderChanges,
     /// Adam's peak learning rate (default: the config's, for stage 3 the preset's).
     pub learning_rate: Option<f64>,
+    /// Stage 3 on labels: weight of the synthetic batch's 3D loss, and the labels' jitter (px).
+    pub synthetic_weight: Option<f64>,
+    pub label_jitter: Option<f64>,
 }
 
 /// Stage-2 spec of a preset for a category (network from `model/configs/<category>.toml`).
@@ -258,6 +261,44 @@ pub fn finetune_spec(
         seed: o.seed.unwrap_or(13),
         checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
         render: training_renders(&network, preset, o)?,
+    })
+}
+
+/// Stage 3 on real labels (`train --stage labels`) of a preset, from the model directory `from`.
+pub fn labels_spec(
+    category: &str,
+    from: &Path,
+    files: [&Path; 2],
+    box_rule: crate::lift::BoxRule,
+    preset: Preset,
+    o: &Overrides,
+) -> Result<super::LabelsSpec> {
+    let network = network_config(category, o)?;
+    model_json_of(from, category)?;
+    // Chair, Keypoint-5 labels (docs/results/keypoint5_lift.md): validation PCK flattens after
+    // ~1,000 steps (2 min here); synthetic weight 0.01 kept the 3D prior (stage-2 loss back to
+    // ~3 from 21) and scored best on renders lifted from true keypoints against 0.002 and 0.05;
+    // label jitter 0 / 4 / 8 px: best validation PCK 98.64 / 98.66 / 98.66 %, renders lifted
+    // from true keypoints 77.3 / 79.3 / 80.1 % (docs/results/keypoint5_lift.md).
+    let (steps, batch_size, checkpoint_every) = match preset {
+        Preset::Smoke => (6, 8, 3),
+        Preset::Full => (1_500, 64, 100),
+    };
+    Ok(super::LabelsSpec {
+        from: from.to_path_buf(),
+        train_labels: files[0].to_path_buf(),
+        validation_labels: files[1].to_path_buf(),
+        box_rule,
+        steps: o.steps.unwrap_or(steps),
+        batch_size,
+        synthetic_batch_size: batch_size,
+        synthetic_weight: o.synthetic_weight.unwrap_or(0.01),
+        learning_rate: o
+            .learning_rate
+            .unwrap_or(network.training.finetune_learning_rate.unwrap_or(network.training.learning_rate)),
+        label_jitter: o.label_jitter.unwrap_or(4.0),
+        seed: o.seed.unwrap_or(17),
+        checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
     })
 }
 

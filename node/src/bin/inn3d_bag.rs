@@ -89,12 +89,7 @@ enum Command {
 }
 
 fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn,inn3d_node=info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    inn3d_node::logging::init("warn,inn3d_node=info");
     match Cli::parse().command {
         Command::Record { out, topics, duration } => record(&out, &topics, duration),
         Command::Play { bag, rate, clock, start_delay } => play(&bag, rate, clock, start_delay),

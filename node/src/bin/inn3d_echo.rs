@@ -35,11 +35,7 @@ struct Answer {
 }
 
 fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn,inn3d_echo=info".into()),
-        )
-        .init();
+    inn3d_node::logging::init("warn,inn3d_echo=info");
     let args = RosArgs::parse(std::env::args().skip(1))?;
     let fqn = args.fully_qualified_name("inn3d_echo");
     let p = args.resolve_parameters(&fqn, defaults())?;

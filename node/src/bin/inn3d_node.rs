@@ -45,12 +45,7 @@ struct Outputs {
 fn main() -> Result<()> {
     let args = RosArgs::parse(std::env::args().skip(1))?;
     let level = args.log_level.clone().unwrap_or_else(|| "info".into());
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| format!("{level},rustdds=warn,ros2_client=warn").into()),
-        )
-        .init();
+    inn3d_node::logging::init(&format!("{level},rustdds=warn,ros2_client=warn"));
     let fqn = args.fully_qualified_name(NODE_NAME);
     let mut params = args.resolve_parameters(&fqn, NodeConfig::defaults())?;
     let config = NodeConfig::from_params(&params)?;
@@ -140,7 +135,7 @@ fn main() -> Result<()> {
         ImageTransport::Iceoryx2 => config.sync_queue_size.min(shm::SUBSCRIBER_BORROWED - 1),
     };
     let mut sync: ApproximateSync<(InputFrame, Instant), Detection2DArray> =
-        ApproximateSync::new(config.sync_slop, queue_size);
+        ApproximateSync::new(config.sync_slop, queue_size).with_max_stamp_skew(config.max_stamp_skew);
     let mut incoming: Vec<InputFrame> = Vec::new();
     let mut intrinsics: Option<Intrinsics> = None;
     let mut events = Vec::new();
@@ -211,6 +206,10 @@ fn main() -> Result<()> {
                     stats.error("image_without_detections", &"no detections within sync_slop")
                 }
                 SyncEvent::UnmatchedDetections(_) => stats.count("detections_without_image", 1),
+                SyncEvent::SkewedImage(_) => {
+                    stats.error("image_stamp_skewed", &"image stamp too far from the detections' (max_stamp_skew)")
+                }
+                SyncEvent::SkewedDetections(_) => stats.count("detections_stamp_skewed", 1),
             }
         }
         if let Some(sub) = &clock_sub {

@@ -126,12 +126,7 @@ fn defaults() -> BTreeMap<String, ParamValue> {
 }
 
 fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn".into()),
-        )
-        .init();
+    inn3d_node::logging::init("info,rustdds=warn,ros2_client=warn");
     let args = RosArgs::parse(std::env::args().skip(1))?;
     let fqn = args.fully_qualified_name("mock_camera");
     let p = args.resolve_parameters(&fqn, defaults())?;

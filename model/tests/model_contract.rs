@@ -1,0 +1,84 @@
+//! model.json is validated as a whole on load: a malformed file is a typed error that names the
+//! field, never a panic later (issue 22, finding 4: a huge `heatmap.sigma` panicked in the
+//! matched filter, `base_shapes` rows of unequal length indexed out of bounds).
+
+use std::path::Path;
+
+use inn3d_model::ModelError;
+use inn3d_model::export::ModelJson;
+use inn3d_model::infer::Backend;
+use inn3d_model::predict::Predictor;
+use serde_json::Value;
+
+fn shipped_chair() -> Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair/model.json");
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+/// The error of loading the chair's model.json after `mutate`.
+fn load_error(mutate: impl Fn(&mut Value)) -> String {
+    let mut json = shipped_chair();
+    mutate(&mut json);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.json");
+    std::fs::write(&path, json.to_string()).unwrap();
+    match ModelJson::read(&path) {
+        Err(ModelError::MalformedAsset { reason, .. }) => reason,
+        other => panic!("expected a malformed-asset error, got {other:?}"),
+    }
+}
+
+#[test]
+fn the_shipped_models_pass() {
+    for entry in std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("../models")).unwrap() {
+        let path = entry.unwrap().path().join("model.json");
+        if path.exists() {
+            ModelJson::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        }
+    }
+}
+
+/// A change to model.json's JSON.
+type Mutation = Box<dyn Fn(&mut Value)>;
+
+#[test]
+fn each_malformation_names_its_field() {
+    let cases: Vec<(&str, Mutation)> = vec![
+        ("heatmap.sigma", Box::new(|j| j["heatmap"]["sigma"] = 1e300.into())),
+        ("heatmap.sigma", Box::new(|j| j["heatmap"]["sigma"] = (-1.0).into())),
+        ("base_shapes[1][2]", Box::new(|j| drop(j["base_shapes"][1][2].as_array_mut().unwrap().pop()))),
+        ("edges[0]", Box::new(|j| j["edges"][0][1] = 99.into())),
+        (
+            "parameters.ranges.focal",
+            Box::new(|j| j["parameters"]["ranges"]["focal"] = serde_json::json!([450.0, 120.0])),
+        ),
+        (
+            "parameters.ranges.shape",
+            Box::new(|j| drop(j["parameters"]["ranges"]["shape"].as_array_mut().unwrap().pop())),
+        ),
+        ("parameters.normalization.scale", Box::new(|j| j["parameters"]["normalization"]["scale"][0] = 0.0.into())),
+        ("input", Box::new(|j| j["input"]["width"] = 0.into())),
+        (
+            "keypoint_naming.coco_names",
+            Box::new(|j| drop(j["keypoint_naming"]["coco_names"].as_array_mut().unwrap().pop())),
+        ),
+    ];
+    for (field, mutate) in cases {
+        let reason = load_error(mutate);
+        assert!(reason.starts_with(field), "expected {field}: {reason}");
+    }
+}
+
+#[test]
+fn a_predictor_on_a_malformed_model_is_an_error_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let chair = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair");
+    for f in ["keypoints.onnx", "interpreter.onnx"] {
+        std::fs::copy(chair.join(f), dir.path().join(f)).unwrap();
+    }
+    let mut json = shipped_chair();
+    json["heatmap"]["sigma"] = 1e300.into();
+    std::fs::write(dir.path().join("model.json"), json.to_string()).unwrap();
+    let err = Predictor::load(dir.path(), Backend::Tract, 1).err().expect("refused");
+    assert!(err.to_string().contains("heatmap.sigma"), "{err}");
+}
