@@ -9,6 +9,9 @@
     backend: auto
     # Threads ONNX Runtime may use.
     inference_threads: 2
+    # ONNX Runtime's idle threads spin-wait between frames when true: a little lower latency for
+    # a core kept busy. false suits a robot whose other nodes share the CPU.
+    inference_spinning: false
     # Pair images with vision_msgs/Detection2DArray on `detections` by header.stamp. false: every
     # image is one centred object (the paper's setting).
     use_detections: true

@@ -11,7 +11,7 @@ use crate::camera::{self, SkeletonParams};
 use crate::error::{ModelError, Result};
 use crate::export::{MODEL_JSON, ModelJson};
 use crate::flip;
-use crate::infer::{self, Backend, Graph};
+use crate::infer::{self, Backend, Graph, Threads};
 use crate::refine::Refinement;
 use crate::skeleton::Skeleton;
 use crate::synth::{HeatmapGeometry, heatmap, project_shape};
@@ -48,14 +48,14 @@ pub struct Interpreter {
 
 impl Interpreter {
     /// Loads `dir/model.json` and its interpreter graph (the one for the estimator's heatmaps).
-    pub fn load(dir: &Path, backend: Backend, threads: usize) -> Result<Interpreter> {
-        Interpreter::load_graph(dir, backend, threads, |m| &m.graphs.interpreter)
+    pub fn load(dir: &Path, backend: Backend, threads: impl Into<Threads>) -> Result<Interpreter> {
+        Interpreter::load_graph(dir, backend, threads.into(), |m| &m.graphs.interpreter)
     }
 
     /// Loads the interpreter for heatmaps drawn from labelled points: `graphs.labels_interpreter`
     /// (a fine-tuned model's stage-2 interpreter) when there is one, else `graphs.interpreter`.
-    pub fn load_for_labels(dir: &Path, backend: Backend, threads: usize) -> Result<Interpreter> {
-        Interpreter::load_graph(dir, backend, threads, |m| {
+    pub fn load_for_labels(dir: &Path, backend: Backend, threads: impl Into<Threads>) -> Result<Interpreter> {
+        Interpreter::load_graph(dir, backend, threads.into(), |m| {
             m.graphs.labels_interpreter.as_ref().unwrap_or(&m.graphs.interpreter)
         })
     }
@@ -63,7 +63,7 @@ impl Interpreter {
     fn load_graph(
         dir: &Path,
         backend: Backend,
-        threads: usize,
+        threads: Threads,
         which: impl Fn(&ModelJson) -> &crate::export::model_json::GraphIo,
     ) -> Result<Interpreter> {
         let model = ModelJson::read(&dir.join(MODEL_JSON))?;
@@ -248,7 +248,8 @@ pub struct EstimatorMaps<'a> {
 impl Predictor {
     /// Loads `dir/model.json` and both graphs. A directory without a keypoint estimator is an
     /// error here: it can lift heatmaps ([`Interpreter`]) but not read images.
-    pub fn load(dir: &Path, backend: Backend, threads: usize) -> Result<Predictor> {
+    pub fn load(dir: &Path, backend: Backend, threads: impl Into<Threads>) -> Result<Predictor> {
+        let threads = threads.into();
         let interpreter = Interpreter::load(dir, backend, threads)?;
         let model = &interpreter.model;
         let keypoints_io = model.graphs.keypoints.as_ref().ok_or_else(|| ModelError::MalformedAsset {
@@ -282,7 +283,7 @@ impl Predictor {
     }
 
     /// [`Predictor::load`] run as `inference` says.
-    pub fn open(dir: &Path, inference: Inference, threads: usize) -> Result<Predictor> {
+    pub fn open(dir: &Path, inference: Inference, threads: impl Into<Threads>) -> Result<Predictor> {
         let mut predictor = Predictor::load(dir, inference.backend, threads)?;
         predictor.set_mirror_averaging(inference.mirror_averaging);
         predictor.interpreter.set_refinement(inference.refinement);

@@ -96,17 +96,13 @@ fn stage_3_on_labels_trains_the_interpreter_that_lift_uses() {
     for (path, seed) in [(&train_file, 21), (&val_file, 22)] {
         std::fs::write(path, serde_json::to_string(&labelled_chairs(24, seed, 1.2)).unwrap()).unwrap();
     }
-    let spec = train::labels_spec(
-        "chair",
-        &chair_model(),
-        [&train_file, &val_file],
-        BoxRule::Loose,
-        Preset::Smoke,
-        &Overrides::default(),
-    )
-    .unwrap();
+    let spec = || {
+        let files = [train_file.as_path(), val_file.as_path()];
+        train::labels_spec("chair", &chair_model(), files, BoxRule::Loose, Preset::Smoke, &Overrides::default())
+            .unwrap()
+    };
     let run = dir.path().join("run");
-    let (report, json) = train::train_labels_and_export(spec, &run, "test", false).unwrap();
+    let (report, json) = train::train_labels_and_export(spec(), &run, "test", false).unwrap();
     assert_eq!((report.train_annotations, report.validation_annotations), (24, 24));
     assert!(report.best_validation_pck >= report.initial_validation_pck);
     assert_eq!(report.labels_source, "synthetic chairs of the labels test");
@@ -120,15 +116,6 @@ fn stage_3_on_labels_trains_the_interpreter_that_lift_uses() {
     let lifted = lift::lift_coco(&mut lifter, &labelled_chairs(6, 23, 1.2), &LiftOptions::default()).unwrap();
     assert_eq!(lifted.summary.lifted, 6);
     // A resumed run with the same spec finds its checkpoint and does nothing more.
-    let again = train::labels_spec(
-        "chair",
-        &chair_model(),
-        [&train_file, &val_file],
-        BoxRule::Loose,
-        Preset::Smoke,
-        &Overrides::default(),
-    )
-    .unwrap();
-    let (resumed, _) = train::train_labels_and_export(again, &run, "test", false).unwrap();
+    let (resumed, _) = train::train_labels_and_export(spec(), &run, "test", false).unwrap();
     assert_eq!(resumed.resumed_from, Some(6));
 }

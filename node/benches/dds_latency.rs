@@ -2,7 +2,10 @@
 //! images with 1 or 4 detections, `inn3d_node` (a separate process, the bundled chair model)
 //! answers, and this process takes the time from publishing an image to receiving its
 //! Skeleton3DArray (one clock: both ends are here). Frames go at a rate the node keeps up with,
-//! so the numbers are per-frame latency, not queueing.
+//! so the numbers are per-frame latency, not queueing. One node per ONNX Runtime setting
+//! (intra-op threads 2 and 1, spin-waiting off and on: `inference_threads`,
+//! `inference_spinning`), each with its CPU time per frame read from `/proc/<pid>/stat`
+//! (user + system, over the measured frames and the waits between them).
 //!
 //! Run inside a loopback-only namespace (DDS multicasts):
 //! `unshare -n bash -c 'ip link set lo up && cargo bench -p inn3d-node --bench dds_latency --offline'`
@@ -27,24 +30,27 @@ const FRAMES: usize = 100;
 const WARMUP: usize = 10;
 const RATE_HZ: f64 = 5.0;
 
+/// CPU seconds (user + system) the process `pid` has used, from `/proc/<pid>/stat`.
+fn cpu_seconds(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
+    let after = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    // SAFETY: sysconf has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    (ticks(11) + ticks(12)) / hz
+}
+
 fn main() {
     let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let model_dir = repo.join("models/chair");
-    let mut node_proc = Command::new(env!("CARGO_BIN_EXE_inn3d_node"))
-        .args(["--ros-args", "-p", &format!("model_dir:={}", model_dir.display()), "-p", "input_depth:=2"])
-        .env("ROS_DOMAIN_ID", DOMAIN.to_string())
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("starting inn3d_node");
-
     let context = Context::with_options(ContextOptions::new().domain_id(DOMAIN)).expect("DDS context");
     let mut node = context.new_node(NodeName::new("/", "inn3d_bench").unwrap(), NodeOptions::new()).unwrap();
     let image_pub = ros::publisher::<Image>(&mut node, "/image", ros::sensor_qos(2)).unwrap();
     let det_pub = ros::publisher::<Detection2DArray>(&mut node, "/detections", ros::sensor_qos(2)).unwrap();
     let answers = ros::subscribe::<Skeleton3DArray>(&mut node, "/skeletons", ros::output_qos(50)).unwrap();
     smol::spawn(node.spinner().unwrap().spin()).detach();
-    std::thread::sleep(Duration::from_secs(3)); // discovery and model loading
 
     let model = ModelJson::read(&model_dir.join(MODEL_JSON)).unwrap();
     let mut maker = SceneMaker::new(model, 640, 480, 1, 7000).unwrap();
@@ -54,58 +60,77 @@ fn main() {
     println!(
         "image → skeleton latency over DDS (loopback, 640×480 rgb8, {FRAMES} frames at {RATE_HZ} Hz after {WARMUP} warm-up)"
     );
-    println!("| objects | answered | p50 ms | p90 ms | p99 ms | max ms |");
-    println!("|---|---|---|---|---|---|");
-    for objects in [1usize, 4] {
-        // The scene's box, and copies shifted across the image for more objects.
-        let mut detections = scene.detections.clone();
-        let first = detections.detections[0].clone();
-        detections.detections = (0..objects)
-            .map(|k| {
-                let mut d = first.clone();
-                d.bbox.center.position.x = 120.0 + 133.0 * k as f64;
-                d.id = format!("{k}");
-                d
-            })
-            .collect();
-        let mut sent: BTreeMap<i64, Instant> = BTreeMap::new();
-        let mut latencies = Vec::new();
-        let start = Instant::now();
-        for i in 0..FRAMES + WARMUP {
-            let stamp = ros::now();
-            let mut image = scene.image.clone();
-            image.header.stamp = stamp;
-            detections.header.stamp = stamp;
-            detections.detections.iter_mut().for_each(|d| d.header.stamp = stamp);
-            let published = Instant::now();
-            det_pub.publish(detections.clone()).unwrap();
-            image_pub.publish(image).unwrap();
-            if i >= WARMUP {
-                sent.insert(stamp.as_nanos(), published);
-            }
-            let next = start + Duration::from_secs_f64((i + 1) as f64 / RATE_HZ);
-            while Instant::now() < next {
-                while let Ok(Some((answer, _))) = answers.take() {
-                    if let Some(t) = sent.remove(&answer.header.stamp.as_nanos()) {
-                        assert_eq!(answer.skeletons.len(), objects);
-                        latencies.push(t.elapsed().as_secs_f64() * 1e3);
-                    }
+    println!(
+        "| inference_threads | inference_spinning | objects | answered | p50 ms | p90 ms | p99 ms | max ms | node CPU ms/frame |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for (threads, spinning) in [(2, false), (2, true), (1, false), (1, true)] {
+        let mut node_proc = Command::new(env!("CARGO_BIN_EXE_inn3d_node"))
+            .args(["--ros-args", "-p", &format!("model_dir:={}", model_dir.display()), "-p", "input_depth:=2"])
+            .args(["-p", &format!("inference_threads:={threads}"), "-p", &format!("inference_spinning:={spinning}")])
+            .env("ROS_DOMAIN_ID", DOMAIN.to_string())
+            .env("RUST_LOG", "warn")
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("starting inn3d_node");
+        std::thread::sleep(Duration::from_secs(4)); // discovery and model loading
+        for objects in [1usize, 4] {
+            // The scene's box, and copies shifted across the image for more objects.
+            let mut detections = scene.detections.clone();
+            let first = detections.detections[0].clone();
+            detections.detections = (0..objects)
+                .map(|k| {
+                    let mut d = first.clone();
+                    d.bbox.center.position.x = 120.0 + 133.0 * k as f64;
+                    d.id = format!("{k}");
+                    d
+                })
+                .collect();
+            let mut sent: BTreeMap<i64, Instant> = BTreeMap::new();
+            let mut cpu_start = None;
+            let mut latencies = Vec::new();
+            let start = Instant::now();
+            for i in 0..FRAMES + WARMUP {
+                let stamp = ros::now();
+                let mut image = scene.image.clone();
+                image.header.stamp = stamp;
+                detections.header.stamp = stamp;
+                detections.detections.iter_mut().for_each(|d| d.header.stamp = stamp);
+                let published = Instant::now();
+                det_pub.publish(detections.clone()).unwrap();
+                image_pub.publish(image).unwrap();
+                if i >= WARMUP {
+                    sent.insert(stamp.as_nanos(), published);
                 }
-                std::thread::sleep(Duration::from_micros(200));
+                if i + 1 == WARMUP {
+                    cpu_start = Some(cpu_seconds(node_proc.id()));
+                }
+                let next = start + Duration::from_secs_f64((i + 1) as f64 / RATE_HZ);
+                while Instant::now() < next {
+                    while let Ok(Some((answer, _))) = answers.take() {
+                        if let Some(t) = sent.remove(&answer.header.stamp.as_nanos()) {
+                            assert_eq!(answer.skeletons.len(), objects);
+                            latencies.push(t.elapsed().as_secs_f64() * 1e3);
+                        }
+                    }
+                    std::thread::sleep(Duration::from_micros(200));
+                }
             }
+            latencies.sort_by(f64::total_cmp);
+            let q = |p: f64| {
+                latencies.get(((latencies.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN)
+            };
+            let cpu_ms = (cpu_seconds(node_proc.id()) - cpu_start.unwrap_or(f64::NAN)) * 1e3 / FRAMES as f64;
+            println!(
+                "| {threads} | {spinning} | {objects} | {}/{FRAMES} | {:.1} | {:.1} | {:.1} | {:.1} | {cpu_ms:.1} |",
+                latencies.len(),
+                q(0.5),
+                q(0.9),
+                q(0.99),
+                latencies.last().copied().unwrap_or(f64::NAN)
+            );
         }
-        latencies.sort_by(f64::total_cmp);
-        let q =
-            |p: f64| latencies.get(((latencies.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN);
-        println!(
-            "| {objects} | {}/{FRAMES} | {:.1} | {:.1} | {:.1} | {:.1} |",
-            latencies.len(),
-            q(0.5),
-            q(0.9),
-            q(0.99),
-            latencies.last().copied().unwrap_or(f64::NAN)
-        );
+        let _ = node_proc.kill();
+        let _ = node_proc.wait();
     }
-    let _ = node_proc.kill();
-    let _ = node_proc.wait();
 }

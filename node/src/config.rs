@@ -62,6 +62,8 @@ pub struct NodeConfig {
     /// `auto` (ONNX Runtime, else tract), `ort` or `tract`.
     pub backend: String,
     pub inference_threads: usize,
+    /// Whether ONNX Runtime's idle threads spin-wait between frames (lower latency, a busy core).
+    pub inference_spinning: bool,
     /// Pair images with `detections`; false: the whole image is one centred object (the paper's setting).
     pub use_detections: bool,
     /// Detection class ids this node lifts (empty, or only empty strings: all; a YAML file cannot
@@ -115,6 +117,7 @@ impl NodeConfig {
             ("model_dir", String("".into())),
             ("backend", String("auto".into())),
             ("inference_threads", Integer(2)),
+            ("inference_spinning", Bool(false)),
             ("use_detections", Bool(true)),
             ("class_ids", StringArray(vec![])),
             ("min_detection_score", Double(0.0)),
@@ -160,6 +163,7 @@ impl NodeConfig {
             model_dir: (!model_dir.is_empty()).then(|| PathBuf::from(model_dir)),
             backend: r.string("backend")?,
             inference_threads: r.positive("inference_threads")?,
+            inference_spinning: r.bool("inference_spinning")?,
             use_detections: r.bool("use_detections")?,
             class_ids: r.strings("class_ids")?.into_iter().filter(|c| !c.is_empty()).collect(),
             min_detection_score: r.double("min_detection_score")?,

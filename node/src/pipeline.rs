@@ -7,6 +7,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use inn3d_model::crop::{BoxXywh, CropWindow, Interleaved8};
+use inn3d_model::infer::Threads;
 use inn3d_model::predict::{Inference, Prediction, Predictor};
 use inn3d_model::refine::Refinement;
 use inn3d_msgs::sensor_msgs::Image;
@@ -95,6 +96,21 @@ impl DetectionInput {
     }
 }
 
+/// A box larger than this many times the image's side, or centred further than that from the
+/// image, is refused: no detector of this image can mean it (the crop would sample almost
+/// nothing but padding).
+pub const MAX_BOX_SCALE: f64 = 4.0;
+
+/// Whether `b` is a box a detector of a `size` image can have produced: finite, positive, at
+/// most [`MAX_BOX_SCALE`] image sides large and centred within that of the image.
+pub fn plausible_box(b: &BoxXywh, size: [usize; 2]) -> bool {
+    let [w, h] = size.map(|v| v.max(1) as f64);
+    let finite = [b.cx, b.cy, b.width, b.height].iter().all(|v| v.is_finite());
+    let sized = b.width > 0.0 && b.height > 0.0 && b.width <= MAX_BOX_SCALE * w && b.height <= MAX_BOX_SCALE * h;
+    let placed = (b.cx - w / 2.0).abs() <= MAX_BOX_SCALE * w && (b.cy - h / 2.0).abs() <= MAX_BOX_SCALE * h;
+    finite && sized && placed
+}
+
 impl Pipeline {
     /// Loads the model; a missing or broken model directory is an error here, at start-up.
     pub fn new(model_dir: &Path, config: NodeConfig) -> inn3d_model::Result<Pipeline> {
@@ -103,7 +119,8 @@ impl Pipeline {
             mirror_averaging: config.mirror_averaging,
             refinement: config.refine.then(Refinement::default),
         };
-        let predictor = Predictor::open(model_dir, inference, config.inference_threads)?;
+        let threads = Threads { intra_op: config.inference_threads, spinning: config.inference_spinning };
+        let predictor = Predictor::open(model_dir, inference, threads)?;
         Ok(Pipeline { predictor, config, crops: Vec::new() })
     }
 
@@ -153,8 +170,17 @@ impl Pipeline {
                 result.skip("unknown_class", 1);
                 continue;
             }
-            if d.score.is_nan() || d.score < self.config.min_detection_score {
+            if !d.score.is_finite() {
+                result.skip("bad_score", 1);
+                continue;
+            }
+            if d.score < self.config.min_detection_score {
                 result.skip("low_score", 1);
+                continue;
+            }
+            if !plausible_box(&d.bbox, [frame.width, frame.height]) {
+                tracing::debug!(id = %d.id, bbox = ?d.bbox, "detection box outside what the image can hold");
+                result.skip("bad_box", 1);
                 continue;
             }
             if accepted.len() >= self.config.max_objects {
@@ -220,5 +246,23 @@ impl Pipeline {
             });
         }
         result
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn boxes_a_detector_cannot_mean_are_refused() {
+        let size = [640, 480];
+        let b = |cx: f64, cy: f64, width: f64, height: f64| BoxXywh { cx, cy, width, height };
+        assert!(plausible_box(&b(320.0, 240.0, 100.0, 80.0), size));
+        assert!(plausible_box(&b(700.0, 240.0, 200.0, 80.0), size), "partly outside is fine");
+        for bad in [b(320.0, 240.0, 1e308, 80.0), b(320.0, 240.0, 1e15, 1e15), b(1e9, 240.0, 10.0, 10.0)] {
+            assert!(!plausible_box(&bad, size), "{bad:?}");
+        }
+        assert!(!plausible_box(&b(f64::NAN, 240.0, 10.0, 10.0), size));
+        assert!(!plausible_box(&b(320.0, 240.0, 0.0, 10.0), size));
     }
 }

@@ -22,12 +22,26 @@ pub struct Intrinsics {
     pub cy: f64,
 }
 
+/// Focal lengths a pinhole camera can have, pixels: below 1 px a pixel spans more than 90° (no
+/// lens does), above 10⁶ px a 640-pixel image spans under 0.04° (beyond any telephoto). A K
+/// outside would give metric poses off by orders of magnitude, so it is refused.
+pub const FOCAL_RANGE_PX: [f64; 2] = [1.0, 1e6];
+/// Largest `f_y / f_x` (or its inverse): square-ish pixels, with room for anamorphic lenses.
+pub const MAX_PIXEL_ASPECT: f64 = 10.0;
+/// Largest |principal point| in pixels (it may lie outside the image, not a million pixels out).
+pub const MAX_PRINCIPAL_POINT_PX: f64 = 1e6;
+
 impl Intrinsics {
-    /// `None` when K is unset (zeros) or not finite.
+    /// `None` when K is unset (zeros), not finite, or degenerate: focal lengths outside
+    /// [`FOCAL_RANGE_PX`], pixels more than [`MAX_PIXEL_ASPECT`] from square, or a principal
+    /// point further than [`MAX_PRINCIPAL_POINT_PX`].
     pub fn from_camera_info(info: &CameraInfo) -> Option<Intrinsics> {
         let k = &info.k;
         let i = Intrinsics { fx: k[0], fy: k[4], cx: k[2], cy: k[5] };
-        let ok = [i.fx, i.fy, i.cx, i.cy].iter().all(|v| v.is_finite()) && i.fx > 0.0 && i.fy > 0.0;
+        let focal = |f: f64| (FOCAL_RANGE_PX[0]..=FOCAL_RANGE_PX[1]).contains(&f);
+        let centre = |c: f64| c.is_finite() && c.abs() <= MAX_PRINCIPAL_POINT_PX;
+        let aspect = (i.fy / i.fx).max(i.fx / i.fy);
+        let ok = focal(i.fx) && focal(i.fy) && aspect <= MAX_PIXEL_ASPECT && centre(i.cx) && centre(i.cy);
         ok.then_some(i)
     }
 }
@@ -101,4 +115,28 @@ fn covariance(z: f64, rel_std: f64, angle_std: f64) -> [f64; 36] {
 pub fn quaternion_xyzw(r: &Matrix3<f64>) -> [f64; 4] {
     let q = UnitQuaternion::from_matrix(r);
     [q.i, q.j, q.k, q.w]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn degenerate_intrinsics_are_refused() {
+        let info = |fx: f64, fy: f64, cx: f64| CameraInfo {
+            k: [fx, 0.0, cx, 0.0, fy, 240.0, 0.0, 0.0, 1.0],
+            ..Default::default()
+        };
+        assert!(Intrinsics::from_camera_info(&info(525.0, 525.0, 320.0)).is_some());
+        for (fx, fy, cx) in [
+            (1e308, 1e308, 320.0),
+            (1e-308, 1e-308, 320.0),
+            (525.0, 0.0, 320.0),
+            (525.0, 52_500.0, 320.0),
+            (525.0, 525.0, 1e12),
+            (f64::INFINITY, 525.0, 320.0),
+        ] {
+            assert!(Intrinsics::from_camera_info(&info(fx, fy, cx)).is_none(), "fx {fx} fy {fy} cx {cx}");
+        }
+    }
 }

@@ -4,7 +4,8 @@
 //!
 //! No message can hold up the others (every queued image is matched on its own, not only the
 //! oldest), and every queue is bounded:
-//! - by age: a message is given up once the other topic has moved more than `slop` past it;
+//! - by age: an image is given up once the detections have moved more than `slop` past it, a
+//!   detection array once every queued image has;
 //! - by count: a message is given up once `queue_size` newer ones arrived on its own topic;
 //! - by stamp skew: a message more than `max_stamp_skew` from the other topic's newest stamp
 //!   (a far-future or far-past stamp, a clock jump) may still pair, but it moves no clock: it
@@ -141,8 +142,10 @@ impl<I, D> ApproximateSync<I, D> {
         self.give_up(out);
     }
 
-    /// Drops what can no longer pair: older than the other topic's clock by more than slop, or
-    /// `queue_size` arrivals old on its own topic.
+    /// Drops what can no longer pair: an image once the detections' clock is more than slop
+    /// past it; a detection array once every queued image (not skewed) is more than slop past it,
+    /// so one that arrives before an out-of-order image of its stamp still waits for it; either
+    /// once `queue_size` newer ones arrived on its topic.
     fn give_up(&mut self, out: &mut Vec<SyncEvent<I, D>>) {
         let (slop, size) = (self.slop_ns, self.queue_size as u64);
         let detections_clock = self.detections.newest;
@@ -153,8 +156,8 @@ impl<I, D> ApproximateSync<I, D> {
                 SyncEvent::UnmatchedImage(img.message)
             });
         }
-        let images_clock = self.images.newest;
-        for d in drain_where(&mut self.detections, |q, arrivals| expired(q, images_clock, slop, arrivals, size)) {
+        let oldest_image = self.images.queue.iter().filter(|q| !q.skewed).map(|q| q.stamp).min();
+        for d in drain_where(&mut self.detections, |q, arrivals| expired(q, oldest_image, slop, arrivals, size)) {
             out.push(if d.skewed {
                 SyncEvent::SkewedDetections(d.message)
             } else {
@@ -181,10 +184,11 @@ fn enqueue<T>(topic: &mut Topic<T>, stamp: i64, skewed: bool, message: T) {
     topic.queue.push_back(Queued { stamp, arrival: topic.arrivals, skewed, message });
 }
 
-/// A queued message that cannot pair any more. A skewed one goes by count only: after a clock
-/// jump back, the first messages are far in the other clock's past and must still pair.
-fn expired<T>(q: &Queued<T>, other_clock: Option<i64>, slop: i64, arrivals: u64, queue_size: u64) -> bool {
-    let passed = !q.skewed && other_clock.is_some_and(|n| n.saturating_sub(slop) > q.stamp);
+/// A queued message that cannot pair any more: `past` (a stamp of the other topic) is more than
+/// slop beyond it, or `queue_size` arrivals came after it. A skewed one goes by count only: after
+/// a clock jump back, the first messages are far in the other clock's past and must still pair.
+fn expired<T>(q: &Queued<T>, past: Option<i64>, slop: i64, arrivals: u64, queue_size: u64) -> bool {
+    let passed = !q.skewed && past.is_some_and(|n| n.saturating_sub(slop) > q.stamp);
     passed || arrivals - q.arrival >= queue_size
 }
 
@@ -291,6 +295,19 @@ mod tests {
             frames(&mut s, jump_to, 3, &mut out);
             assert_eq!(pairs(&out), vec![(0, 100), (1, 101), (2, 102)], "jump to {jump_to} s: {out:?}");
         }
+    }
+
+    #[test]
+    fn a_frame_out_of_order_still_pairs() {
+        let mut s = ApproximateSync::new(0.05, 10);
+        let mut out = Vec::new();
+        for k in [0, 1, 3, 2, 4] {
+            s.push_detections(k * S, k as u32 + 100, &mut out);
+            s.push_image(k * S, k as u32, &mut out);
+        }
+        let mut got = pairs(&out);
+        got.sort();
+        assert_eq!(got, vec![(0, 100), (1, 101), (2, 102), (3, 103), (4, 104)], "{out:?}");
     }
 
     #[test]

@@ -1,5 +1,8 @@
 //! Bad input on every input path: the node counts and skips it and keeps serving the next good
-//! frame. The test publishes the frames itself (a rendered chair as the good one).
+//! frame. The test publishes the frames itself (a rendered chair as the good one). Among them
+//! issue 22's findings: an image stamped 1,000 s in the future with no detections (it stalled
+//! the sync), a CameraInfo focal length of 1e308, a detection score of +inf and a box of 1e15
+//! pixels (all accepted before).
 
 mod common;
 
@@ -62,7 +65,9 @@ fn bad_inputs_are_counted_and_the_next_good_frame_is_served() {
     let header = |i: i32| Header { stamp: Time { sec: 100 + i, nanosec: 0 }, frame_id: "cam".into() };
     let mut info = CameraInfo { header: header(0), width: w as u32, height: h as u32, ..Default::default() };
     info.k = [f64::NAN, 0.0, 0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0, 1.0];
-    info_pub.publish(info).unwrap(); // invalid K: counted, poses stay in crop units
+    info_pub.publish(info.clone()).unwrap(); // invalid K: counted, poses stay in crop units
+    info.k = [1e308, 0.0, 0.0, 0.0, 1e308, 0.0, 0.0, 0.0, 1.0];
+    info_pub.publish(info).unwrap(); // finite but degenerate: refused the same way
 
     // Each case: (stamp, image, detections); the good frames must be answered.
     let mut yuv = encode_rgb8(header(1), w, h, good.rgb.clone());
@@ -77,15 +82,28 @@ fn bad_inputs_are_counted_and_the_next_good_frame_is_served() {
         detection("chair", 5000.0, 50.0, 50.0, 50.0),
         detection("person", 50.0, 50.0, 50.0, 50.0),
     ];
+    let mut infinite_score = good_box();
+    infinite_score.results[0].hypothesis.score = f64::INFINITY;
+    let huge = detection("chair", w as f64 / 2.0, h as f64 / 2.0, 1e15, 1e15);
     let cases: Vec<(Image, Vec<Detection2D>)> = vec![
         (yuv, vec![good_box()]),
         (truncated, vec![good_box()]),
         (bad_step, vec![good_box()]),
         (encode_rgb8(header(4), w, h, good.rgb.clone()), boxes),
         (encode_rgb8(header(5), w, h, good.rgb.clone()), vec![good_box()]),
+        (encode_rgb8(header(6), w, h, good.rgb.clone()), vec![infinite_score, huge]),
     ];
     for (image, detections) in cases {
         det_pub.publish(Detection2DArray { header: image.header.clone(), detections }).unwrap();
+        image_pub.publish(image).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    // An image from the far future with no detections, then good frames: they are answered.
+    image_pub.publish(encode_rgb8(header(1_000), w, h, good.rgb.clone())).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    for i in 7..10 {
+        let image = encode_rgb8(header(i), w, h, good.rgb.clone());
+        det_pub.publish(Detection2DArray { header: image.header.clone(), detections: vec![good_box()] }).unwrap();
         image_pub.publish(image).unwrap();
         std::thread::sleep(Duration::from_millis(300));
     }
@@ -94,11 +112,15 @@ fn bad_inputs_are_counted_and_the_next_good_frame_is_served() {
     poll_until(Duration::from_secs(20), || {
         drain(&keypoints_sub, &mut answers);
         drain(&diag_sub, &mut diags);
-        answers.iter().any(|a| a.header.stamp.sec == 105) && diags.len() >= 2
+        answers.iter().any(|a| a.header.stamp.sec == 109) && diags.len() >= 2
     });
     let by_stamp: BTreeMap<i32, usize> = answers.iter().map(|a| (a.header.stamp.sec, a.objects.len())).collect();
     assert_eq!(by_stamp.get(&105), Some(&1), "the good frame after the bad ones is served: {by_stamp:?}");
     assert_eq!(by_stamp.get(&104), Some(&0), "a frame whose boxes are all bad is answered empty: {by_stamp:?}");
+    assert_eq!(by_stamp.get(&106), Some(&0), "an infinite score and a 1e15 px box are refused: {by_stamp:?}");
+    for i in 107..110 {
+        assert_eq!(by_stamp.get(&i), Some(&1), "frame {i} after the far-future image: {by_stamp:?}");
+    }
     for bad in [101, 102, 103] {
         assert!(!by_stamp.contains_key(&bad), "malformed image {bad} produced an answer");
     }
@@ -110,9 +132,10 @@ fn bad_inputs_are_counted_and_the_next_good_frame_is_served() {
         ("skipped_image_encoding", "1"),
         ("skipped_image_size", "1"),
         ("skipped_image_step", "1"),
-        ("skipped_bad_box", "3"),
+        ("skipped_bad_box", "4"),
+        ("skipped_bad_score", "1"),
         ("skipped_unknown_class", "1"),
-        ("skipped_camera_info_invalid", "1"),
+        ("skipped_camera_info_invalid", "2"),
         ("camera_info", "false"),
     ] {
         assert_eq!(values.get(key).map(String::as_str), Some(want), "{key} in {values:?}");

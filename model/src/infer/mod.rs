@@ -65,7 +65,8 @@ impl std::str::FromStr for Backend {
 
 /// Loads `path` with `backend`. With `Auto`, a missing ONNX Runtime falls back to tract (the
 /// returned graph says which it is).
-pub fn load(path: &Path, backend: Backend, threads: usize) -> Result<Box<dyn Graph>> {
+pub fn load(path: &Path, backend: Backend, threads: impl Into<Threads>) -> Result<Box<dyn Graph>> {
+    let threads = threads.into();
     match backend {
         Backend::Ort => Ok(Box::new(OrtGraph::load(path, threads)?)),
         Backend::Tract => Ok(Box::new(TractGraph::load(path)?)),
@@ -76,6 +77,24 @@ pub fn load(path: &Path, backend: Backend, threads: usize) -> Result<Box<dyn Gra
                 Ok(Box::new(TractGraph::load(path)?))
             }
         },
+    }
+}
+
+/// How ONNX Runtime runs a graph (tract runs on the calling thread).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Threads {
+    /// Intra-op threads; 0: ONNX Runtime's default (one per core).
+    pub intra_op: usize,
+    /// Whether idle intra-op threads spin-wait for the next run (`session.intra_op.allow_spinning`).
+    /// Off by default: spinning burns a core between frames that other processes on a robot need
+    /// (`cargo bench --bench dds_latency` measures both).
+    pub spinning: bool,
+}
+
+impl From<usize> for Threads {
+    /// `intra_op` threads, without spinning.
+    fn from(intra_op: usize) -> Threads {
+        Threads { intra_op, spinning: false }
     }
 }
 

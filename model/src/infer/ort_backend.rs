@@ -84,8 +84,9 @@ pub struct OrtGraph {
 }
 
 impl OrtGraph {
-    /// Loads `path`, running ops on `threads` intra-op threads (0: ONNX Runtime's default).
-    pub fn load(path: &Path, threads: usize) -> Result<OrtGraph> {
+    /// Loads `path`, running ops on `threads.intra_op` intra-op threads (0: ONNX Runtime's
+    /// default), spinning between runs only when `threads.spinning`.
+    pub fn load(path: &Path, threads: super::Threads) -> Result<OrtGraph> {
         let env = environment()?;
         let bytes = std::fs::read(path).map_err(crate::error::io_error(path))?;
         // Builder errors carry the builder and are not Send + Sync: map them to text here.
@@ -93,9 +94,10 @@ impl OrtGraph {
             .map_err(ort_error)?
             .with_optimization_level(GraphOptimizationLevel::Level3)
             .map_err(|e| ort_error(e.to_string()))?;
-        if threads > 0 {
-            builder = builder.with_intra_threads(threads).map_err(|e| ort_error(e.to_string()))?;
+        if threads.intra_op > 0 {
+            builder = builder.with_intra_threads(threads.intra_op).map_err(|e| ort_error(e.to_string()))?;
         }
+        builder = builder.with_intra_op_spinning(threads.spinning).map_err(|e| ort_error(e.to_string()))?;
         let session = builder.commit_from_memory(&bytes).map_err(|e| ort_error(format!("{}: {e}", path.display())))?;
         Ok(OrtGraph { session, signature: GraphSignature::read(&bytes)? })
     }

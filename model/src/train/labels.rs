@@ -304,11 +304,7 @@ impl LabelsTrainer {
         let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
             super::resume(&checkpoints, initial.clone(), &self.spec, same_run)?;
         let csv_path = self.out_dir.join("metrics.csv");
-        let kept = super::csv_lines_up_to(&csv_path, start)?;
-        let mut csv = std::io::BufWriter::new(fs::File::create(&csv_path).map_err(io_error(&csv_path))?);
-        for line in std::iter::once(CSV_HEADER.to_string()).chain(kept) {
-            writeln!(csv, "{line}").map_err(io_error(&csv_path))?;
-        }
+        let mut csv = super::resumed_csv(&csv_path, CSV_HEADER, start)?;
         let decoder = ParamDecoder::new(&self.model_json.parameters.normalization, device);
         let projection = ProjectionLayer::new(&self.skeleton, device);
         let progress = super::progress_bar(

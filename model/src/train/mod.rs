@@ -34,6 +34,23 @@ pub(crate) fn csv_lines_up_to(path: &std::path::Path, up_to: u64) -> crate::Resu
         .collect())
 }
 
+/// `metrics.csv` of a run (re)started at `start`: `header`, then the lines a resumed run keeps
+/// (up to its checkpoint), open for the next rows.
+pub(crate) fn resumed_csv(
+    path: &std::path::Path,
+    header: &str,
+    start: u64,
+) -> crate::Result<std::io::BufWriter<std::fs::File>> {
+    use std::io::Write;
+    let kept = csv_lines_up_to(path, start)?;
+    let io = crate::error::io_error;
+    let mut csv = std::io::BufWriter::new(std::fs::File::create(path).map_err(io(path))?);
+    for line in std::iter::once(header.to_string()).chain(kept) {
+        writeln!(csv, "{line}").map_err(io(path))?;
+    }
+    Ok(csv)
+}
+
 /// Where a run starts: step, training seconds so far, and the step it resumed from.
 pub(crate) struct Resume<M> {
     pub model: M,

@@ -182,6 +182,10 @@ fn main() -> Result<()> {
         if let Some(frames) = &shm_frames {
             busy |= receive_frames(frames, &mut stats, &mut incoming);
         }
+        // Load shedding: of the frames that became ready since the last pass, only the newest is
+        // processed; the others are counted as dropped_overload (a node that falls behind answers
+        // the latest frame, not a backlog).
+        let mut newest: Option<Frame> = None;
         for image in incoming.drain(..) {
             if stats.images_in == 0 {
                 let (width, height, encoding) = image.describe();
@@ -192,15 +196,13 @@ fn main() -> Result<()> {
             if config.use_detections {
                 sync.push_image(image.stamp_ns(), (image, received), &mut events);
             } else {
-                let frame = Frame { image, detections: None, received };
-                handle_frame(&mut pipeline, &mut tracker, &node, &mut outputs, &mut stats, intrinsics, frame);
+                keep_newest(&mut newest, Frame { image, detections: None, received }, &mut stats);
             }
         }
         for event in events.drain(..) {
             match event {
                 SyncEvent::Pair((image, received), dets) => {
-                    let frame = Frame { image, detections: Some(dets), received };
-                    handle_frame(&mut pipeline, &mut tracker, &node, &mut outputs, &mut stats, intrinsics, frame)
+                    keep_newest(&mut newest, Frame { image, detections: Some(dets), received }, &mut stats)
                 }
                 SyncEvent::UnmatchedImage(_) => {
                     stats.error("image_without_detections", &"no detections within sync_slop")
@@ -211,6 +213,9 @@ fn main() -> Result<()> {
                 }
                 SyncEvent::SkewedDetections(_) => stats.count("detections_stamp_skewed", 1),
             }
+        }
+        if let Some(frame) = newest {
+            handle_frame(&mut pipeline, &mut tracker, &node, &mut outputs, &mut stats, intrinsics, frame);
         }
         if let Some(sub) = &clock_sub {
             busy |= take_all(sub, &mut stats, "clock_decode", |c, _| sim_now = Some(c.clock));
@@ -224,6 +229,16 @@ fn main() -> Result<()> {
         if !busy {
             std::thread::sleep(Duration::from_millis(2));
         }
+    }
+}
+
+/// Keeps the newer (by stamp) of `frame` and `slot`'s, counting the other as dropped_overload.
+fn keep_newest(slot: &mut Option<Frame>, frame: Frame, stats: &mut Stats) {
+    if let Some(old) = slot.take() {
+        stats.count("dropped_overload", 1);
+        *slot = Some(if old.image.stamp_ns() > frame.image.stamp_ns() { old } else { frame });
+    } else {
+        *slot = Some(frame);
     }
 }
 
