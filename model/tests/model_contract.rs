@@ -82,3 +82,56 @@ fn a_predictor_on_a_malformed_model_is_an_error_not_a_panic() {
     let err = Predictor::load(dir.path(), Backend::Tract, 1).err().expect("refused");
     assert!(err.to_string().contains("heatmap.sigma"), "{err}");
 }
+
+/// Random changes of the shipped model.json (issue 22, fuzzing): loading is an error or a
+/// contract whose skeleton builds, never a panic. `PROPTEST_CASES` sets the cases.
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    const PATHS: [&str; 12] = [
+        "/heatmap/sigma",
+        "/heatmap/width",
+        "/input/width",
+        "/base_shapes/1/2",
+        "/base_shapes/0",
+        "/edges/3",
+        "/parameters/ranges/focal",
+        "/parameters/ranges/shape/1",
+        "/parameters/normalization/scale",
+        "/parameters/normalization/num_bases",
+        "/keypoint_names",
+        "/crop/principal_point",
+    ];
+
+    fn value() -> impl Strategy<Value = Value> {
+        prop_oneof![
+            any::<f64>().prop_map(|v| serde_json::json!(v)),
+            any::<i64>().prop_map(|v| serde_json::json!(v)),
+            Just(serde_json::json!([])),
+            Just(serde_json::json!([1.0, 2.0])),
+            Just(serde_json::json!([-1e300, 1e300])),
+            Just(serde_json::json!("x")),
+            Just(Value::Null),
+        ]
+    }
+
+    proptest! {
+        #[test]
+        fn a_changed_model_json_loads_or_is_refused(changes in proptest::collection::vec((0usize..PATHS.len(), value()), 1..4)) {
+            let mut json = shipped_chair();
+            for (path, v) in changes {
+                if let Some(slot) = json.pointer_mut(PATHS[path]) {
+                    *slot = v;
+                }
+            }
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("model.json");
+            std::fs::write(&path, json.to_string()).unwrap();
+            if let Ok(model) = ModelJson::read(&path) {
+                let skeleton = model.skeleton();
+                prop_assert_eq!(skeleton.num_keypoints(), model.keypoint_names.len());
+            }
+        }
+    }
+}

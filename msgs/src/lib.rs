@@ -44,9 +44,20 @@ pub trait RosMessage: Serialize + DeserializeOwned {
             .map_err(|e| MsgError::Encode { type_name: Self::TYPE_NAME, reason: e.to_string() })
     }
 
-    /// Decodes CDR with its encapsulation header (either endianness).
+    /// Decodes CDR with its encapsulation header (either endianness). Every length field is
+    /// checked against the bytes that follow before anything is allocated, so a hostile message
+    /// costs at most its own size (`cdr_encoding`, a slice deserializer).
     fn from_cdr(bytes: &[u8]) -> Result<Self, MsgError> {
-        cdr::deserialize(bytes).map_err(|e| MsgError::Decode { type_name: Self::TYPE_NAME, reason: e.to_string() })
+        let error = |reason: String| MsgError::Decode { type_name: Self::TYPE_NAME, reason };
+        let Some((header, body)) = bytes.split_at_checked(4) else {
+            return Err(error(format!("{} bytes: shorter than the encapsulation header", bytes.len())));
+        };
+        let decoded = match [header[0], header[1]] {
+            [0x00, 0x01] => cdr_encoding::from_bytes::<Self, byteorder::LittleEndian>(body),
+            [0x00, 0x00] => cdr_encoding::from_bytes::<Self, byteorder::BigEndian>(body),
+            other => return Err(error(format!("encapsulation {other:02x?} is not plain CDR (00 00 or 00 01)"))),
+        };
+        decoded.map(|(message, _)| message).map_err(|e| error(e.to_string()))
     }
 }
 

@@ -8,7 +8,7 @@
 //! (user + system, over the measured frames and the waits between them).
 //!
 //! Run inside a loopback-only namespace (DDS multicasts):
-//! `unshare -n bash -c 'ip link set lo up && cargo bench -p inn3d-node --bench dds_latency --offline'`
+//! `unshare -n bash -c 'ip link set lo up && cargo bench --workspace --bench dds_latency --offline'`
 
 use std::collections::BTreeMap;
 use std::process::{Command, Stdio};
