@@ -1,7 +1,7 @@
 //! `ros2 param set` while the node runs, over the node's rcl_interfaces/SetParameters service
 //! (the service the ros2 CLI calls): a runtime parameter takes effect on the next frames, a
-//! start-up one, a bad value and an unknown name are refused with a reason; mirror averaging can
-//! be switched on while serving.
+//! start-up one, a bad value and an unknown name are refused with a reason; mirror averaging and
+//! the refinement can be switched on while serving.
 
 mod common;
 
@@ -97,4 +97,8 @@ fn runtime_parameters_change_the_answers_and_start_up_ones_are_refused() {
     let r = set("mirror_averaging", ParameterValue::Boolean(true));
     assert!(r.successful, "mirror_averaging refused: {}", r.reason);
     assert!(objects_after_change(&mut answers), "no objects with mirror averaging on");
+    // The refinement after the interpreter too (what it changes: tests/refine_parameter.rs).
+    let r = set("refine", ParameterValue::Boolean(true));
+    assert!(r.successful, "refine refused: {}", r.reason);
+    assert!(objects_after_change(&mut answers), "no objects with the refinement on");
 }
