@@ -17,6 +17,8 @@ pub struct Stats {
     pub objects_out: u64,
     window_images: u64,
     window_frames: u64,
+    /// Frames dropped by load shedding in this window.
+    window_dropped: u64,
     inference_ms: Vec<f64>,
     latency_ms: Vec<f64>,
     /// Dropped or skipped inputs by reason, since start.
@@ -39,6 +41,7 @@ impl Stats {
             objects_out: 0,
             window_images: 0,
             window_frames: 0,
+            window_dropped: 0,
             inference_ms: Vec::new(),
             latency_ms: Vec::new(),
             errors: BTreeMap::new(),
@@ -81,6 +84,13 @@ impl Stats {
         }
     }
 
+    /// A ready frame dropped for a newer one (load shedding): counted as `dropped_overload`, and
+    /// in the window's `dropped_overload_rate_hz`.
+    pub fn overload_drop(&mut self) {
+        self.count("dropped_overload", 1);
+        self.window_dropped += 1;
+    }
+
     /// Adds to a counter without logging.
     pub fn count(&mut self, kind: &str, n: u64) {
         *self.errors.entry(kind.to_string()).or_default() += n;
@@ -104,6 +114,7 @@ impl Stats {
         let mut values = vec![
             kv("input_rate_hz", format!("{:.2}", self.window_images as f64 / secs)),
             kv("output_rate_hz", format!("{:.2}", self.window_frames as f64 / secs)),
+            kv("dropped_overload_rate_hz", format!("{:.2}", self.window_dropped as f64 / secs)),
             kv("inference_ms_mean", format!("{:.2}", mean(&self.inference_ms))),
             kv("inference_ms_max", format!("{:.2}", max(&self.inference_ms))),
             kv("latency_ms_mean", format!("{:.2}", mean(&self.latency_ms))),
@@ -120,6 +131,7 @@ impl Stats {
         self.window_start = Instant::now();
         self.window_images = 0;
         self.window_frames = 0;
+        self.window_dropped = 0;
         self.inference_ms.clear();
         self.latency_ms.clear();
         DiagnosticArray {
@@ -137,4 +149,25 @@ impl Stats {
 
 fn kv(key: &str, value: String) -> KeyValue {
     KeyValue { key: key.into(), value }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overload_drops_are_counted_and_rated_per_window() {
+        let mut stats = Stats::new("ort", "chair");
+        stats.overload_drop();
+        stats.overload_drop();
+        let value = |msg: &DiagnosticArray, key: &str| {
+            msg.status[0].values.iter().find(|v| v.key == key).map(|v| v.value.clone()).unwrap_or_default()
+        };
+        let first = stats.to_msg(Header::default(), "/inn3d_node");
+        assert_eq!(value(&first, "skipped_dropped_overload"), "2");
+        assert_ne!(value(&first, "dropped_overload_rate_hz"), "0.00");
+        let second = stats.to_msg(Header::default(), "/inn3d_node");
+        assert_eq!(value(&second, "skipped_dropped_overload"), "2", "the counter is since start");
+        assert_eq!(value(&second, "dropped_overload_rate_hz"), "0.00", "the rate is per window");
+    }
 }

@@ -235,7 +235,7 @@ fn main() -> Result<()> {
 /// Keeps the newer (by stamp) of `frame` and `slot`'s, counting the other as dropped_overload.
 fn keep_newest(slot: &mut Option<Frame>, frame: Frame, stats: &mut Stats) {
     if let Some(old) = slot.take() {
-        stats.count("dropped_overload", 1);
+        stats.overload_drop();
         *slot = Some(if old.image.stamp_ns() > frame.image.stamp_ns() { old } else { frame });
     } else {
         *slot = Some(frame);
