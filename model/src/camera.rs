@@ -194,6 +194,12 @@ pub fn angles_from_rotation(r: &Matrix3<f64>, elevation_hint: f64) -> Angles {
     if angle_distance(a.elevation, elevation_hint) <= angle_distance(b.elevation, elevation_hint) { a } else { b }
 }
 
+/// How far the camera is above the object's horizon (radians, in (−π, π]): the elevation less
+/// π, the level camera, on the circle; positive when it looks down on the object.
+pub fn above_horizon(elevation: f64) -> f64 {
+    elevation.rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
 /// Absolute difference of two angles on the circle, in `[0, π]`.
 pub fn angle_distance(a: f64, b: f64) -> f64 {
     let d = (a - b).rem_euclid(std::f64::consts::TAU);

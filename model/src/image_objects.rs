@@ -230,8 +230,7 @@ impl SkeletonReport {
             alpha: p.alpha.iter().copied().collect(),
             pose: PoseReport {
                 elevation_deg: p.angles.elevation.to_degrees(),
-                above_horizon_deg: (p.angles.elevation.rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI)
-                    .to_degrees(),
+                above_horizon_deg: crate::camera::above_horizon(p.angles.elevation).to_degrees(),
                 azimuth_deg: p.angles.azimuth.to_degrees(),
                 roll_deg: p.angles.roll.to_degrees(),
                 rotation: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),

@@ -15,7 +15,7 @@ use nalgebra::Matrix2xX;
 use serde::Serialize;
 
 use crate::baseline::{self, BaselineConfig};
-use crate::camera::{Angles, angle_distance};
+use crate::camera::{Angles, above_horizon, angle_distance};
 use crate::coco::{CocoAnnotation, CocoCategory, CocoFile};
 use crate::crop::CropWindow;
 use crate::error::{ModelError, Result};
@@ -272,16 +272,15 @@ pub fn place(model: &ModelJson, skeleton: &Skeleton, coco: &CocoFile, options: &
 }
 
 /// A figure of the first `count` lifted annotations of `report` ([`crate::draw::lift_sheet`]):
-/// labels and reprojection, then the 3D skeleton from two other viewpoints.
+/// labels and reprojection, then the 3D skeleton from two other viewpoints. `placement` is the
+/// one `report` was lifted from ([`lift_placed`]).
 pub fn sheet(
     report: &LiftReport,
-    model: &ModelJson,
+    placement: &Placement,
     skeleton: &Skeleton,
     coco: &CocoFile,
-    options: &LiftOptions,
     count: usize,
 ) -> Result<tiny_skia::Pixmap> {
-    let placement = place(model, skeleton, coco, options)?;
     let mut rows = Vec::new();
     for lifted in report.annotations.iter().take(count) {
         let Some(p) = placement.placed.iter().find(|p| coco.annotations[p.annotation].id == lifted.id) else {
@@ -316,18 +315,29 @@ pub fn sheet(
 
 /// Lifts every annotation of `coco` whose category matches the model.
 pub fn lift_coco(interpreter: &mut Interpreter, coco: &CocoFile, options: &LiftOptions) -> Result<LiftReport> {
-    let Placement { categories, margin, placed: prepared, mut skipped } =
-        place(&interpreter.model, &interpreter.skeleton, coco, options)?;
+    let placement = place(&interpreter.model, &interpreter.skeleton, coco, options)?;
+    lift_placed(interpreter, coco, &placement, options)
+}
+
+/// Lifts the annotations of `coco` that [`place`] placed (`placement`).
+pub fn lift_placed(
+    interpreter: &mut Interpreter,
+    coco: &CocoFile,
+    placement: &Placement,
+    options: &LiftOptions,
+) -> Result<LiftReport> {
+    let (prepared, margin, mut skipped) = (&placement.placed, placement.margin, placement.skipped.clone());
     let mut lifted = Vec::with_capacity(prepared.len());
     let mut methods = [Method::new("interpreter"), Method::new("interpreter + refinement"), Method::new("Zhou-perp")];
     let refinement = options.refinement.unwrap_or_default();
     let baseline_cfg = BaselineConfig::for_heatmaps();
     for chunk in prepared.chunks(options.batch.max(1)) {
+        let plane: Vec<Matrix2xX<f64>> = chunk.iter().map(Prepared::plane_labels).collect();
         let mut heatmaps = Vec::new();
-        for p in chunk {
-            heatmaps.extend(interpreter.heatmaps_for(&p.plane_labels(), &p.present));
+        for (p, labels) in chunk.iter().zip(&plane) {
+            heatmaps.extend(interpreter.heatmaps_for(labels, &p.present));
         }
-        for (p, result) in chunk.iter().zip(interpreter.lift(&heatmaps, chunk.len())?) {
+        for ((p, plane_labels), result) in chunk.iter().zip(&plane).zip(interpreter.lift(&heatmaps, chunk.len())?) {
             let annotation = &coco.annotations[p.annotation];
             let network = match result {
                 Ok(prediction) => prediction,
@@ -336,15 +346,14 @@ pub fn lift_coco(interpreter: &mut Interpreter, coco: &CocoFile, options: &LiftO
                     continue;
                 }
             };
-            let plane_labels = p.plane_labels();
             let weights: Vec<f32> = p.present.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect();
-            let refined = interpreter.refined(&network, &refinement, &plane_labels, &weights).ok();
+            let refined = interpreter.refined(&network, &refinement, plane_labels, &weights).ok();
             let seen = network.params.angles;
             methods[0].add(p, &p.window.plane_to_image(&network.projected), seen, seen);
             if let Some(r) = &refined {
                 methods[1].add(p, &p.window.plane_to_image(&r.projected), r.params.angles, seen);
             }
-            if let Some((projected, angles)) = zhou_perp(interpreter, &plane_labels, &p.present, &baseline_cfg) {
+            if let Some((projected, angles)) = zhou_perp(interpreter, plane_labels, &p.present, &baseline_cfg) {
                 methods[2].add(p, &p.window.plane_to_image(&projected), angles, seen);
             }
             let prediction = match (&options.refinement, refined) {
@@ -383,7 +392,7 @@ pub fn lift_coco(interpreter: &mut Interpreter, coco: &CocoFile, options: &LiftO
     };
     Ok(LiftReport {
         model_category: interpreter.model.category.clone(),
-        categories,
+        categories: placement.categories.clone(),
         summary,
         annotations: lifted,
         skipped,
@@ -432,8 +441,7 @@ impl Method {
         self.pck += p.pck(reprojected) * n as f64;
         self.error += mean_distance(&p.labels, reprojected, Some(&p.present)) * n as f64;
         self.azimuth_offsets.push(angle_distance(seen.azimuth, interpreter.azimuth).to_degrees());
-        // Elevation π is a level camera; (π, 2π) looks down on the object.
-        if (seen.elevation.rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI) > 0.0 {
+        if above_horizon(seen.elevation) > 0.0 {
             self.from_above += 1;
         }
     }
@@ -469,13 +477,9 @@ fn zhou_perp(
     if present.iter().any(|p| !p) {
         return None;
     }
-    let centre = interpreter.model.crop.principal_point;
-    let mut x = plane_labels.clone();
-    for mut c in x.column_iter_mut() {
-        c[0] -= centre[0];
-        c[1] -= centre[1];
-    }
+    let x = interpreter.about_principal_point(plane_labels);
     let fit = baseline::fit_keypoints(&interpreter.skeleton, &x, config).ok()?;
+    let centre = interpreter.model.crop.principal_point;
     let projected = crate::synth::project_shape(&fit.keypoints_3d, &fit.params, centre).ok()?;
     Some((projected, fit.params.angles))
 }
@@ -527,9 +531,8 @@ fn prepare(
         BoxRule::Tight | BoxRule::Loose => given_box.unwrap_or(labels_box),
     };
     // Lifting needs no image: the window only has to lie in a plane as large as the box.
-    let far = |b: &crate::crop::BoxXywh| [b.cx + b.width, b.cy + b.height];
-    let [fx, fy] = far(&crop_box);
-    let extent = [fx.max(1.0) as usize + 1, fy.max(1.0) as usize + 1];
+    let extent =
+        [(crop_box.cx + crop_box.width).max(1.0) as usize + 1, (crop_box.cy + crop_box.height).max(1.0) as usize + 1];
     let window = CropWindow::new(crop_box, margin, plane, extent).map_err(|e| e.to_string())?;
     let bbox = box_to_corner(&given_box.unwrap_or(labels_box));
     Ok(Prepared { annotation: index, bbox, window, labels, present })

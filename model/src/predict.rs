@@ -118,12 +118,7 @@ impl Interpreter {
         points: &Matrix2xX<f64>,
         weights: &[f32],
     ) -> Result<Prediction> {
-        let centre = self.model.crop.principal_point;
-        let mut about_centre = points.clone();
-        for mut c in about_centre.column_iter_mut() {
-            c[0] -= centre[0];
-            c[1] -= centre[1];
-        }
+        let about_centre = self.about_principal_point(points);
         let ranges = self.model.parameters.refinement_ranges.as_ref().unwrap_or(&self.skeleton.ranges);
         let params = refinement.refine_within(&self.skeleton, ranges, &prediction.params, &about_centre, weights);
         self.with_params(params, prediction.keypoints_2d.clone(), prediction.scores.clone())
@@ -133,12 +128,18 @@ impl Interpreter {
     /// `points` (2×N): a Gaussian of the model's sigma per keypoint, peak 1; an all-zero map where
     /// `present` is false (what an estimator shows for a keypoint it cannot see).
     pub fn heatmaps_for(&self, points: &Matrix2xX<f64>, present: &[bool]) -> Vec<f32> {
-        let mut maps = heatmap::render(points, &self.geometry, self.model.heatmap.sigma);
-        let cells = self.geometry.cells();
-        for (k, _) in present.iter().enumerate().filter(|(_, p)| !**p) {
-            maps[k * cells..(k + 1) * cells].fill(0.0);
+        heatmap::render_present(points, present, &self.geometry, self.model.heatmap.sigma)
+    }
+
+    /// `points` (2×N, plane pixels) about the principal point, as the projection gives them.
+    pub fn about_principal_point(&self, points: &Matrix2xX<f64>) -> Matrix2xX<f64> {
+        let centre = self.model.crop.principal_point;
+        let mut about = points.clone();
+        for mut c in about.column_iter_mut() {
+            c[0] -= centre[0];
+            c[1] -= centre[1];
         }
-        maps
+        about
     }
 
     /// Lifts `batch` stacks of heatmaps (`[batch, K, h, w]`) to predictions. Per object, an error
@@ -213,13 +214,6 @@ pub struct Inference {
     pub mirror_averaging: bool,
     /// The refinement after the interpreter ([`Refinement`]; `None`: off).
     pub refinement: Option<Refinement>,
-}
-
-impl Inference {
-    /// `backend`, with neither mirror averaging nor refinement.
-    pub fn plain(backend: Backend) -> Inference {
-        Inference { backend, mirror_averaging: false, refinement: None }
-    }
 }
 
 /// A loaded model directory: keypoint estimator and interpreter.

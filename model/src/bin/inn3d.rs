@@ -604,7 +604,8 @@ fn main() -> Result<()> {
                 category_id,
                 ..LiftOptions::default()
             };
-            let report = lift::lift_coco(&mut interpreter, &file, &options)?;
+            let placement = lift::place(&interpreter.model, &interpreter.skeleton, &file, &options)?;
+            let report = lift::lift_placed(&mut interpreter, &file, &placement, &options)?;
             for c in &report.categories {
                 println!(
                     "category {} {:?}: {} of {} keypoints matched{}",
@@ -647,8 +648,7 @@ fn main() -> Result<()> {
                 println!("  skipped annotation {}: {}", k.id, k.reason);
             }
             if let Some(path) = &sheet {
-                let figure =
-                    lift::sheet(&report, &interpreter.model, &interpreter.skeleton, &file, &options, sheet_count)?;
+                let figure = lift::sheet(&report, &placement, &interpreter.skeleton, &file, sheet_count)?;
                 inn3d_model::draw::save_png(&figure, path)?;
             }
             let mut value = serde_json::to_value(&report)?;

@@ -35,6 +35,22 @@ impl HeatmapGeometry {
     }
 }
 
+/// [`render`] with the maps of keypoints not `present` left all zero (what an estimator shows
+/// for a keypoint it cannot see): the heatmaps of labelled points.
+pub fn render_present(
+    keypoints: &Matrix2xX<f64>,
+    present: &[bool],
+    geometry: &HeatmapGeometry,
+    sigma: f64,
+) -> Vec<f32> {
+    let mut maps = render(keypoints, geometry, sigma);
+    let cells = geometry.cells();
+    for (k, _) in present.iter().enumerate().filter(|(_, p)| !**p) {
+        maps[k * cells..(k + 1) * cells].fill(0.0);
+    }
+    maps
+}
+
 /// Renders one Gaussian heatmap per keypoint (`keypoints` in input pixels, origin top left) with
 /// standard deviation `sigma` in cells and peak 1 at the keypoint. Layout: `[keypoint][row][col]`.
 pub fn render(keypoints: &Matrix2xX<f64>, geometry: &HeatmapGeometry, sigma: f64) -> Vec<f32> {

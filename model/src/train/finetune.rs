@@ -24,7 +24,7 @@ use super::interpreter::learning_rate;
 use crate::error::{ModelError, Result, io_error};
 use crate::export::import::interpreter_from_onnx;
 use crate::export::model_json::{GraphIo, KeypointNaming};
-use crate::export::{INTERPRETER_FILE, LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson, interpreter_onnx};
+use crate::export::{INTERPRETER_FILE, LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use crate::infer::Backend;
 use crate::nn::projection::reprojection_loss;
 use crate::nn::{Interpreter, NetworkConfig, ParamDecoder, ProjectionLayer, tensor_from, tensor_values};
@@ -305,14 +305,7 @@ pub fn finetune_and_export(
     let out = run_dir.join("model");
     fs::create_dir_all(&out).map_err(io_error(&out))?;
     let mut json = trainer.model_json.clone();
-    let heatmap_size = [json.heatmap.width, json.heatmap.height];
-    let mut bytes =
-        interpreter_onnx(&model, &json.parameters.normalization, trainer.skeleton.num_keypoints(), heatmap_size);
-    if json.weights == "float16" {
-        bytes = crate::export::fp16::weights_to_fp16(&bytes)?.0;
-    }
-    let path = out.join(INTERPRETER_FILE);
-    fs::write(&path, bytes).map_err(io_error(&path))?;
+    super::write_interpreter(&model, &json, trainer.skeleton.num_keypoints(), &out.join(INTERPRETER_FILE))?;
     if let Some(keypoints) = &json.graphs.keypoints {
         let from = report.spec.from.join(&keypoints.file);
         fs::copy(&from, out.join(&keypoints.file)).map_err(io_error(&from))?;
@@ -326,10 +319,7 @@ pub fn finetune_and_export(
     let from = report.spec.from.join(&labels.file);
     fs::copy(&from, out.join(LABELS_INTERPRETER_FILE)).map_err(io_error(&from))?;
     json.graphs.labels_interpreter = Some(GraphIo { file: LABELS_INTERPRETER_FILE.into(), ..labels });
-    if !json.training.is_object() {
-        json.training = serde_json::json!({});
-    }
-    json.training["finetune"] = serde_json::json!({
+    let record = serde_json::json!({
         "stage": if report.spec.scratch {
             "scratch (the paper's ablation): a random interpreter trained only through the projection layer on 2D labels"
         } else {
@@ -348,6 +338,7 @@ pub fn finetune_and_export(
         "initial_validation_reprojected_pck": report.initial_validation_pck,
         "final_validation_reprojected_pck": report.final_validation_pck,
     });
+    super::record_training(&mut json, "finetune", record);
     json.metrics = serde_json::Value::Null;
     json.write(&out.join(MODEL_JSON))?;
     Ok((report, json))

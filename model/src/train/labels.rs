@@ -31,7 +31,7 @@ use crate::coco::CocoFile;
 use crate::error::{ModelError, Result, io_error};
 use crate::export::import::interpreter_from_onnx;
 use crate::export::model_json::GraphIo;
-use crate::export::{LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson, interpreter_onnx};
+use crate::export::{LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use crate::lift::{self, BoxRule, LiftOptions, Prepared};
 use crate::nn::projection::{keypoint_3d_loss, parameter_loss, reprojection_loss};
 use crate::nn::{Interpreter, NetworkConfig, ParamDecoder, ProjectionLayer, tensor_from, tensor_values};
@@ -179,12 +179,7 @@ impl LabelsTrainer {
             if jitter > 0.0 {
                 drawn.iter_mut().for_each(|v| *v += noise.sample(&mut rng));
             }
-            let mut h = heatmap::render(&drawn, &self.geometry, self.model_json.heatmap.sigma);
-            let cells = self.geometry.cells();
-            for (j, _) in present.iter().enumerate().filter(|(_, p)| !**p) {
-                h[j * cells..(j + 1) * cells].fill(0.0);
-            }
-            maps.extend(h);
+            maps.extend(heatmap::render_present(&drawn, present, &self.geometry, self.model_json.heatmap.sigma));
             for (row, c) in [(0, centre[0]), (1, centre[1])] {
                 targets.extend(labels.row(row).iter().map(|v| (v - c) as f32));
             }
@@ -416,23 +411,10 @@ pub fn train_labels_and_export(
     for graph in std::iter::once(&json.graphs.interpreter).chain(&json.graphs.keypoints) {
         fs::copy(from.join(&graph.file), out.join(&graph.file)).map_err(io_error(&from.join(&graph.file)))?;
     }
-    let mut bytes = interpreter_onnx(
-        &model,
-        &json.parameters.normalization,
-        trainer.skeleton.num_keypoints(),
-        [json.heatmap.width, json.heatmap.height],
-    );
-    if json.weights == "float16" {
-        bytes = crate::export::fp16::weights_to_fp16(&bytes)?.0;
-    }
-    let path = out.join(LABELS_INTERPRETER_FILE);
-    fs::write(&path, bytes).map_err(io_error(&path))?;
+    super::write_interpreter(&model, &json, trainer.skeleton.num_keypoints(), &out.join(LABELS_INTERPRETER_FILE))?;
     json.graphs.labels_interpreter =
         Some(GraphIo { file: LABELS_INTERPRETER_FILE.into(), ..trainer.labels_graph().clone() });
-    if !json.training.is_object() {
-        json.training = serde_json::json!({});
-    }
-    json.training["labels"] = serde_json::json!({
+    let record = serde_json::json!({
         "stage": "stage 3 on real 2D labels: the interpreter for labels fine-tuned through the projection layer on heatmaps drawn from human keypoint labels, with synthetic 3D-supervised batches beside them; the best validation step kept",
         "command": command,
         "from": report.spec.from,
@@ -454,6 +436,7 @@ pub fn train_labels_and_export(
         "initial_validation_reprojected_pck": report.initial_validation_pck,
         "best_validation_reprojected_pck": report.best_validation_pck,
     });
+    super::record_training(&mut json, "labels", record);
     json.write(&out.join(MODEL_JSON))?;
     Ok((report, json))
 }

@@ -51,6 +51,30 @@ pub(crate) fn resumed_csv(
     Ok(csv)
 }
 
+/// Writes `model` as an interpreter graph at `path` for the model directory `json` describes
+/// (float16 weights when its model.json says so), what stage 3 and stage 3 on labels export.
+pub(crate) fn write_interpreter(
+    model: &crate::nn::Interpreter,
+    json: &crate::export::ModelJson,
+    num_keypoints: usize,
+    path: &std::path::Path,
+) -> crate::Result<()> {
+    let heatmap_size = [json.heatmap.width, json.heatmap.height];
+    let mut bytes = crate::export::interpreter_onnx(model, &json.parameters.normalization, num_keypoints, heatmap_size);
+    if json.weights == "float16" {
+        bytes = crate::export::fp16::weights_to_fp16(&bytes)?.0;
+    }
+    std::fs::write(path, bytes).map_err(crate::error::io_error(path))
+}
+
+/// Stores `record` as `training[stage]` of `json` (making `training` an object if it is not).
+pub(crate) fn record_training(json: &mut crate::export::ModelJson, stage: &str, record: serde_json::Value) {
+    if !json.training.is_object() {
+        json.training = serde_json::json!({});
+    }
+    json.training[stage] = record;
+}
+
 /// Where a run starts: step, training seconds so far, and the step it resumed from.
 pub(crate) struct Resume<M> {
     pub model: M,
