@@ -112,8 +112,51 @@ fn main() {
             }
         }
     }
+    backbone_estimator_table(&skeleton, &config);
     mirror_averaging_table();
     refinement_table(&skeleton);
+}
+
+/// The keypoint estimator on the pretrained backbone (EfficientNet-Lite0 + the heatmap head,
+/// random head weights) beside the paper's multi-scale CNN above, per batch, ONNX Runtime with 2
+/// intra-op threads and tract on one. Needs the converted weights (`scripts/fetch-backbone`).
+fn backbone_estimator_table(skeleton: &Skeleton, config: &NetworkConfig) {
+    use inn3d_model::backbone::{DEFAULT_WEIGHTS, EfficientNetLite0};
+    use inn3d_model::export::heatmap_head::backbone_keypoints_onnx;
+    use inn3d_model::nn::{HeatmapHead, HeatmapHeadConfig};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(DEFAULT_WEIGHTS);
+    let backbone = match EfficientNetLite0::load(&path) {
+        Ok(b) => b,
+        Err(e) => {
+            println!("\nestimator on the backbone: skipped ({e})");
+            return;
+        }
+    };
+    let [w, h] = config.keypoints.input_size;
+    let levels = [(24, 4), (40, 8), (112, 16), (320, 32)];
+    let head_config = config.keypoints.head.unwrap_or_default();
+    let head = HeatmapHead::new(&head_config, &levels, [h / 4, w / 4], skeleton.num_keypoints(), &cpu_device());
+    let onnx = backbone_keypoints_onnx(&backbone, &head, [w, h], skeleton.num_keypoints()).expect("export");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let file = dir.path().join("keypoints.onnx");
+    std::fs::write(&file, onnx).expect("write");
+    println!();
+    println!(
+        "Keypoint estimator on the pretrained backbone (EfficientNet-Lite0, head {head_config:?}), input {w}x{h}:"
+    );
+    println!();
+    println!("| backend | threads | batch | ms/batch | ms/crop |");
+    println!("|---|---|---|---|---|");
+    for (backend, threads) in [(Backend::Ort, 2), (Backend::Tract, 1)] {
+        let Ok(mut graph) = infer::load(&file, backend, threads) else {
+            println!("| {backend:?} | | | skipped | |");
+            continue;
+        };
+        for batch in [1, 4] {
+            let t = median_time(graph.as_mut(), batch, Duration::from_secs(3)).as_secs_f64() * 1e3;
+            println!("| {} | {threads} | {batch} | {t:.2} | {:.2} |", graph.backend(), t / batch as f64);
+        }
+    }
 }
 
 /// The refinement after the interpreter per object: LM from a perturbed answer to exact and to

@@ -16,6 +16,7 @@
 //! assert_eq!(x.ncols(), chair.num_keypoints());
 //! ```
 
+pub mod backbone;
 pub mod baseline;
 pub mod camera;
 pub mod coco;

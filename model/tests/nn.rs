@@ -207,3 +207,53 @@ fn heatmap_loss_trains_the_keypoint_net_towards_its_targets() {
     let last = tensor_values(heatmap_loss(&net.forward(image), target))[0];
     assert!(last < 0.5 * first, "heatmap loss {first} -> {last}");
 }
+
+/// Layers that start at zero (the residual refinement's last layer, the heatmap head's output
+/// layer) must still learn: zeroed after init through `Param::map`, they once had no gradient,
+/// and the refinement of every shipped residual config stayed exactly the identity.
+#[test]
+fn zero_initialised_layers_still_learn() {
+    use burn::optim::{AdamConfig, GradientsParams};
+    use inn3d_model::nn::keypoint_net::heatmap_loss;
+    use inn3d_model::nn::{HeatmapHead, HeatmapHeadConfig};
+    let device = cpu_training_device();
+    device.seed(5);
+    let mut config = NetworkConfig::builtin("sofa").unwrap();
+    assert!(config.keypoints.refinement_residual);
+    config.keypoints.input_size = [32, 32];
+    config.keypoints.conv_channels = vec![4, 4, 4];
+    config.keypoints.wide_channels = 4;
+    config.keypoints.head_channels = [4, 4];
+    config.keypoints.refinement = vec![8];
+    let mut net = KeypointNet::new(&config.keypoints, 2, &device);
+    let image = Tensor::random([2, 3, 32, 32], burn::tensor::Distribution::Default, &device);
+    let target = Tensor::random([2, 2, 4, 4], burn::tensor::Distribution::Default, &device);
+    let mut optim = AdamConfig::new().init();
+    for _ in 0..3 {
+        let loss = heatmap_loss(&net.forward(image.clone()), target.clone());
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        net = optim.step(1e-2, net, grads);
+    }
+    let out = net.forward(image);
+    let correction = tensor_values((out.refined - out.initial).abs().max())[0];
+    assert!(correction > 0.0, "the residual refinement never left zero");
+
+    let mut head =
+        HeatmapHead::new(&HeatmapHeadConfig { channels: 4, blocks: 1 }, &[(3, 4), (5, 8)], [8, 8], 2, &device);
+    let levels = || {
+        vec![
+            Tensor::random([2, 3, 8, 8], burn::tensor::Distribution::Default, &device),
+            Tensor::random([2, 5, 4, 4], burn::tensor::Distribution::Default, &device),
+        ]
+    };
+    let (a, b) = (levels(), levels());
+    let mut optim = AdamConfig::new().init();
+    for _ in 0..3 {
+        let loss = (head.forward(a.clone()) - 1.0).powi_scalar(2).mean();
+        let grads = GradientsParams::from_grads(loss.backward(), &head);
+        head = optim.step(1e-2, head, grads);
+    }
+    // The output depends on the input again: the output layer's weights left zero.
+    let spread = tensor_values((head.forward(a) - head.forward(b)).abs().max())[0];
+    assert!(spread > 0.0, "the head's output layer never left zero");
+}

@@ -236,6 +236,10 @@ struct TrainArgs {
     /// new category): its convolution trunk, and the head layers whose shapes match.
     #[arg(long)]
     init_estimator: Option<PathBuf>,
+    /// Stage 1 on the pretrained backbone: a fully convolutional heatmap head on the frozen
+    /// EfficientNet-Lite0 of these weights (`scripts/fetch-backbone`; bare flag: its default path).
+    #[arg(long, num_args = 0..=1, default_missing_value = inn3d_model::backbone::DEFAULT_WEIGHTS, value_name = "WEIGHTS")]
+    backbone: Option<PathBuf>,
     /// Adam's peak learning rate (default: the config's `training.learning_rate`, for stage 3
     /// its `training.finetune_learning_rate` when set).
     #[arg(long)]
@@ -693,6 +697,22 @@ fn main() -> Result<()> {
                         report.wall_time_s,
                         report.final_train_loss,
                         report.final_validation_loss,
+                        out.join("model").display()
+                    );
+                }
+                "keypoints" if overrides.backbone.is_some() => {
+                    let backbone = overrides.backbone.as_deref().expect("checked");
+                    let spec = train::head_spec(&category, preset, &overrides.overrides()?, backbone)?;
+                    let interpreter = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
+                    let (report, _) = train::train_head_and_export(spec, &out, &interpreter, &command_line(), true)?;
+                    println!(
+                        "trained {category} heatmap head on the backbone: {} steps in {:.0} s ({:.0} s of features), train loss {:.5}, validation loss {:.5}, validation PCK@0.1 {:.1} %; model in {}",
+                        report.steps_done,
+                        report.wall_time_s,
+                        report.feature_time_s,
+                        report.final_train_loss,
+                        report.final_validation_loss,
+                        100.0 * report.final_validation_pck,
                         out.join("model").display()
                     );
                 }

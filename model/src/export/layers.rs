@@ -36,7 +36,8 @@ pub fn linear(g: &mut GraphBuilder, x: &str, layer: &Linear, name: &str) -> Stri
     g.node("Gemm", &refs, name, &[])
 }
 
-/// `Conv` with symmetric zero padding `pad` (burn's `Same` for odd kernels) and stride 1.
+/// `Conv` with symmetric zero padding `pad` (burn's `Same` for odd kernels), stride 1 and the
+/// layer's groups (depthwise when there are as many as channels).
 pub fn conv(g: &mut GraphBuilder, x: &str, layer: &Conv2d, pad: usize, name: &str) -> String {
     let [_, _, kh, kw] = layer.weight.dims();
     let kernel = [kh as i64, kw as i64];
@@ -51,6 +52,7 @@ pub fn conv(g: &mut GraphBuilder, x: &str, layer: &Conv2d, pad: usize, name: &st
             ("kernel_shape", Attr::Ints(kernel.to_vec())),
             ("pads", Attr::Ints(vec![p, p, p, p])),
             ("strides", Attr::Ints(vec![1, 1])),
+            ("group", Attr::Int(layer.groups as i64)),
         ],
     )
 }

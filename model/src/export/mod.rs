@@ -4,6 +4,7 @@
 
 pub mod fp16;
 pub mod graph;
+pub mod heatmap_head;
 pub mod import;
 pub mod interpreter;
 pub mod keypoint_net;
@@ -80,9 +81,14 @@ impl ModelExport<'_> {
 pub fn write_keypoints_graph(dir: &Path, net: &KeypointNet, config: &KeypointNetConfig) -> Result<GraphIo> {
     let path = dir.join(KEYPOINTS_FILE);
     std::fs::write(&path, keypoint_net_onnx(net, config)).map_err(io_error(&path))?;
-    Ok(GraphIo {
+    Ok(keypoints_graph_io())
+}
+
+/// What model.json says of `keypoints.onnx` (either estimator: they share the contract).
+pub fn keypoints_graph_io() -> GraphIo {
+    GraphIo {
         file: KEYPOINTS_FILE.into(),
         inputs: vec![keypoint_net::INPUT.into()],
         outputs: vec![keypoint_net::OUTPUT.into(), keypoint_net::OUTPUT_INITIAL.into()],
-    })
+    }
 }

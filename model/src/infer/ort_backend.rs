@@ -87,8 +87,13 @@ impl OrtGraph {
     /// Loads `path`, running ops on `threads.intra_op` intra-op threads (0: ONNX Runtime's
     /// default), spinning between runs only when `threads.spinning`.
     pub fn load(path: &Path, threads: super::Threads) -> Result<OrtGraph> {
-        let env = environment()?;
         let bytes = std::fs::read(path).map_err(crate::error::io_error(path))?;
+        Self::from_bytes(&bytes, threads, &path.display().to_string())
+    }
+
+    /// A graph from its serialized bytes (`what` names it in errors).
+    pub fn from_bytes(bytes: &[u8], threads: super::Threads, what: &str) -> Result<OrtGraph> {
+        let env = environment()?;
         // Builder errors carry the builder and are not Send + Sync: map them to text here.
         let mut builder = Session::builder(env)
             .map_err(ort_error)?
@@ -98,8 +103,8 @@ impl OrtGraph {
             builder = builder.with_intra_threads(threads.intra_op).map_err(|e| ort_error(e.to_string()))?;
         }
         builder = builder.with_intra_op_spinning(threads.spinning).map_err(|e| ort_error(e.to_string()))?;
-        let session = builder.commit_from_memory(&bytes).map_err(|e| ort_error(format!("{}: {e}", path.display())))?;
-        Ok(OrtGraph { session, signature: GraphSignature::read(&bytes)? })
+        let session = builder.commit_from_memory(bytes).map_err(|e| ort_error(format!("{what}: {e}")))?;
+        Ok(OrtGraph { session, signature: GraphSignature::read(bytes)? })
     }
 }
 

@@ -24,7 +24,11 @@ pub struct TractGraph {
 
 impl TractGraph {
     pub fn load(path: &Path) -> Result<TractGraph> {
-        let bytes = std::fs::read(path).map_err(crate::error::io_error(path))?;
+        Self::from_bytes(std::fs::read(path).map_err(crate::error::io_error(path))?)
+    }
+
+    /// A graph from its serialized bytes.
+    pub fn from_bytes(bytes: Vec<u8>) -> Result<TractGraph> {
         let signature = GraphSignature::read(&bytes)?;
         let mut graph = TractGraph { bytes, plans: HashMap::new(), signature };
         graph.plan(1)?;

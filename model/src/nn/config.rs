@@ -52,6 +52,10 @@ pub struct KeypointNetConfig {
     /// 3,000. None: a random initialisation.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub warm_start_from: Option<String>,
+    /// The heatmap head of the estimator on the pretrained backbone (`--backbone`); absent: its
+    /// default width and depth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub head: Option<super::HeatmapHeadConfig>,
 }
 
 /// The 3D interpreter (paper Fig. 2c): fully connected layers over the K heatmaps.

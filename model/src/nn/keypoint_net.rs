@@ -9,7 +9,7 @@
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::interpolate::{Interpolate2d, Interpolate2dConfig, InterpolateMode};
 use burn::nn::pool::{AvgPool2d, AvgPool2dConfig, MaxPool2d, MaxPool2dConfig};
-use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig, PaddingConfig2d, Relu};
+use burn::nn::{BatchNorm, BatchNormConfig, Initializer, Linear, LinearConfig, PaddingConfig2d, Relu};
 use burn::prelude::*;
 
 use super::config::KeypointNetConfig;
@@ -89,16 +89,19 @@ impl KeypointNet {
         let values = num_keypoints * w * h;
         let mut refinement = Vec::new();
         let mut width = values;
-        for &r in config.refinement.iter().chain(if config.refinement.is_empty() { None } else { Some(&values) }) {
-            refinement.push(LinearConfig::new(width, r).init(device));
+        let residual = config.refinement_residual && !config.refinement.is_empty();
+        let widths: Vec<usize> =
+            config.refinement.iter().copied().chain((!config.refinement.is_empty()).then_some(values)).collect();
+        for (i, &r) in widths.iter().enumerate() {
+            let layer = LinearConfig::new(width, r);
+            // Residual: the correction starts at zero, so the refined heatmaps start as the
+            // initial ones. Zeroed through the initializer: zeroing the parameters after init
+            // with `Param::map` left them without gradients, and the shipped residual
+            // refinements (bed, car, sofa, swivel chair, table) stayed exactly zero.
+            let layer =
+                if residual && i + 1 == widths.len() { layer.with_initializer(Initializer::Zeros) } else { layer };
+            refinement.push(layer.init(device));
             width = r;
-        }
-        let residual = config.refinement_residual && !refinement.is_empty();
-        if residual {
-            // The correction starts at zero: the refined heatmaps start as the initial ones.
-            let last = refinement.last_mut().expect("not empty");
-            last.weight = last.weight.clone().map(|w| w.zeros_like());
-            last.bias = last.bias.clone().map(|b| b.map(|b| b.zeros_like()));
         }
         KeypointNet {
             branches,
@@ -185,7 +188,11 @@ pub const PEAK_WEIGHT: f32 = 20.0;
 /// with plain L2 the ~3 peak cells of 1,200 barely move the loss, and a small net trained on a
 /// CPU sits for thousands of steps at the all-zero answer (seen here: PCK@0.1 7 % after 750 steps).
 pub fn heatmap_loss(output: &KeypointOutput, target: Tensor<4>) -> Tensor<1> {
+    weighted_heatmap_l2(output.initial.clone(), target.clone()) + weighted_heatmap_l2(output.refined.clone(), target)
+}
+
+/// Mean of `(x − target)² · (1 + PEAK_WEIGHT · target)` over every cell (see [`heatmap_loss`]).
+pub fn weighted_heatmap_l2(x: Tensor<4>, target: Tensor<4>) -> Tensor<1> {
     let weight = target.clone() * PEAK_WEIGHT + 1.0;
-    let mse = |x: Tensor<4>| ((x - target.clone()).powi_scalar(2) * weight.clone()).mean();
-    mse(output.initial.clone()) + mse(output.refined.clone())
+    ((x - target).powi_scalar(2) * weight).mean()
 }

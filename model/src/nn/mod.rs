@@ -6,12 +6,14 @@
 pub mod codec;
 pub mod config;
 pub mod flops;
+pub mod heatmap_head;
 pub mod interpreter;
 pub mod keypoint_net;
 pub mod projection;
 
 pub use codec::ParamCodec;
 pub use config::{InterpreterConfig, KeypointNetConfig, NetworkConfig, TrainingConfig};
+pub use heatmap_head::{HeatmapHead, HeatmapHeadConfig};
 pub use interpreter::Interpreter;
 pub use keypoint_net::{KeypointNet, KeypointOutput};
 pub use projection::{ParamDecoder, ProjectionLayer};

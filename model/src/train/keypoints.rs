@@ -276,7 +276,7 @@ pub fn pck_of_box(pred: &Matrix2xX<f64>, gt: &Matrix2xX<f64>) -> f64 {
 }
 
 /// Training loss (smoothed) and validation loss against the step, from the CSV lines.
-fn write_loss_plot(path: &Path, category: &str, lines: &[String]) -> Result<()> {
+pub(crate) fn write_loss_plot(path: &Path, category: &str, lines: &[String]) -> Result<()> {
     let rows: Vec<Vec<&str>> = lines.iter().map(|l| l.split(',').collect()).collect();
     let num = |r: &Vec<&str>, i: usize| r.get(i).and_then(|v| v.parse::<f64>().ok());
     let window = (rows.len() / 100).max(1);

@@ -4,6 +4,7 @@
 
 pub mod checkpoint;
 pub mod finetune;
+pub mod head;
 pub mod interpreter;
 pub mod keypoints;
 pub mod labels;
@@ -11,12 +12,13 @@ pub mod presets;
 pub mod synth_batch;
 
 pub use finetune::{FinetuneReport, FinetuneSpec, FinetuneTrainer, finetune_and_export};
+pub use head::{HeadReport, HeadSpec, HeadTrainer};
 pub use interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer, learning_rate};
 pub use keypoints::{KeypointReport, KeypointSpec, KeypointTrainer, pck_of_box};
 pub use labels::{LabelsReport, LabelsSpec, LabelsTrainer, train_labels_and_export};
 pub use presets::{
-    Overrides, Preset, finetune_spec, interpreter_spec, keypoint_spec, labels_spec, train_interpreter_and_export,
-    train_keypoints_and_export,
+    Overrides, Preset, finetune_spec, head_spec, interpreter_spec, keypoint_spec, labels_spec, train_head_and_export,
+    train_interpreter_and_export, train_keypoints_and_export,
 };
 
 /// The data lines of an existing `metrics.csv` whose step (first column) is at most `up_to`

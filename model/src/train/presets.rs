@@ -6,12 +6,14 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::finetune::FinetuneSpec;
+use super::head::{HeadReport, HeadSpec, HeadTrainer};
 use super::interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer};
 use super::keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
 use crate::error::{ModelError, Result, io_error};
+use crate::export::heatmap_head::{BACKBONE_NORMALIZATION, backbone_keypoints_onnx};
 use crate::export::{
-    INTERPRETER_FILE, KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, model_json::KeypointNaming,
-    write_keypoints_graph,
+    INTERPRETER_FILE, KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, keypoints_graph_io,
+    model_json::KeypointNaming, write_keypoints_graph,
 };
 use crate::nn::{Interpreter, NetworkConfig, cpu_training_device};
 use crate::render::{RenderChanges, RenderConfig};
@@ -147,6 +149,104 @@ pub fn keypoint_spec(category: &str, preset: Preset, o: &Overrides) -> Result<Ke
         validation_samples,
         init_estimator,
     })
+}
+
+/// Stage-1 spec on the pretrained backbone (`train --stage keypoints --backbone PATH`): the
+/// heatmap head trained on the frozen backbone's cached features of `train_set` renders.
+pub fn head_spec(category: &str, preset: Preset, o: &Overrides, backbone: &Path) -> Result<HeadSpec> {
+    let network = network_config(category, o)?;
+    let (steps, batch_size, train_set, checkpoint_every, validation_samples) = match preset {
+        Preset::Smoke => (6, 8, 24, 3, 16),
+        Preset::Full => (4_000, 32, 12_000, 250, 256),
+    };
+    Ok(HeadSpec {
+        head: network.keypoints.head.unwrap_or_default(),
+        learning_rate: o.learning_rate.unwrap_or(network.training.learning_rate),
+        render: training_renders(&network, preset, o)?,
+        network,
+        backbone: backbone.to_path_buf(),
+        synth: SynthConfig::default(),
+        steps: o.steps.unwrap_or(steps),
+        batch_size,
+        train_set: o.train_set.unwrap_or(train_set),
+        seed: o.seed.unwrap_or(11),
+        checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
+        validation_samples,
+    })
+}
+
+/// Trains the heatmap head on the backbone (or resumes) into `run_dir`, then writes
+/// `run_dir/model`: the interpreter model directory `interpreter_dir` with the backbone's
+/// `keypoints.onnx` added to it.
+pub fn train_head_and_export(
+    spec: HeadSpec,
+    run_dir: &Path,
+    interpreter_dir: &Path,
+    command: &str,
+    show_progress: bool,
+) -> Result<(HeadReport, ModelJson)> {
+    let skeleton = Skeleton::builtin(&spec.network.category)?;
+    let mut json = model_json_of(interpreter_dir, &skeleton.category)?;
+    json.keypoint_naming.get_or_insert_with(|| KeypointNaming::for_skeleton(&skeleton));
+    let mut trainer = HeadTrainer::new(spec, skeleton, run_dir)?;
+    trainer.show_progress = show_progress;
+    let (head, report) = trainer.run(&cpu_training_device())?;
+    if [json.heatmap.height, json.heatmap.width] != head.output_hw() {
+        return Err(ModelError::InvalidConfig(format!(
+            "the interpreter in {} reads {}x{} heatmaps, the head writes {:?}",
+            interpreter_dir.display(),
+            json.heatmap.width,
+            json.heatmap.height,
+            head.output_hw()
+        )));
+    }
+    let out = run_dir.join("model");
+    std::fs::create_dir_all(&out).map_err(io_error(&out))?;
+    let from = interpreter_dir.join(INTERPRETER_FILE);
+    let to = out.join(INTERPRETER_FILE);
+    if from != to {
+        std::fs::copy(&from, &to).map_err(io_error(&from))?;
+    }
+    let input_size = report.spec.network.keypoints.input_size;
+    let k = trainer.skeleton().num_keypoints();
+    let mut bytes = backbone_keypoints_onnx(trainer.backbone(), &head, input_size, k)?;
+    if json.weights == "float16" {
+        bytes = crate::export::fp16::weights_to_fp16(&bytes)?.0;
+    }
+    let path = out.join(KEYPOINTS_FILE);
+    std::fs::write(&path, bytes).map_err(io_error(&path))?;
+    json.graphs.keypoints = Some(keypoints_graph_io());
+    let plane = json.plane_size();
+    [json.input.width, json.input.height] = input_size;
+    json.input.normalization = BACKBONE_NORMALIZATION.into();
+    json.crop.plane_size = Some(plane);
+    let interpreter_training = match json.training.get("interpreter") {
+        Some(t) => t.clone(),
+        None => json.training.clone(),
+    };
+    json.training = serde_json::json!({
+        "interpreter": interpreter_training,
+        "keypoints": {
+            "stage": "keypoint estimator (stage 1: rendered images, heatmap L2): a fully convolutional head on the frozen, ImageNet-pretrained EfficientNet-Lite0",
+            "command": command,
+            "backbone": trainer.backbone().provenance,
+            "head": report.spec.head,
+            "seed": report.spec.seed,
+            "steps": report.steps_done,
+            "batch_size": report.spec.batch_size,
+            "train_set": report.spec.train_set,
+            "data": "model::render: procedural solids from model::synth objects, randomised backgrounds, distractors, occluders, blur, gain, noise",
+            "render": report.spec.render,
+            "feature_time_s": report.feature_time_s,
+            "wall_time_s": report.wall_time_s,
+            "final_train_loss": report.final_train_loss,
+            "final_validation_loss": report.final_validation_loss,
+            "final_validation_pck": report.final_validation_pck,
+            "parameters": report.parameters,
+        },
+    });
+    json.write(&out.join(MODEL_JSON))?;
+    Ok((report, json))
 }
 
 /// `DIR/keypoints.onnx` for a model directory, the path itself for a file.

@@ -1,0 +1,234 @@
+//! EfficientNet-Lite0 (Tan & Le 2019, the "Lite" variant for mobile CPUs: no squeeze-excitation,
+//! ReLU6, fixed stem and head) as ONNX nodes, with batch norm folded into the convolutions.
+//!
+//! Conventions of the TensorFlow original that the checkpoint was trained with, checked against
+//! an independent numpy forward pass (`scripts/backbone/efficientnet_numpy.py`) and on real
+//! photos (`model/tests/backbone.rs`): "SAME" padding (a stride-2 layer on an even size pads
+//! one pixel at the end only), batch-norm epsilon 1e-3, input `(255 x − 127) / 128`.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use safetensors::{Dtype, SafeTensors};
+
+use crate::error::{ModelError, Result, io_error};
+use crate::export::graph::{Attr, Dim, GraphBuilder};
+
+/// Per stage: repeats, kernel, stride of the first block, expansion, output channels.
+const STAGES: [(usize, usize, usize, usize, usize); 7] = [
+    (1, 3, 1, 1, 16),
+    (2, 3, 2, 6, 24),
+    (2, 5, 2, 6, 40),
+    (3, 3, 2, 6, 80),
+    (3, 5, 1, 6, 112),
+    (4, 5, 2, 6, 192),
+    (1, 3, 1, 6, 320),
+];
+const STEM_CHANNELS: usize = 32;
+const BN_EPSILON: f32 = 1e-3;
+/// The feature pyramid a head reads: (the block that ends the level, its stride).
+const LEVEL_ENDS: [(usize, usize); 4] = [(2, 4), (4, 8), (10, 16), (15, 32)];
+/// Graph output names of the levels in `features_onnx`.
+pub const LEVEL_NAMES: [&str; 4] = ["features_s4", "features_s8", "features_s16", "features_s32"];
+
+/// One level of the feature pyramid in a graph: its value name and shape.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FeatureLevel {
+    pub value: String,
+    pub channels: usize,
+    pub height: usize,
+    pub width: usize,
+    pub stride: usize,
+}
+
+/// The converted checkpoint: raw tensors by their original names, and the provenance metadata.
+#[derive(Debug, Clone)]
+pub struct EfficientNetLite0 {
+    path: PathBuf,
+    tensors: HashMap<String, (Vec<usize>, Vec<f32>)>,
+    pub provenance: BTreeMap<String, String>,
+}
+
+/// TensorFlow "SAME": output `ceil(n / s)`, padding split with the extra pixel at the end.
+fn same_padding(n: usize, kernel: usize, stride: usize) -> (usize, usize, usize) {
+    let out = n.div_ceil(stride);
+    let total = ((out - 1) * stride + kernel).saturating_sub(n);
+    (total / 2, total - total / 2, out)
+}
+
+impl EfficientNetLite0 {
+    /// Reads the safetensors file `scripts/fetch-backbone` writes.
+    pub fn load(path: &Path) -> Result<EfficientNetLite0> {
+        let bad = |reason: String| ModelError::Tensor { path: path.to_path_buf(), reason };
+        let bytes = std::fs::read(path).map_err(|source| match source.kind() {
+            std::io::ErrorKind::NotFound => {
+                bad("not found: run scripts/fetch-backbone to fetch and convert the pretrained backbone".into())
+            }
+            _ => io_error(path)(source),
+        })?;
+        let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
+        let provenance = header.metadata().clone().unwrap_or_default().into_iter().collect();
+        let st = SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
+        let mut tensors = HashMap::new();
+        for (name, view) in st.tensors() {
+            if view.dtype() != Dtype::F32 {
+                return Err(bad(format!("{name} is {:?}, expected F32", view.dtype())));
+            }
+            let values = view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+            tensors.insert(name, (view.shape().to_vec(), values));
+        }
+        let backbone = EfficientNetLite0 { path: path.to_path_buf(), tensors, provenance };
+        backbone.tensor("_conv_stem.weight", Some(&[STEM_CHANNELS, 3, 3, 3]))?;
+        backbone.tensor("_fc.weight", Some(&[1000, 1280]))?;
+        Ok(backbone)
+    }
+
+    fn tensor(&self, name: &str, shape: Option<&[usize]>) -> Result<&(Vec<usize>, Vec<f32>)> {
+        let bad = |reason: String| ModelError::Tensor { path: self.path.clone(), reason };
+        let t = self.tensors.get(name).ok_or_else(|| bad(format!("no tensor {name:?}: not EfficientNet-Lite0")))?;
+        match shape {
+            Some(s) if t.0 != s => Err(bad(format!("{name} has shape {:?}, expected {s:?}", t.0))),
+            _ => Ok(t),
+        }
+    }
+
+    /// `conv` then batch norm `bn`, folded into one Conv with bias, "SAME" padded.
+    fn conv_bn(
+        &self,
+        g: &mut GraphBuilder,
+        x: &str,
+        hw: [usize; 2],
+        conv: &str,
+        bn: &str,
+        stride: usize,
+    ) -> Result<(String, [usize; 2])> {
+        let (shape, weight) = self.tensor(&format!("{conv}.weight"), None)?;
+        let (out_c, in_per_group, k) = (shape[0], shape[1], shape[2]);
+        let per_channel = |part: &str| self.tensor(&format!("{bn}.{part}"), Some(&[out_c])).map(|t| &t.1);
+        let (gamma, beta, mean, var) =
+            (per_channel("weight")?, per_channel("bias")?, per_channel("running_mean")?, per_channel("running_var")?);
+        let per_out = weight.len() / out_c;
+        let mut folded = weight.clone();
+        let mut bias = vec![0.0; out_c];
+        for o in 0..out_c {
+            let scale = gamma[o] / (var[o] + BN_EPSILON).sqrt();
+            folded[o * per_out..(o + 1) * per_out].iter_mut().for_each(|w| *w *= scale);
+            bias[o] = beta[o] - mean[o] * scale;
+        }
+        let (top, bottom, oh) = same_padding(hw[0], k, stride);
+        let (left, right, ow) = same_padding(hw[1], k, stride);
+        let w = g.constant_f32(&format!("{conv}.weight"), shape, folded);
+        let b = g.constant_f32(&format!("{conv}.bias"), &[out_c], bias);
+        let group = if in_per_group == 1 && out_c > 1 { out_c } else { 1 };
+        let y = g.node(
+            "Conv",
+            &[x, &w, &b],
+            conv,
+            &[
+                ("kernel_shape", Attr::Ints(vec![k as i64, k as i64])),
+                ("pads", Attr::Ints([top, left, bottom, right].map(|p| p as i64).to_vec())),
+                ("strides", Attr::Ints(vec![stride as i64, stride as i64])),
+                ("group", Attr::Int(group as i64)),
+            ],
+        );
+        Ok((y, [oh, ow]))
+    }
+
+    fn relu6(g: &mut GraphBuilder, x: &str) -> String {
+        let lo = g.constant_f32("relu6_min", &[], vec![0.0]);
+        let hi = g.constant_f32("relu6_max", &[], vec![6.0]);
+        g.node("Clip", &[x, &lo, &hi], "relu6", &[])
+    }
+
+    /// `(255 x − 127) / 128` of an RGB input in `[0, 1]`.
+    pub fn normalise_input(g: &mut GraphBuilder, x: &str) -> String {
+        let scale = g.constant_f32("input_scale", &[], vec![255.0 / 128.0]);
+        let shift = g.constant_f32("input_shift", &[], vec![-127.0 / 128.0]);
+        let scaled = g.node("Mul", &[x, &scale], "input_scaled", &[]);
+        g.node("Add", &[&scaled, &shift], "input_normalised", &[])
+    }
+
+    /// The network from a normalised input `[B, 3, h, w]` through its last block, returning the
+    /// feature pyramid (strides 4, 8, 16, 32) and the last block's value.
+    pub fn trunk(&self, g: &mut GraphBuilder, x: &str, hw: [usize; 2]) -> Result<Vec<FeatureLevel>> {
+        let (mut x, mut hw) = self.conv_bn(g, x, hw, "_conv_stem", "_bn0", 2)?;
+        x = Self::relu6(g, &x);
+        let mut channels = STEM_CHANNELS;
+        let mut levels = Vec::new();
+        let mut block = 0;
+        for (repeats, _kernel, stride, expansion, out_channels) in STAGES {
+            for r in 0..repeats {
+                let p = format!("_blocks.{block}.");
+                let s = if r == 0 { stride } else { 1 };
+                let skip = x.clone();
+                let mut y = x.clone();
+                if expansion != 1 {
+                    (y, _) = self.conv_bn(g, &y, hw, &format!("{p}_expand_conv"), &format!("{p}_bn0"), 1)?;
+                    y = Self::relu6(g, &y);
+                }
+                let (z, out_hw) = self.conv_bn(g, &y, hw, &format!("{p}_depthwise_conv"), &format!("{p}_bn1"), s)?;
+                y = Self::relu6(g, &z);
+                (y, _) = self.conv_bn(g, &y, out_hw, &format!("{p}_project_conv"), &format!("{p}_bn2"), 1)?;
+                if s == 1 && channels == out_channels {
+                    y = g.node("Add", &[&skip, &y], "residual", &[]);
+                }
+                (x, hw, channels) = (y, out_hw, out_channels);
+                if let Some(&(_, stride)) = LEVEL_ENDS.iter().find(|(end, _)| *end == block) {
+                    levels.push(FeatureLevel { value: x.clone(), channels, height: hw[0], width: hw[1], stride });
+                }
+                block += 1;
+            }
+        }
+        Ok(levels)
+    }
+
+    /// The ImageNet classifier: RGB `image [B, 3, size, size]` in `[0, 1]` → `logits [B, 1000]`.
+    pub fn classifier_onnx(&self, size: usize) -> Result<Vec<u8>> {
+        let mut g = GraphBuilder::new("efficientnet_lite0_imagenet");
+        let batch = Dim::Symbolic("batch");
+        let input = g.input("image", &[batch.clone(), Dim::Fixed(3), Dim::Fixed(size), Dim::Fixed(size)]);
+        let x = Self::normalise_input(&mut g, &input);
+        let levels = self.trunk(&mut g, &x, [size, size])?;
+        let last = levels.last().expect("four levels");
+        let (y, _) = self.conv_bn(&mut g, &last.value, [last.height, last.width], "_conv_head", "_bn1", 1)?;
+        let y = Self::relu6(&mut g, &y);
+        let pooled = g.node("GlobalAveragePool", &[&y], "pooled", &[]);
+        let flat = g.node("Flatten", &[&pooled], "flat", &[("axis", Attr::Int(1))]);
+        let (_, fc) = self.tensor("_fc.weight", Some(&[1000, 1280]))?;
+        let (_, fc_bias) = self.tensor("_fc.bias", Some(&[1000]))?;
+        let w = g.constant_f32("fc.weight", &[1000, 1280], fc.clone());
+        let b = g.constant_f32("fc.bias", &[1000], fc_bias.clone());
+        g.node_into("Gemm", &[&flat, &w, &b], "logits", &[("transB", Attr::Int(1))]);
+        g.output("logits", &[batch, Dim::Fixed(1000)]);
+        Ok(g.finish("EfficientNet-Lite0 ImageNet classifier (inn3d's import check)"))
+    }
+
+    /// The feature pyramid of RGB `image [B, 3, h, w]` in `[0, 1]`: outputs [`LEVEL_NAMES`].
+    pub fn features_onnx(&self, hw: [usize; 2]) -> Result<(Vec<u8>, Vec<FeatureLevel>)> {
+        let mut g = GraphBuilder::new("efficientnet_lite0_features");
+        let batch = Dim::Symbolic("batch");
+        let input = g.input("image", &[batch.clone(), Dim::Fixed(3), Dim::Fixed(hw[0]), Dim::Fixed(hw[1])]);
+        let x = Self::normalise_input(&mut g, &input);
+        let mut levels = self.trunk(&mut g, &x, hw)?;
+        for (level, name) in levels.iter_mut().zip(LEVEL_NAMES) {
+            g.node_into("Identity", &[&level.value], name, &[]);
+            let dims = [level.channels, level.height, level.width].map(Dim::Fixed);
+            g.output(name, &[batch.clone(), dims[0].clone(), dims[1].clone(), dims[2].clone()]);
+            level.value = name.to_string();
+        }
+        Ok((g.finish("EfficientNet-Lite0 feature pyramid (strides 4, 8, 16, 32)"), levels))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::same_padding;
+
+    #[test]
+    fn same_padding_puts_the_odd_pixel_at_the_end() {
+        assert_eq!(same_padding(224, 3, 2), (0, 1, 112));
+        assert_eq!(same_padding(15, 5, 2), (2, 2, 8));
+        assert_eq!(same_padding(30, 3, 1), (1, 1, 30));
+        assert_eq!(same_padding(7, 5, 1), (2, 2, 7));
+    }
+}

@@ -1,0 +1,329 @@
+//! Stage 1 on the pretrained backbone (issue 18): the fully convolutional heatmap head
+//! (`nn::heatmap_head`) trained on the frozen EfficientNet-Lite0's feature pyramid of rendered
+//! images. The backbone runs once per training render through ONNX Runtime and its features
+//! are kept in memory (float16), so a step costs only the head's forward and backward pass.
+//! Same run layout as the other stages: resumable checkpoints, metrics.csv, loss.png,
+//! training.json.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::GradientsParams;
+use burn::prelude::*;
+use half::f16;
+use nalgebra::Matrix2xX;
+use serde::{Deserialize, Serialize};
+
+use super::checkpoint::{CheckpointDir, CheckpointState};
+use super::keypoints::{pck_of_box, write_loss_plot};
+use super::learning_rate;
+use crate::backbone::EfficientNetLite0;
+use crate::error::{ModelError, Result};
+use crate::infer::{Graph, OrtGraph, Threads};
+use crate::nn::keypoint_net::weighted_heatmap_l2;
+use crate::nn::{HeatmapHead, HeatmapHeadConfig, NetworkConfig, tensor_from, tensor_values};
+use crate::render::{RenderConfig, Renderer, render_batch};
+use crate::skeleton::Skeleton;
+use crate::synth::{HeatmapGeometry, SynthConfig, heatmap};
+
+/// Everything that determines a run on the backbone (a resume must present the same, except `steps`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeadSpec {
+    /// The category's config: its `keypoints.input_size` is the crop the backbone sees.
+    pub network: NetworkConfig,
+    pub head: HeatmapHeadConfig,
+    /// The converted backbone weights (`scripts/fetch-backbone`).
+    pub backbone: PathBuf,
+    pub synth: SynthConfig,
+    pub render: RenderConfig,
+    pub steps: u64,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    /// Distinct training renders whose features are cached (seed `seed`, indices `0..train_set`).
+    pub train_set: u64,
+    pub seed: u64,
+    pub checkpoint_every: u64,
+    /// Held-out renders (seed `seed + 1`) for validation loss and PCK@0.1 at every checkpoint.
+    pub validation_samples: usize,
+}
+
+/// What a finished run reports (also written to `training.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct HeadReport {
+    pub spec: HeadSpec,
+    pub steps_done: u64,
+    pub resumed_from: Option<u64>,
+    /// Seconds spent rendering and running the backbone for the caches (this session).
+    pub feature_time_s: f64,
+    pub wall_time_s: f64,
+    pub final_train_loss: f64,
+    pub final_validation_loss: f64,
+    /// PCK@0.1 of the decoded heatmaps (`synth::heatmap::decode`) on the held-out renders.
+    pub final_validation_pck: f64,
+    /// Trainable parameters (the head's; the backbone's are frozen).
+    pub parameters: usize,
+}
+
+const CSV_HEADER: &str = "step,loss,lr,samples_per_s,elapsed_s,validation_loss,validation_pck";
+/// Renders per backbone call while the caches fill.
+const FEATURE_CHUNK: usize = 32;
+
+/// The backbone's pyramid of some renders (float16, per level `[n, C, H, W]`), their target
+/// heatmaps and true 2D keypoints.
+struct FeatureCache {
+    shapes: Vec<[usize; 3]>,
+    levels: Vec<Vec<f16>>,
+    heatmaps: Vec<f32>,
+    keypoints: Vec<Matrix2xX<f64>>,
+}
+
+impl FeatureCache {
+    fn len(&self) -> usize {
+        self.keypoints.len()
+    }
+
+    /// Renders `count` images with `renderer` and runs `graph` (the feature pyramid, levels of
+    /// `shapes` `[C, H, W]`) on them.
+    fn build(
+        renderer: &Renderer,
+        graph: &mut OrtGraph,
+        shapes: &[[usize; 3]],
+        input_width: usize,
+        count: u64,
+        what: &str,
+        show: bool,
+    ) -> Result<FeatureCache> {
+        let mut cache = FeatureCache {
+            shapes: shapes.to_vec(),
+            levels: vec![Vec::new(); shapes.len()],
+            heatmaps: Vec::new(),
+            keypoints: Vec::new(),
+        };
+        let bar = super::progress_bar(show, count, 0, format!("backbone features, {what}"));
+        let mut outputs = vec![Vec::new(); shapes.len()];
+        let mut first = 0u64;
+        while first < count {
+            let indices: Vec<u64> = (first..count.min(first + FEATURE_CHUNK as u64)).collect();
+            let samples = render_batch(renderer, &indices)?;
+            let images: Vec<f32> = samples.iter().flat_map(|s| s.network_input(input_width)).collect();
+            graph.run(&images, samples.len(), &mut outputs)?;
+            for (level, values) in cache.levels.iter_mut().zip(&outputs) {
+                level.extend(values.iter().map(|&v| f16::from_f32(v)));
+            }
+            for s in samples {
+                cache.heatmaps.extend_from_slice(&s.sample.heatmaps);
+                cache.keypoints.push(s.sample.keypoints_2d);
+            }
+            bar.inc(indices.len() as u64);
+            first += indices.len() as u64;
+        }
+        bar.finish_and_clear();
+        Ok(cache)
+    }
+
+    /// Samples `indices` as the head's inputs and the targets `[n, K, h, w]`.
+    fn batch(&self, indices: &[usize], k: usize, hw: [usize; 2], device: &Device) -> (Vec<Tensor<4>>, Tensor<4>) {
+        let n = indices.len();
+        let inputs = self
+            .levels
+            .iter()
+            .zip(&self.shapes)
+            .map(|(level, &[c, h, w])| {
+                let per = c * h * w;
+                let values =
+                    indices.iter().flat_map(|&i| level[i * per..(i + 1) * per].iter().map(|v| v.to_f32())).collect();
+                tensor_from(values, [n, c, h, w], device)
+            })
+            .collect();
+        let cells = k * hw[0] * hw[1];
+        let targets = indices.iter().flat_map(|&i| self.heatmaps[i * cells..(i + 1) * cells].iter().copied()).collect();
+        (inputs, tensor_from(targets, [n, k, hw[0], hw[1]], device))
+    }
+}
+
+pub struct HeadTrainer {
+    pub spec: HeadSpec,
+    pub out_dir: PathBuf,
+    pub show_progress: bool,
+    backbone: EfficientNetLite0,
+    renderer: Renderer,
+}
+
+impl HeadTrainer {
+    pub fn new(spec: HeadSpec, skeleton: Skeleton, out_dir: &Path) -> Result<HeadTrainer> {
+        if spec.steps == 0 || spec.checkpoint_every == 0 || spec.batch_size == 0 || spec.train_set == 0 {
+            return Err(ModelError::InvalidConfig(
+                "steps, batch_size, train_set and checkpoint_every must be positive".into(),
+            ));
+        }
+        if spec.head.channels == 0 {
+            return Err(ModelError::InvalidConfig("keypoints.head.channels must be positive".into()));
+        }
+        let backbone = EfficientNetLite0::load(&spec.backbone)?;
+        let renderer = Renderer::new(skeleton, spec.synth.clone(), spec.render.clone(), spec.seed)?;
+        Ok(HeadTrainer { spec, out_dir: out_dir.to_path_buf(), show_progress: true, backbone, renderer })
+    }
+
+    pub fn skeleton(&self) -> &Skeleton {
+        self.renderer.skeleton()
+    }
+
+    pub fn backbone(&self) -> &EfficientNetLite0 {
+        &self.backbone
+    }
+
+    fn geometry(&self) -> HeatmapGeometry {
+        self.renderer.generator.geometry()
+    }
+
+    /// The feature graph for the spec's input, and its levels' `[C, H, W]` and strides.
+    fn feature_graph(&self) -> Result<(OrtGraph, Vec<(usize, usize)>, Vec<[usize; 3]>)> {
+        let [w, h] = self.spec.network.keypoints.input_size;
+        let (onnx, levels) = self.backbone.features_onnx([h, w])?;
+        let graph = OrtGraph::from_bytes(&onnx, Threads::from(0), "backbone features")?;
+        let channels_strides = levels.iter().map(|l| (l.channels, l.stride)).collect();
+        let shapes = levels.iter().map(|l| [l.channels, l.height, l.width]).collect();
+        Ok((graph, channels_strides, shapes))
+    }
+
+    fn new_head(&self, levels: &[(usize, usize)], device: &Device) -> Result<HeatmapHead> {
+        let g = self.geometry();
+        let [w, h] = self.spec.network.keypoints.input_size;
+        if levels[0].1 * g.width != w || levels[0].1 * g.height != h {
+            return Err(ModelError::InvalidConfig(format!(
+                "the backbone's finest level (stride {}) of a {w}x{h} input is not the {}x{} heatmap grid",
+                levels[0].1, g.width, g.height
+            )));
+        }
+        device.seed(self.spec.seed);
+        Ok(HeatmapHead::new(&self.spec.head, levels, [g.height, g.width], self.skeleton().num_keypoints(), device))
+    }
+
+    /// Trains to `spec.steps`, resuming from `out_dir/checkpoint` when it exists.
+    pub fn run(&self, device: &Device) -> Result<(HeatmapHead, HeadReport)> {
+        let io = crate::error::io_error;
+        fs::create_dir_all(&self.out_dir).map_err(io(&self.out_dir))?;
+        let (mut graph, levels, shapes) = self.feature_graph()?;
+        let checkpoints = CheckpointDir::new(&self.out_dir);
+        let same_run = |saved: &HeadSpec, now: &HeadSpec| &HeadSpec { steps: now.steps, ..saved.clone() } == now;
+        let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
+            super::resume(&checkpoints, self.new_head(&levels, device)?, &self.spec, same_run)?;
+        let csv_path = self.out_dir.join("metrics.csv");
+        let mut csv = super::resumed_csv(&csv_path, CSV_HEADER, start)?;
+        let mut lines = super::csv_lines_up_to(&csv_path, start)?;
+
+        let features_started = Instant::now();
+        let [iw, _] = self.spec.network.keypoints.input_size;
+        let show = self.show_progress;
+        let train =
+            FeatureCache::build(&self.renderer, &mut graph, &shapes, iw, self.spec.train_set, "training", show)?;
+        let validation_renderer = Renderer::new(
+            self.skeleton().clone(),
+            self.spec.synth.clone(),
+            self.spec.render.clone(),
+            self.spec.seed + 1,
+        )?;
+        let validation_count = self.spec.validation_samples.max(1) as u64;
+        let validation =
+            FeatureCache::build(&validation_renderer, &mut graph, &shapes, iw, validation_count, "validation", show)?;
+        let feature_time_s = features_started.elapsed().as_secs_f64();
+        tracing::info!(train = train.len(), validation = validation.len(), seconds = feature_time_s, "feature caches");
+
+        let progress = super::progress_bar(
+            self.show_progress,
+            self.spec.steps,
+            start,
+            format!("keypoint head {}", self.skeleton().category),
+        );
+        let session = Instant::now();
+        let (mut last_loss, mut val_loss, mut val_pck) = (f64::NAN, f64::NAN, f64::NAN);
+        let k = self.skeleton().num_keypoints();
+        let hw = model.output_hw();
+        for step in start..self.spec.steps {
+            let t = Instant::now();
+            let b = self.spec.batch_size;
+            let indices: Vec<usize> = (0..b).map(|i| (step as usize * b + i) % train.len()).collect();
+            let (inputs, target) = train.batch(&indices, k, hw, device);
+            let lr = learning_rate(self.spec.learning_rate, step, self.spec.steps);
+            let loss = weighted_heatmap_l2(model.forward(inputs), target);
+            let total = tensor_values(loss.clone())[0] as f64;
+            if !total.is_finite() {
+                return Err(ModelError::NonFinite { name: format!("head loss at step {step}"), value: total });
+            }
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optimizer.step(lr, model, grads);
+            last_loss = total;
+            let done = step + 1;
+            let at_checkpoint = done % self.spec.checkpoint_every == 0 || done == self.spec.steps;
+            if at_checkpoint {
+                (val_loss, val_pck) = self.validate(&model, &validation, device);
+            }
+            let elapsed = elapsed_before + session.elapsed().as_secs_f64();
+            let (vl, vp) =
+                if at_checkpoint { (format!("{val_loss:.6}"), format!("{val_pck:.4}")) } else { Default::default() };
+            let line = format!(
+                "{done},{total:.6},{lr:.3e},{:.1},{elapsed:.2},{vl},{vp}",
+                b as f64 / t.elapsed().as_secs_f64()
+            );
+            writeln!(csv, "{line}").map_err(io(&csv_path))?;
+            lines.push(line);
+            if at_checkpoint {
+                csv.flush().map_err(io(&csv_path))?;
+                let state = CheckpointState { step: done, elapsed_s: elapsed, spec: self.spec.clone() };
+                checkpoints.save(&model, &optimizer, &state)?;
+            }
+            progress.set_message(format!("loss {total:.5} val {val_loss:.5} PCK {:.1}% lr {lr:.1e}", 100.0 * val_pck));
+            progress.inc(1);
+        }
+        progress.finish();
+        if val_loss.is_nan() {
+            (val_loss, val_pck) = self.validate(&model, &validation, device);
+            last_loss = lines.last().and_then(|l| l.split(',').nth(1)?.parse().ok()).unwrap_or(f64::NAN);
+        }
+        let wall_time_s = elapsed_before + session.elapsed().as_secs_f64() + feature_time_s;
+        let model = model.valid();
+        write_loss_plot(&self.out_dir.join("loss.png"), &self.skeleton().category, &lines)?;
+        let report = HeadReport {
+            spec: self.spec.clone(),
+            steps_done: self.spec.steps,
+            resumed_from,
+            feature_time_s,
+            wall_time_s,
+            final_train_loss: last_loss,
+            final_validation_loss: val_loss,
+            final_validation_pck: val_pck,
+            parameters: model.num_params(),
+        };
+        let path = self.out_dir.join("training.json");
+        fs::write(&path, serde_json::to_string_pretty(&report).expect("report serialises")).map_err(io(&path))?;
+        Ok((model, report))
+    }
+
+    /// Loss and PCK@0.1 on the held-out renders, without autodiff.
+    fn validate(&self, model: &HeatmapHead, cache: &FeatureCache, device: &Device) -> (f64, f64) {
+        let inference = device.clone().inner();
+        let model = model.valid();
+        let k = self.skeleton().num_keypoints();
+        let g = self.geometry();
+        let hw = model.output_hw();
+        let cells = k * g.cells();
+        let (mut loss_sum, mut pck_sum) = (0.0, 0.0);
+        let all: Vec<usize> = (0..cache.len()).collect();
+        for chunk in all.chunks(self.spec.batch_size.max(1)) {
+            let (inputs, target) = cache.batch(chunk, k, hw, &inference);
+            let out = model.forward(inputs);
+            loss_sum += tensor_values(weighted_heatmap_l2(out.clone(), target))[0] as f64 * chunk.len() as f64;
+            let values = tensor_values(out);
+            for (j, &i) in chunk.iter().enumerate() {
+                let (points, _) =
+                    heatmap::decode(&values[j * cells..(j + 1) * cells], k, &g, self.spec.synth.heatmap_sigma);
+                pck_sum += pck_of_box(&points, &cache.keypoints[i]);
+            }
+        }
+        let n = cache.len() as f64;
+        (loss_sum / n, pck_sum / n)
+    }
+}
