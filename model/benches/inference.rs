@@ -123,7 +123,7 @@ fn main() {
 fn backbone_estimator_table(skeleton: &Skeleton, config: &NetworkConfig) {
     use inn3d_model::backbone::{DEFAULT_WEIGHTS, EfficientNetLite0};
     use inn3d_model::export::heatmap_head::backbone_keypoints_onnx;
-    use inn3d_model::nn::{HeatmapHead, HeatmapHeadConfig};
+    use inn3d_model::nn::HeatmapHead;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(DEFAULT_WEIGHTS);
     let backbone = match EfficientNetLite0::load(&path) {
         Ok(b) => b,

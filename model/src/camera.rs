@@ -206,9 +206,15 @@ pub fn angle_distance(a: f64, b: f64) -> f64 {
     d.min(std::f64::consts::TAU - d)
 }
 
+/// The perspective divisor of Eq. 3, `1 + z/f`: a point at depth `z` in camera-aligned
+/// coordinates projects to `q_xy / depth_factor`; zero or below, it is at or behind the camera.
+pub fn depth_factor(z: f64, inv_focal: f64) -> f64 {
+    1.0 + inv_focal * z
+}
+
 /// Eq. 3 for one point `q` in camera-aligned coordinates.
 pub fn project_point(q: &Vector3<f64>, inv_focal: f64) -> [f64; 2] {
-    let d = 1.0 + inv_focal * q.z;
+    let d = depth_factor(q.z, inv_focal);
     [q.x / d, q.y / d]
 }
 
@@ -228,7 +234,7 @@ pub fn project(skeleton: &Skeleton, p: &SkeletonParams) -> Result<Matrix2xX<f64>
     let q = transform(&skeleton.shape(p.alpha.as_slice())?, p);
     let mut x = Matrix2xX::zeros(q.ncols());
     for (i, c) in q.column_iter().enumerate() {
-        let d = 1.0 + p.inv_focal * c.z;
+        let d = depth_factor(c.z, p.inv_focal);
         if d <= 0.0 {
             return Err(ModelError::InvalidConfig(format!(
                 "keypoint {i} ({}) is at or behind the camera (1 + z/f = {d})",
@@ -258,7 +264,7 @@ pub fn projection_jacobian_angles(skeleton: &Skeleton, p: &SkeletonParams) -> Re
     let mut jac = DMatrix::zeros(2 * n, num_angle_params(k));
     for i in 0..n {
         let qi = q.column(i);
-        let d = 1.0 + g * qi.z;
+        let d = depth_factor(qi.z, g);
         let (u, v) = (x[(0, i)], x[(1, i)]);
         // Chain through ∂x/∂q for a column dq of ∂q/∂param.
         let mut put = |col: usize, dq: Vector3<f64>| {

@@ -2,6 +2,25 @@
 
 use std::path::PathBuf;
 
+/// An inference backend's own error (ONNX Runtime's, tract's).
+pub type BackendError = Box<dyn std::error::Error + Send + Sync>;
+
+/// An error and its sources as one line, `outer: inner: innermost` (for logs that print
+/// `Display` only).
+pub struct Chain<'a>(pub &'a (dyn std::error::Error + 'static));
+
+impl std::fmt::Display for Chain<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)?;
+        let mut source = self.0.source();
+        while let Some(s) = source {
+            write!(f, ": {s}")?;
+            source = s.source();
+        }
+        Ok(())
+    }
+}
+
 /// Everything that can go wrong in `inn3d-model`. Each variant names the offending object or value.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
@@ -47,8 +66,15 @@ pub enum ModelError {
     #[error("ONNX {what}: {reason}")]
     Onnx { what: String, reason: String },
 
+    /// A backend's failure: what was being done, and the backend's own error where it gives one
+    /// that can cross threads (print the chain with [`Chain`]).
     #[error("inference backend {backend}: {reason}")]
-    Inference { backend: String, reason: String },
+    Inference {
+        backend: String,
+        reason: String,
+        #[source]
+        source: Option<BackendError>,
+    },
 
     /// A furniture mesh that cannot be read, or has no usable geometry.
     #[error("mesh {path}: {reason}")]

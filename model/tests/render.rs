@@ -197,3 +197,58 @@ fn a_detectors_box_moves_the_labels_with_the_object_and_cuts_some_at_the_frame()
     assert_eq!(moved, 30);
     assert!(outside >= 30, "every cut object loses a keypoint or more: {outside}");
 }
+
+/// Real photos behind the object: with a folder of photos, every background is a window of one
+/// of them (the labels unchanged, the renders deterministic); a missing or empty folder falls
+/// back to the procedural backgrounds, and the loader's error says how to get photos.
+#[test]
+fn background_photos_are_used_when_given_and_fall_back_when_absent() {
+    use inn3d_model::render::photo_background::{PhotoBackgrounds, PhotoSource};
+    let dir = tempfile::tempdir().unwrap();
+    // One photo of a single colour that the procedural backgrounds never paint everywhere.
+    let photo = image::RgbImage::from_pixel(400, 300, image::Rgb([7, 200, 9]));
+    photo.save(dir.path().join("green.png")).unwrap();
+    std::fs::write(dir.path().join("notes.txt"), "not a photo").unwrap();
+    let with_photos = |probability| RenderConfig {
+        background_photos: Some(PhotoSource { dir: dir.path().to_path_buf(), probability }),
+        ..clean()
+    };
+    let photos = renderer(with_photos(1.0));
+    assert_eq!(photos.background_photos(), 1);
+    let procedural = renderer(clean());
+    for i in 0..4 {
+        let a = photos.render(i).unwrap();
+        let b = procedural.render(i).unwrap();
+        assert_eq!(a.sample.keypoints_2d, b.sample.keypoints_2d, "labels do not depend on the background");
+        assert_eq!(a.rgb, photos.render(i).unwrap().rgb, "deterministic");
+        let green = a.rgb.chunks_exact(3).filter(|p| *p == [7, 200, 9]).count();
+        assert!(green > a.rgb.len() / 3 / 4, "render {i}: {green} photo pixels");
+        assert!(b.rgb.chunks_exact(3).filter(|p| *p == [7, 200, 9]).count() < 10);
+    }
+    // Probability 0 of the folder, and a missing or empty folder: the procedural renders exactly.
+    let empty = tempfile::tempdir().unwrap();
+    for (config, what) in [
+        (with_photos(0.0), "probability 0"),
+        (
+            RenderConfig {
+                background_photos: Some(PhotoSource { dir: "/no/such/folder".into(), probability: 1.0 }),
+                ..clean()
+            },
+            "missing",
+        ),
+        (
+            RenderConfig {
+                background_photos: Some(PhotoSource { dir: empty.path().into(), probability: 1.0 }),
+                ..clean()
+            },
+            "empty",
+        ),
+    ] {
+        let r = renderer(config);
+        assert_eq!(r.render(2).unwrap().rgb, procedural.render(2).unwrap().rgb, "{what}");
+    }
+    let err = PhotoBackgrounds::load(empty.path()).unwrap_err().to_string();
+    assert!(err.contains("holds no PNG or JPEG photo") && err.contains("scripts/fetch-backgrounds"), "{err}");
+    let err = PhotoBackgrounds::load(std::path::Path::new("/no/such/folder")).unwrap_err().to_string();
+    assert!(err.contains("not a readable folder"), "{err}");
+}

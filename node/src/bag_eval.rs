@@ -273,7 +273,7 @@ impl State {
             Err(e) => return self.skip(e.kind(), 1),
         };
         for (reason, n) in &result.skipped {
-            self.skip(reason, *n);
+            self.skip(reason.as_str(), *n);
         }
         let (config, skeleton) = (&pipeline.config, pipeline.predictor.skeleton());
         let header = &image.header;

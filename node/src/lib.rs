@@ -34,6 +34,7 @@ pub mod pose;
 pub mod ros;
 pub mod scene;
 pub mod shm;
+pub mod skip;
 pub mod sync;
 pub mod track;
 

@@ -9,6 +9,8 @@ use std::time::Instant;
 use inn3d_model::crop::{BoxXywh, CropWindow, Interleaved8};
 use inn3d_model::infer::Threads;
 use inn3d_model::predict::{Inference, Prediction, Predictor};
+
+use crate::skip::SkipReason;
 use inn3d_model::refine::Refinement;
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::{Detection2D, Detection2DArray};
@@ -42,12 +44,12 @@ pub struct ObjectResult {
 pub struct FrameResult {
     pub objects: Vec<ObjectResult>,
     /// Skipped inputs by reason (diagnostics counters).
-    pub skipped: BTreeMap<&'static str, u64>,
+    pub skipped: BTreeMap<SkipReason, u64>,
     pub inference_ms: f64,
 }
 
 impl FrameResult {
-    fn skip(&mut self, reason: &'static str, n: u64) {
+    fn skip(&mut self, reason: SkipReason, n: u64) {
         *self.skipped.entry(reason).or_default() += n;
     }
 }
@@ -167,36 +169,36 @@ impl Pipeline {
         let mut accepted: Vec<(&DetectionInput, CropWindow)> = Vec::new();
         for d in detections {
             if !self.config.class_ids.is_empty() && !self.config.class_ids.contains(&d.class_id) {
-                result.skip("unknown_class", 1);
+                result.skip(SkipReason::UnknownClass, 1);
                 continue;
             }
             if !d.score.is_finite() {
-                result.skip("bad_score", 1);
+                result.skip(SkipReason::BadScore, 1);
                 continue;
             }
             if d.score < self.config.min_detection_score {
-                result.skip("low_score", 1);
+                result.skip(SkipReason::LowScore, 1);
                 continue;
             }
             if !plausible_box(&d.bbox, [frame.width, frame.height]) {
                 tracing::debug!(id = %d.id, bbox = ?d.bbox, "detection box outside what the image can hold");
-                result.skip("bad_box", 1);
+                result.skip(SkipReason::BadBox, 1);
                 continue;
             }
             if accepted.len() >= self.config.max_objects {
-                result.skip("too_many_objects", 1);
+                result.skip(SkipReason::TooManyObjects, 1);
                 continue;
             }
             let window = match CropWindow::new(d.bbox, self.config.crop_margin, plane, [frame.width, frame.height]) {
                 Ok(w) => w,
                 Err(e) => {
                     tracing::debug!(id = %d.id, error = %e, "detection skipped");
-                    result.skip("bad_box", 1);
+                    result.skip(SkipReason::BadBox, 1);
                     continue;
                 }
             };
             if window.sample(frame, input, &mut self.crops).is_err() {
-                result.skip("bad_image", 1);
+                result.skip(SkipReason::BadImage, 1);
                 continue;
             }
             accepted.push((d, window));
@@ -215,8 +217,8 @@ impl Pipeline {
         let predictions = match self.predictor.predict(&self.crops, accepted.len()) {
             Ok(p) => p,
             Err(e) => {
-                tracing::warn!(error = %e, "inference failed");
-                result.skip("inference_error", accepted.len() as u64);
+                tracing::warn!(error = %inn3d_model::error::Chain(&e), "inference failed");
+                result.skip(SkipReason::InferenceError, accepted.len() as u64);
                 return result;
             }
         };
@@ -226,7 +228,7 @@ impl Pipeline {
                 Ok(p) => p,
                 Err(e) => {
                     tracing::debug!(id = %d.id, error = %e, "model output rejected");
-                    result.skip("non_finite_output", 1);
+                    result.skip(SkipReason::NonFiniteOutput, 1);
                     continue;
                 }
             };

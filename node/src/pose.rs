@@ -84,7 +84,7 @@ pub fn camera_pose(
     };
     // Where the centroid appears in the image, and how many image pixels the diagonal spans there.
     let plane_centre = window.plane_size.map(|v| v as f64 / 2.0);
-    let d = 1.0 + p.params.inv_focal * centroid.z;
+    let d = inn3d_model::camera::depth_factor(centroid.z, p.params.inv_focal);
     let uv_plane = Matrix2xX::from_column_slice(&[plane_centre[0] + centroid.x / d, plane_centre[1] + centroid.y / d]);
     let uv = window.plane_to_image(&uv_plane);
     let diagonal_px = diagonal / d * window.scale();

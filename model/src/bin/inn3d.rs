@@ -311,6 +311,13 @@ struct RenderArgs {
     /// Probability that a render is one of the meshes (default 1 with --meshes; 0: none).
     #[arg(long)]
     mesh_probability: Option<f64>,
+    /// A folder of real photos (PNG/JPEG) drawn behind the objects (`scripts/fetch-backgrounds`);
+    /// a folder that is missing or holds none falls back to procedural backgrounds, with a warning.
+    #[arg(long)]
+    background_photos: Option<PathBuf>,
+    /// Probability that a render's background is one of the photos (default 0.5; 0: none).
+    #[arg(long)]
+    background_photo_probability: Option<f64>,
 }
 
 impl RenderArgs {
@@ -321,6 +328,8 @@ impl RenderArgs {
             meshes: self.meshes.clone(),
             mesh_split: self.mesh_split,
             mesh_probability: self.mesh_probability,
+            background_photos: self.background_photos.clone(),
+            background_photo_probability: self.background_photo_probability,
         }
     }
 

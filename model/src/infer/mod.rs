@@ -104,6 +104,7 @@ pub(crate) fn check_input(backend: &str, input: &[f32], batch: usize, per_sample
         return Err(ModelError::Inference {
             backend: backend.into(),
             reason: format!("input has {} values, expected batch {batch} × {per_sample}", input.len()),
+            source: None,
         });
     }
     Ok(())

@@ -12,8 +12,15 @@ use ort::value::TensorRef;
 use super::{Graph, GraphSignature, check_input};
 use crate::error::{ModelError, Result};
 
+/// A failure of ONNX Runtime itself, kept as the source.
+fn ort_failed(doing: &str) -> impl FnOnce(ort::Error) -> ModelError + '_ {
+    move |e| ModelError::Inference { backend: "ort".into(), reason: doing.into(), source: Some(Box::new(e)) }
+}
+
+/// A failure described in words (session-builder errors hold the builder and cannot cross
+/// threads, so only their text is kept).
 fn ort_error(reason: impl std::fmt::Display) -> ModelError {
-    ModelError::Inference { backend: "ort".into(), reason: reason.to_string() }
+    ModelError::Inference { backend: "ort".into(), reason: reason.to_string(), source: None }
 }
 
 /// The process-wide ONNX Runtime environment (ort allows one), or why it could not be made.
@@ -120,10 +127,14 @@ impl Graph for OrtGraph {
     fn run(&mut self, input: &[f32], batch: usize, outputs: &mut [Vec<f32>]) -> Result<()> {
         check_input("ort", input, batch, self.input_values())?;
         let sig = &self.signature;
-        let tensor = TensorRef::from_array_view((sig.batch_shape(batch), input)).map_err(ort_error)?;
-        let result = self.session.run(ort::inputs![sig.input_name.as_str() => tensor]).map_err(ort_error)?;
+        let tensor = TensorRef::from_array_view((sig.batch_shape(batch), input)).map_err(ort_failed("input tensor"))?;
+        let result = self
+            .session
+            .run(ort::inputs![sig.input_name.as_str() => tensor])
+            .map_err(ort_failed("running the session"))?;
         for ((name, &per), out) in sig.output_names.iter().zip(&sig.output_values).zip(outputs.iter_mut()) {
-            let (_, values) = result[name.as_str()].try_extract_tensor::<f32>().map_err(ort_error)?;
+            let (_, values) =
+                result[name.as_str()].try_extract_tensor::<f32>().map_err(ort_failed("reading an output"))?;
             if values.len() != batch * per {
                 return Err(ort_error(format!("output {name} has {} values, expected {}", values.len(), batch * per)));
             }

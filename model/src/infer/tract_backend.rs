@@ -9,8 +9,9 @@ use tract_onnx::prelude::*;
 use super::{Graph, GraphSignature, check_input};
 use crate::error::{ModelError, Result};
 
-fn tract_error(reason: impl std::fmt::Display) -> ModelError {
-    ModelError::Inference { backend: "tract".into(), reason: reason.to_string() }
+/// A failure of tract itself, kept as the source.
+fn tract_failed(doing: &str) -> impl FnOnce(TractError) -> ModelError + '_ {
+    move |e| ModelError::Inference { backend: "tract".into(), reason: doing.into(), source: Some(e.into()) }
 }
 
 type Plan = Arc<TypedRunnableModel>;
@@ -45,7 +46,7 @@ impl TractGraph {
             .and_then(|m| m.with_input_fact(0, f32::fact(&shape).into()))
             .and_then(|m| m.into_optimized())
             .and_then(|m| m.into_runnable())
-            .map_err(tract_error)?;
+            .map_err(tract_failed("planning the graph"))?;
         self.plans.insert(batch, plan.clone());
         Ok(plan)
     }
@@ -64,12 +65,16 @@ impl Graph for TractGraph {
         check_input("tract", input, batch, self.input_values())?;
         let plan = self.plan(batch)?;
         let shape = self.signature.batch_shape(batch);
-        let tensor = Tensor::from_shape(&shape, input).map_err(tract_error)?;
-        let result = plan.run(tvec!(tensor.into())).map_err(tract_error)?;
+        let tensor = Tensor::from_shape(&shape, input).map_err(tract_failed("input tensor"))?;
+        let result = plan.run(tvec!(tensor.into())).map_err(tract_failed("running the plan"))?;
         for ((value, &per), out) in result.iter().zip(&self.signature.output_values).zip(outputs.iter_mut()) {
-            let view = value.to_plain_array_view::<f32>().map_err(tract_error)?;
+            let view = value.to_plain_array_view::<f32>().map_err(tract_failed("reading an output"))?;
             if view.len() != batch * per {
-                return Err(tract_error(format!("output has {} values, expected {}", view.len(), batch * per)));
+                return Err(ModelError::Inference {
+                    backend: "tract".into(),
+                    reason: format!("output has {} values, expected {}", view.len(), batch * per),
+                    source: None,
+                });
             }
             out.clear();
             out.extend(view.iter().copied());

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
+use super::photo_background::PhotoSource;
 use super::{BoxJitter, MeshSource, RenderConfig};
 use crate::error::{ModelError, Result};
 use crate::meshes::MeshSplit;
@@ -28,7 +29,16 @@ pub struct RenderChanges {
     /// Probability that a render is a mesh; 0 turns the meshes off.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mesh_probability: Option<f64>,
+    /// A folder of real photos to use as backgrounds (`photo_background.rs`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub background_photos: Option<PathBuf>,
+    /// Probability that a render's background is one of them (default 0.5); 0 turns them off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub background_photo_probability: Option<f64>,
 }
+
+/// A render's chance of a photo background when a folder is given without a probability.
+pub const DEFAULT_PHOTO_PROBABILITY: f64 = 0.5;
 
 impl RenderChanges {
     pub fn is_empty(&self) -> bool {
@@ -38,7 +48,11 @@ impl RenderChanges {
     /// `config` with these changes. A new library starts as the train split, drawn every time.
     pub fn apply(&self, mut config: RenderConfig) -> Result<RenderConfig> {
         let bad = |what: String| Err(ModelError::InvalidConfig(what));
-        for (name, p) in [("panel_probability", self.panel_probability), ("mesh_probability", self.mesh_probability)] {
+        for (name, p) in [
+            ("panel_probability", self.panel_probability),
+            ("mesh_probability", self.mesh_probability),
+            ("background_photo_probability", self.background_photo_probability),
+        ] {
             if let Some(p) = p
                 && !(0.0..=1.0).contains(&p)
             {
@@ -65,6 +79,21 @@ impl RenderChanges {
             if meshes.probability == 0.0 {
                 // Off, so that the renders are the stick-figure stream exactly.
                 config.meshes = None;
+            }
+        }
+        if let Some(dir) = &self.background_photos {
+            let probability = config.background_photos.as_ref().map_or(DEFAULT_PHOTO_PROBABILITY, |b| b.probability);
+            config.background_photos = Some(PhotoSource { dir: dir.clone(), probability });
+        }
+        if let Some(p) = self.background_photo_probability {
+            let Some(photos) = config.background_photos.as_mut() else {
+                return bad(
+                    "background_photo_probability needs a folder (background_photos, --background-photos)".into()
+                );
+            };
+            photos.probability = p;
+            if p == 0.0 {
+                config.background_photos = None;
             }
         }
         Ok(config)

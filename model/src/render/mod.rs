@@ -14,6 +14,7 @@ pub mod box_jitter;
 pub mod changes;
 pub mod mesh_object;
 pub mod panels;
+pub mod photo_background;
 pub mod raster;
 
 use std::path::PathBuf;
@@ -57,6 +58,9 @@ pub struct RenderConfig {
     /// Real furniture meshes in place of the stick figure; none by default.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub meshes: Option<MeshSource>,
+    /// Real photographs as backgrounds (`photo_background.rs`); none by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub background_photos: Option<photo_background::PhotoSource>,
     pub degradation: Degradation,
 }
 
@@ -98,6 +102,7 @@ impl Default for RenderConfig {
             panel_probability: 0.0,
             box_jitter: BoxJitter::default(),
             meshes: None,
+            background_photos: None,
             degradation: Degradation::default(),
         }
     }
@@ -179,6 +184,7 @@ pub struct Renderer {
     seed: u64,
     panels: Vec<[usize; 4]>,
     meshes: Arc<Vec<PlacedMesh>>,
+    photos: Arc<photo_background::PhotoBackgrounds>,
 }
 
 /// Depth margin (camera units) below which a surface in front of a keypoint does not hide it.
@@ -193,12 +199,34 @@ impl Renderer {
             Some(source) => MeshLibrary::load(&source.library, &skeleton, source.split)?,
             None => Vec::new(),
         };
+        let photos = match &config.background_photos {
+            Some(source) => photo_background::PhotoBackgrounds::load(&source.dir).unwrap_or_else(|e| {
+                tracing::warn!(error = %e, "no background photos: rendering procedural backgrounds");
+                Default::default()
+            }),
+            None => Default::default(),
+        };
         let generator = Generator::new(skeleton, SynthConfig { salt_pepper: 0.0, ..synth }, seed)?;
-        Ok(Renderer { generator, config, seed, panels, meshes: Arc::new(meshes) })
+        Ok(Renderer { generator, config, seed, panels, meshes: Arc::new(meshes), photos: Arc::new(photos) })
     }
 
     pub fn skeleton(&self) -> &Skeleton {
         &self.generator.skeleton
+    }
+
+    /// Background photos loaded (0 without `background_photos`, or when its folder had none).
+    pub fn background_photos(&self) -> usize {
+        self.photos.len()
+    }
+
+    /// Whether this render's background is a photo (draws from the stream only when photos are on).
+    fn photo_background(&self, rng: &mut ChaCha8Rng) -> bool {
+        match &self.config.background_photos {
+            Some(source) if !self.photos.is_empty() && source.probability > 0.0 => {
+                rng.random_bool(source.probability.min(1.0))
+            }
+            _ => false,
+        }
     }
 
     fn rng(&self, index: u64) -> ChaCha8Rng {
@@ -232,7 +260,11 @@ impl Renderer {
             sample.heatmaps = heatmap::render(&sample.keypoints_2d, &g, self.generator.config.heatmap_sigma);
         }
         let mut canvas = Canvas::new(w, h);
-        background::paint_background(&mut canvas, &mut rng);
+        if self.photo_background(&mut rng) {
+            self.photos.paint(&mut canvas, &mut rng);
+        } else {
+            background::paint_background(&mut canvas, &mut rng);
+        }
         for d in 0..rng.random_range(0..=self.config.max_distractors) {
             self.paint_distractor(&mut canvas, index, d as u64, &mut rng)?;
         }
@@ -318,7 +350,7 @@ fn project_solid(y: &Matrix3xX<f64>, params: &SkeletonParams, sample: &Sample, w
     q.column_iter()
         .enumerate()
         .map(|(i, c)| {
-            let scale = 1.0 / (1.0 + params.inv_focal * c.z);
+            let scale = 1.0 / crate::camera::depth_factor(c.z, params.inv_focal);
             Projected {
                 x: sample.keypoints_2d[(0, i)],
                 y: sample.keypoints_2d[(1, i)],

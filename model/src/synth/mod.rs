@@ -200,7 +200,7 @@ pub fn project_shape(y: &Matrix3xX<f64>, params: &SkeletonParams, centre: [f64; 
     let q = camera::transform(y, params);
     let mut x = Matrix2xX::zeros(q.ncols());
     for (i, c) in q.column_iter().enumerate() {
-        if 1.0 + params.inv_focal * c.z <= 0.0 {
+        if crate::camera::depth_factor(c.z, params.inv_focal) <= 0.0 {
             return Err(ModelError::InvalidConfig(format!("keypoint {i} is behind the camera")));
         }
         let [u, v] = camera::project_point(&c.into(), params.inv_focal);

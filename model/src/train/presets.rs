@@ -157,7 +157,7 @@ pub fn head_spec(category: &str, preset: Preset, o: &Overrides, backbone: &Path)
     let network = network_config(category, o)?;
     let (steps, batch_size, train_set, checkpoint_every, validation_samples) = match preset {
         Preset::Smoke => (6, 8, 24, 3, 16),
-        Preset::Full => (4_000, 32, 12_000, 250, 256),
+        Preset::Full => (3_000, 32, 16_000, 250, 256),
     };
     Ok(HeadSpec {
         head: network.keypoints.head.unwrap_or_default(),

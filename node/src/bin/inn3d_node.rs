@@ -270,7 +270,7 @@ fn handle_frame(
         o.track_id = id;
     }
     for (reason, n) in &result.skipped {
-        stats.errors_of(reason, *n, &format!("{n} detection(s) in the frame stamped {:?}", header.stamp));
+        stats.errors_of(reason.as_str(), *n, &format!("{n} detection(s) in the frame stamped {:?}", header.stamp));
     }
     // The pipeline holds the node's parameters and the model's skeleton; borrow both.
     let (config, skeleton) = (&pipeline.config, pipeline.predictor.skeleton());
