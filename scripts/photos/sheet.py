@@ -9,7 +9,9 @@ from pathlib import Path
 
 from PIL import Image, ImageDraw
 
-TILE = 240
+TILE = 200
+# |azimuth| bands (degrees) in which an answer counts as the judged view class.
+BANDS = {"front": (0, 45), "three-quarter": (10, 80), "side": (50, 130), "back": (135, 180)}
 
 
 def main():
@@ -45,13 +47,14 @@ def main():
             result = json.loads((out / f"{Path(file).stem}.json").read_text())
             answers.append((out / f"{Path(file).stem}_overlay.png", result))
         for j, i in enumerate(indices):
-            rows.append((file, boxes[j], spec["photos"][i]["note"], [(o, r, j) for o, r in answers]))
+            rows.append((file, boxes[j], spec["photos"][i], [(o, r, j) for o, r in answers]))
     sheet = Image.new("RGB", (TILE * (len(models) + 1), (TILE + 30) * len(rows) + 30), "white")
     d = ImageDraw.Draw(sheet)
     for c, (name, _) in enumerate(models):
         d.text((TILE * (c + 1) + 6, 8), name, fill="black")
     d.text((6, 8), "photo (box)", fill="black")
-    for r, (file, box, note, answers) in enumerate(rows):
+    for r, (file, box, photo_spec, answers) in enumerate(rows):
+        note = photo_spec["note"]
         y = 30 + r * (TILE + 30)
         x, yy, bw, bh = box
         pad = 0.15 * max(bw, bh)
@@ -65,8 +68,24 @@ def main():
         d.text((6, y + TILE + 2), note[:38], fill="black")
         for c, (_, result, j) in enumerate(answers):
             d.text((TILE * (c + 1) + 6, y + TILE + 2), describe(result["objects"][j]), fill="black")
-    sheet.save(args.out)
+    sheet.save(args.out, quality=85) if args.out.endswith((".jpg", ".jpeg")) else sheet.save(args.out)
     print(f"{len(rows)} objects x {len(models)} models -> {args.out}")
+    print()
+    print("| chair | judged view | " + " | ".join(name for name, _ in models) + " |")
+    print("|---|---|" + "---|" * len(models))
+    right = [0] * len(models)
+    judged = 0
+    for file, _, photo_spec, answers in rows:
+        view = photo_spec.get("view")
+        cells = []
+        for c, (_, result, j) in enumerate(answers):
+            az = result["objects"][j]["pose"]["azimuth_deg"]
+            ok = view is not None and BANDS[view][0] <= abs(az) <= BANDS[view][1]
+            right[c] += ok
+            cells.append(f"{az:.0f}° {'right' if ok else ('–' if view is None else 'wrong')}")
+        judged += view is not None
+        print(f"| {photo_spec['note']} | {view or 'unclear (not judged)'} | " + " | ".join(cells) + " |")
+    print(f"| **viewpoint right** | {judged} judged | " + " | ".join(f"**{n} / {judged}**" for n in right) + " |")
 
 
 def describe(obj):

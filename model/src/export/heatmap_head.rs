@@ -33,13 +33,13 @@ pub fn backbone_keypoints_onnx(
     // then up to the finest grid and its level added.
     let coarse_hw = [levels[1].height, levels[1].width];
     let mut coarse = lateral(&mut g, 1);
-    for i in 2..levels.len() {
+    for (i, level) in levels.iter().enumerate().skip(2) {
         let y = lateral(&mut g, i);
         let y = upsample_and_crop(
             &mut g,
             &y,
             head.factors()[i] / head.factors()[1],
-            [levels[i].height, levels[i].width],
+            [level.height, level.width],
             coarse_hw,
         );
         coarse = g.node("Add", &[&coarse, &y], "coarse", &[]);

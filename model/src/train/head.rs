@@ -144,6 +144,9 @@ impl FeatureCache {
     }
 }
 
+/// A pyramid level's (channels, stride).
+type Level = (usize, usize);
+
 pub struct HeadTrainer {
     pub spec: HeadSpec,
     pub out_dir: PathBuf,
@@ -180,7 +183,7 @@ impl HeadTrainer {
     }
 
     /// The feature graph for the spec's input, and its levels' `[C, H, W]` and strides.
-    fn feature_graph(&self) -> Result<(OrtGraph, Vec<(usize, usize)>, Vec<[usize; 3]>)> {
+    fn feature_graph(&self) -> Result<(OrtGraph, Vec<Level>, Vec<[usize; 3]>)> {
         let [w, h] = self.spec.network.keypoints.input_size;
         let (onnx, levels) = self.backbone.features_onnx([h, w])?;
         let graph = OrtGraph::from_bytes(&onnx, Threads::from(0), "backbone features")?;

@@ -12,8 +12,8 @@ use super::keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
 use crate::error::{ModelError, Result, io_error};
 use crate::export::heatmap_head::{BACKBONE_NORMALIZATION, backbone_keypoints_onnx};
 use crate::export::{
-    INTERPRETER_FILE, KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, keypoints_graph_io,
-    model_json::KeypointNaming, write_keypoints_graph,
+    KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, keypoints_graph_io, model_json::KeypointNaming,
+    write_keypoints_graph,
 };
 use crate::nn::{Interpreter, NetworkConfig, cpu_training_device};
 use crate::render::{RenderChanges, RenderConfig};
@@ -201,12 +201,7 @@ pub fn train_head_and_export(
         )));
     }
     let out = run_dir.join("model");
-    std::fs::create_dir_all(&out).map_err(io_error(&out))?;
-    let from = interpreter_dir.join(INTERPRETER_FILE);
-    let to = out.join(INTERPRETER_FILE);
-    if from != to {
-        std::fs::copy(&from, &to).map_err(io_error(&from))?;
-    }
+    copy_interpreters(&json, interpreter_dir, &out)?;
     let input_size = report.spec.network.keypoints.input_size;
     let k = trainer.skeleton().num_keypoints();
     let mut bytes = backbone_keypoints_onnx(trainer.backbone(), &head, input_size, k)?;
@@ -280,12 +275,7 @@ pub fn train_keypoints_and_export(
     trainer.show_progress = show_progress;
     let (model, report) = trainer.run(&cpu_training_device())?;
     let out = run_dir.join("model");
-    std::fs::create_dir_all(&out).map_err(io_error(&out))?;
-    let from = interpreter_dir.join(INTERPRETER_FILE);
-    let to = out.join(INTERPRETER_FILE);
-    if from != to {
-        std::fs::copy(&from, &to).map_err(io_error(&from))?;
-    }
+    copy_interpreters(&json, interpreter_dir, &out)?;
     let keypoints = write_keypoints_graph(&out, &model, &report.spec.network.keypoints)?;
     if json.weights == "float16" {
         // Joining a float16 interpreter: store the new estimator the same way, so model.json's
@@ -325,6 +315,21 @@ pub fn train_keypoints_and_export(
     });
     json.write(&out.join(MODEL_JSON))?;
     Ok((report, json))
+}
+
+/// Copies the interpreter graphs of the model directory `from` (described by `json`: the
+/// interpreter, and the interpreter for labels where there is one) into `to`, which a new
+/// keypoint estimator joins.
+fn copy_interpreters(json: &ModelJson, from: &Path, to: &Path) -> Result<()> {
+    std::fs::create_dir_all(to).map_err(io_error(to))?;
+    let files = std::iter::once(&json.graphs.interpreter).chain(&json.graphs.labels_interpreter);
+    for graph in files {
+        let (source, target) = (from.join(&graph.file), to.join(&graph.file));
+        if source != target {
+            std::fs::copy(&source, &target).map_err(io_error(&source))?;
+        }
+    }
+    Ok(())
 }
 
 /// Stage-3 spec of a preset: fine-tune `from` (or, with `scratch`, train its interpreter anew)
