@@ -198,12 +198,9 @@ enum Command {
     Train {
         #[arg(long)]
         category: String,
-        /// Which stage: `keypoints` (stage 1, rendered images), `interpreter` (stage 2, synthetic
-        /// heatmaps), `finetune` (stage 3, through the projection layer on 2D labels), `scratch`
-        /// (the paper's ablation: stage 3 from a random interpreter) or `labels` (stage 3 of the
-        /// interpreter for labels on real 2D labels: --labels, --validation-labels).
-        #[arg(long, default_value = "interpreter")]
-        stage: String,
+        /// Which stage.
+        #[arg(long, value_enum, default_value_t = Stage::Interpreter)]
+        stage: Stage,
         /// Stage 1: the model directory whose interpreter the keypoint estimator joins; stage 3 and
         /// scratch: the model directory fine-tuned (default models/<category>).
         #[arg(long, alias = "from")]
@@ -217,6 +214,29 @@ enum Command {
         #[command(flatten)]
         overrides: TrainArgs,
     },
+}
+
+/// A training stage (`inn3d train --stage`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Stage {
+    /// Stage 1: the keypoint estimator on rendered images (`--backbone`: the head on the
+    /// pretrained backbone).
+    Keypoints,
+    /// Stage 2: the interpreter on synthetic heatmaps.
+    Interpreter,
+    /// Stage 3: the interpreter through the projection layer on 2D labels of renders.
+    Finetune,
+    /// The paper's ablation: stage 3 from a random interpreter.
+    Scratch,
+    /// Stage 3 of the interpreter for labels on real 2D labels (--labels, --validation-labels).
+    Labels,
+}
+
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        use clap::ValueEnum;
+        f.write_str(self.to_possible_value().expect("no skipped variants").get_name())
+    }
 }
 
 #[derive(Args, Clone)]
@@ -698,8 +718,8 @@ fn main() -> Result<()> {
         Command::Train { category, stage, preset, out, interpreter, overrides } => {
             let preset_name = format!("{preset:?}").to_lowercase();
             let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{category}-{stage}-{preset_name}")));
-            match stage.as_str() {
-                "interpreter" => {
+            match stage {
+                Stage::Interpreter => {
                     let spec = train::interpreter_spec(&category, preset, &overrides.overrides()?)?;
                     let (_, report, _) = train::train_interpreter_and_export(spec, &out, &command_line(), true)?;
                     println!(
@@ -711,7 +731,7 @@ fn main() -> Result<()> {
                         out.join("model").display()
                     );
                 }
-                "keypoints" if overrides.backbone.is_some() => {
+                Stage::Keypoints if overrides.backbone.is_some() => {
                     let backbone = overrides.backbone.as_deref().expect("checked");
                     let spec = train::head_spec(&category, preset, &overrides.overrides()?, backbone)?;
                     let interpreter = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
@@ -727,7 +747,7 @@ fn main() -> Result<()> {
                         out.join("model").display()
                     );
                 }
-                "keypoints" => {
+                Stage::Keypoints => {
                     let spec = train::keypoint_spec(&category, preset, &overrides.overrides()?)?;
                     let interpreter = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
                     let (report, _) =
@@ -742,10 +762,15 @@ fn main() -> Result<()> {
                         out.join("model").display()
                     );
                 }
-                "finetune" | "scratch" => {
+                Stage::Finetune | Stage::Scratch => {
                     let from = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
-                    let spec =
-                        train::finetune_spec(&category, &from, stage == "scratch", preset, &overrides.overrides()?)?;
+                    let spec = train::finetune_spec(
+                        &category,
+                        &from,
+                        stage == Stage::Scratch,
+                        preset,
+                        &overrides.overrides()?,
+                    )?;
                     let (report, _) = train::finetune_and_export(spec, &out, &command_line(), true)?;
                     println!(
                         "{stage} {category}: {} steps in {:.0} s, validation loss {:.5}, reprojected PCK@0.1 {:.1} % -> {:.1} %; model in {}",
@@ -757,7 +782,7 @@ fn main() -> Result<()> {
                         out.join("model").display()
                     );
                 }
-                "labels" => {
+                Stage::Labels => {
                     let from = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
                     let (Some(labels), Some(validation)) = (&overrides.labels, &overrides.validation_labels) else {
                         bail!(
@@ -779,9 +804,6 @@ fn main() -> Result<()> {
                         out.join("model").display()
                     );
                 }
-                other => bail!(
-                    "stage {other:?}: expected `keypoints` (stage 1), `interpreter` (stage 2), `finetune` (stage 3), `scratch` or `labels` (stage 3 on real 2D labels)"
-                ),
             }
         }
         Command::Eval(EvalCommand::Rendered {

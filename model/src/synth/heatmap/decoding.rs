@@ -1,87 +1,9 @@
-//! Keypoint heatmaps: Gaussian rendering, salt-and-pepper noise, and decoding to keypoints
-//! (argmax, sub-cell peaks, and the matched-filter decoding every estimator's answer goes through).
+//! Decoding an estimator's heatmaps to keypoints at run time: argmax, sub-cell peaks, and the
+//! matched-filter decoding every estimator's answer goes through.
 
 use nalgebra::Matrix2xX;
-use rand::Rng;
 
-/// Geometry of a stack of heatmaps over an input plane: `width × height` cells covering an input
-/// of `input_size` pixels, so a cell is `input/heatmap` pixels wide (8 in the paper: 320×240 → 40×30).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HeatmapGeometry {
-    pub width: usize,
-    pub height: usize,
-    pub input_size: [u32; 2],
-}
-
-impl HeatmapGeometry {
-    pub fn cell_size(&self) -> [f64; 2] {
-        [self.input_size[0] as f64 / self.width as f64, self.input_size[1] as f64 / self.height as f64]
-    }
-
-    pub fn cells(&self) -> usize {
-        self.width * self.height
-    }
-
-    /// Continuous heatmap coordinates of an input pixel position (cell centres are integers).
-    fn cell_coordinates(&self, x: f64, y: f64) -> [f64; 2] {
-        let [sx, sy] = self.cell_size();
-        [x / sx - 0.5, y / sy - 0.5]
-    }
-
-    /// Input pixel position of the centre of cell (`col`, `row`).
-    pub fn cell_centre(&self, col: usize, row: usize) -> [f64; 2] {
-        let [sx, sy] = self.cell_size();
-        [(col as f64 + 0.5) * sx, (row as f64 + 0.5) * sy]
-    }
-}
-
-/// [`render`] with the maps of keypoints not `present` left all zero (what an estimator shows
-/// for a keypoint it cannot see): the heatmaps of labelled points.
-pub fn render_present(
-    keypoints: &Matrix2xX<f64>,
-    present: &[bool],
-    geometry: &HeatmapGeometry,
-    sigma: f64,
-) -> Vec<f32> {
-    let mut maps = render(keypoints, geometry, sigma);
-    let cells = geometry.cells();
-    for (k, _) in present.iter().enumerate().filter(|(_, p)| !**p) {
-        maps[k * cells..(k + 1) * cells].fill(0.0);
-    }
-    maps
-}
-
-/// Renders one Gaussian heatmap per keypoint (`keypoints` in input pixels, origin top left) with
-/// standard deviation `sigma` in cells and peak 1 at the keypoint. Layout: `[keypoint][row][col]`.
-pub fn render(keypoints: &Matrix2xX<f64>, geometry: &HeatmapGeometry, sigma: f64) -> Vec<f32> {
-    let cells = geometry.cells();
-    let mut out = vec![0f32; keypoints.ncols() * cells];
-    let inv2s2 = 1.0 / (2.0 * sigma * sigma);
-    for (k, p) in keypoints.column_iter().enumerate() {
-        let [cx, cy] = geometry.cell_coordinates(p[0], p[1]);
-        let map = &mut out[k * cells..(k + 1) * cells];
-        for row in 0..geometry.height {
-            let dy = row as f64 - cy;
-            for col in 0..geometry.width {
-                let dx = col as f64 - cx;
-                map[row * geometry.width + col] = (-(dx * dx + dy * dy) * inv2s2).exp() as f32;
-            }
-        }
-    }
-    out
-}
-
-/// Salt-and-pepper noise: each cell, with probability `level`, becomes 0 or 1 with equal odds.
-pub fn add_salt_and_pepper(heatmaps: &mut [f32], level: f64, rng: &mut impl Rng) {
-    if level <= 0.0 {
-        return;
-    }
-    for v in heatmaps.iter_mut() {
-        if rng.random::<f64>() < level {
-            *v = if rng.random::<bool>() { 1.0 } else { 0.0 };
-        }
-    }
-}
+use super::HeatmapGeometry;
 
 /// Decodes each heatmap to the centre of its highest cell (input pixels) and that cell's value.
 /// Ties go to the first cell in row-major order; a heatmap with a non-finite value decodes to its
