@@ -179,18 +179,25 @@ fn reprojection_loss_counts_only_visible_keypoints_and_vanishes_at_the_target() 
     assert!(tensor_values(reprojection_loss(projected, shifted, visible, 100.0))[0].abs() < 1e-6);
 }
 
+/// The category's config with a keypoint estimator small enough to train in a test: 32×32
+/// input, three 4-channel convolutions (4×4 heatmaps), an 8-wide refinement.
+fn tiny_keypoint_config(category: &str) -> NetworkConfig {
+    let mut config = NetworkConfig::builtin(category).unwrap();
+    config.keypoints.input_size = [32, 32];
+    config.keypoints.conv_channels = vec![4, 4, 4];
+    config.keypoints.wide_channels = 4;
+    config.keypoints.head_channels = [4, 4];
+    config.keypoints.refinement = vec![8];
+    config
+}
+
 #[test]
 fn heatmap_loss_trains_the_keypoint_net_towards_its_targets() {
     use burn::optim::{AdamConfig, GradientsParams};
     use inn3d_model::nn::keypoint_net::heatmap_loss;
     let device = cpu_training_device();
     device.seed(3);
-    let mut config = NetworkConfig::builtin("chair").unwrap();
-    config.keypoints.input_size = [32, 32];
-    config.keypoints.conv_channels = vec![4, 4, 4];
-    config.keypoints.wide_channels = 4;
-    config.keypoints.head_channels = [4, 4];
-    config.keypoints.refinement = vec![8];
+    let config = tiny_keypoint_config("chair");
     let mut net = KeypointNet::new(&config.keypoints, 2, &device);
     let image = Tensor::random([2, 3, 32, 32], burn::tensor::Distribution::Default, &device);
     let mut target = vec![0.0f32; 2 * 2 * 4 * 4];
@@ -218,13 +225,8 @@ fn zero_initialised_layers_still_learn() {
     use inn3d_model::nn::{HeatmapHead, HeatmapHeadConfig};
     let device = cpu_training_device();
     device.seed(5);
-    let mut config = NetworkConfig::builtin("sofa").unwrap();
+    let config = tiny_keypoint_config("sofa");
     assert!(config.keypoints.refinement_residual);
-    config.keypoints.input_size = [32, 32];
-    config.keypoints.conv_channels = vec![4, 4, 4];
-    config.keypoints.wide_channels = 4;
-    config.keypoints.head_channels = [4, 4];
-    config.keypoints.refinement = vec![8];
     let mut net = KeypointNet::new(&config.keypoints, 2, &device);
     let image = Tensor::random([2, 3, 32, 32], burn::tensor::Distribution::Default, &device);
     let target = Tensor::random([2, 2, 4, 4], burn::tensor::Distribution::Default, &device);

@@ -3,9 +3,9 @@
 //! (`nn::heatmap_head`) → `heatmaps` `[batch, K, h, w]`, also given as `heatmaps_initial`
 //! (there is no separate refinement), so the graph keeps the contract of `keypoint_net.rs`.
 
-use super::graph::{Attr, Dim, GraphBuilder};
+use super::graph::{Dim, GraphBuilder};
 use super::keypoint_net::{INPUT, OUTPUT, OUTPUT_INITIAL};
-use super::layers::{batch_norm, conv, relu};
+use super::layers::{batch_norm, conv, relu, upsample_nearest};
 use crate::backbone::EfficientNetLite0;
 use crate::error::Result;
 use crate::nn::HeatmapHead;
@@ -69,18 +69,7 @@ pub fn backbone_keypoints_onnx(
 fn upsample_and_crop(g: &mut GraphBuilder, x: &str, factor: usize, from: [usize; 2], to: [usize; 2]) -> String {
     let mut y = x.to_string();
     if factor > 1 {
-        let f = factor as f32;
-        let scales = g.constant_f32("upsample_scales", &[4], vec![1.0, 1.0, f, f]);
-        y = g.node(
-            "Resize",
-            &[&y, "", &scales],
-            "upsampled",
-            &[
-                ("mode", Attr::Str("nearest")),
-                ("coordinate_transformation_mode", Attr::Str("asymmetric")),
-                ("nearest_mode", Attr::Str("floor")),
-            ],
-        );
+        y = upsample_nearest(g, &y, factor);
     }
     if [from[0] * factor, from[1] * factor] != to {
         let starts = g.constant_i64("crop_start", vec![0, 0]);

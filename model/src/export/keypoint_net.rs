@@ -2,13 +2,15 @@
 //! (after refinement) and `heatmaps_initial` (before it).
 
 use super::graph::{Attr, Dim, GraphBuilder};
-use super::layers::{batch_norm, conv, linear, relu};
+use super::layers::{batch_norm, conv, linear, relu, upsample_nearest};
 use crate::nn::keypoint_net::INPUT_EPSILON;
 use crate::nn::{KeypointNet, KeypointNetConfig};
 
 pub const INPUT: &str = "image";
 pub const OUTPUT: &str = "heatmaps";
 pub const OUTPUT_INITIAL: &str = "heatmaps_initial";
+/// model.json's `input.normalization` for this graph.
+pub const CNN_NORMALIZATION: &str = "inside the graph: per image and channel to zero mean, unit variance";
 
 /// Serializes `model` (on an inference device: batch norm from its running statistics).
 pub fn keypoint_net_onnx(model: &KeypointNet, config: &KeypointNetConfig) -> Vec<u8> {
@@ -47,18 +49,7 @@ pub fn keypoint_net_onnx(model: &KeypointNet, config: &KeypointNetConfig) -> Vec
         let z = conv(&mut g, &y, &branch.wide, 4, &format!("scale{s}.wide"));
         let mut y = relu(&mut g, &z);
         if s > 0 {
-            let f = (1 << s) as f32;
-            let scales = g.constant_f32("upsample_scales", &[4], vec![1.0, 1.0, f, f]);
-            y = g.node(
-                "Resize",
-                &[&y, "", &scales],
-                "upsampled",
-                &[
-                    ("mode", Attr::Str("nearest")),
-                    ("coordinate_transformation_mode", Attr::Str("asymmetric")),
-                    ("nearest_mode", Attr::Str("floor")),
-                ],
-            );
+            y = upsample_nearest(&mut g, &y, 1 << s);
         }
         sum = Some(match sum {
             Some(acc) => g.node("Add", &[&acc, &y], "sum", &[]),

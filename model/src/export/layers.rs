@@ -84,3 +84,21 @@ pub fn slice_columns(g: &mut GraphBuilder, x: &str, start: usize, end: usize, na
     let a = g.constant_i64("axes", vec![1]);
     g.node("Slice", &[x, &s, &e, &a], name, &[])
 }
+
+/// Nearest-neighbour upsampling by an integer `factor` (`Resize`, `nearest`, `asymmetric`,
+/// `floor`: each cell repeated `factor`², as burn's nearest interpolation and
+/// `nn::heatmap_head`'s upsampling do).
+pub fn upsample_nearest(g: &mut GraphBuilder, x: &str, factor: usize) -> String {
+    let f = factor as f32;
+    let scales = g.constant_f32("upsample_scales", &[4], vec![1.0, 1.0, f, f]);
+    g.node(
+        "Resize",
+        &[x, "", &scales],
+        "upsampled",
+        &[
+            ("mode", Attr::Str("nearest")),
+            ("coordinate_transformation_mode", Attr::Str("asymmetric")),
+            ("nearest_mode", Attr::Str("floor")),
+        ],
+    )
+}

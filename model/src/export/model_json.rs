@@ -199,7 +199,7 @@ impl ModelJson {
                 channels: "RGB".into(),
                 layout: "NCHW float32".into(),
                 value_range: [0.0, 1.0],
-                normalization: "inside the graph: per image and channel to zero mean, unit variance".into(),
+                normalization: super::keypoint_net::CNN_NORMALIZATION.into(),
             },
             heatmap: Heatmap {
                 width: hw,

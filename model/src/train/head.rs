@@ -178,7 +178,8 @@ impl HeadTrainer {
         &self.backbone
     }
 
-    fn geometry(&self) -> HeatmapGeometry {
+    /// The heatmap grid of the renders' labels, which the head writes.
+    pub fn geometry(&self) -> HeatmapGeometry {
         self.renderer.generator.geometry()
     }
 
@@ -215,8 +216,9 @@ impl HeadTrainer {
         let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
             super::resume(&checkpoints, self.new_head(&levels, device)?, &self.spec, same_run)?;
         let csv_path = self.out_dir.join("metrics.csv");
-        let mut csv = super::resumed_csv(&csv_path, CSV_HEADER, start)?;
+        // The kept lines are read before `resumed_csv` rewrites the file.
         let mut lines = super::csv_lines_up_to(&csv_path, start)?;
+        let mut csv = super::resumed_csv(&csv_path, CSV_HEADER, start)?;
 
         let features_started = Instant::now();
         let [iw, _] = self.spec.network.keypoints.input_size;

@@ -11,9 +11,10 @@ use super::interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer}
 use super::keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
 use crate::error::{ModelError, Result, io_error};
 use crate::export::heatmap_head::{BACKBONE_NORMALIZATION, backbone_keypoints_onnx};
+use crate::export::keypoint_net::CNN_NORMALIZATION;
 use crate::export::{
-    KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, keypoints_graph_io, model_json::KeypointNaming,
-    write_keypoints_graph,
+    KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, keypoint_net_onnx, keypoints_graph_io,
+    model_json::KeypointNaming,
 };
 use crate::nn::{Interpreter, NetworkConfig, cpu_training_device};
 use crate::render::{RenderChanges, RenderConfig};
@@ -186,61 +187,34 @@ pub fn train_head_and_export(
     show_progress: bool,
 ) -> Result<(HeadReport, ModelJson)> {
     let skeleton = Skeleton::builtin(&spec.network.category)?;
-    let mut json = model_json_of(interpreter_dir, &skeleton.category)?;
-    json.keypoint_naming.get_or_insert_with(|| KeypointNaming::for_skeleton(&skeleton));
+    let json = model_json_of(interpreter_dir, &skeleton.category)?;
     let mut trainer = HeadTrainer::new(spec, skeleton, run_dir)?;
+    let grid = trainer.geometry();
+    check_heatmaps(&json, interpreter_dir, [grid.width, grid.height])?;
     trainer.show_progress = show_progress;
     let (head, report) = trainer.run(&cpu_training_device())?;
-    if [json.heatmap.height, json.heatmap.width] != head.output_hw() {
-        return Err(ModelError::InvalidConfig(format!(
-            "the interpreter in {} reads {}x{} heatmaps, the head writes {:?}",
-            interpreter_dir.display(),
-            json.heatmap.width,
-            json.heatmap.height,
-            head.output_hw()
-        )));
-    }
-    let out = run_dir.join("model");
-    copy_interpreters(&json, interpreter_dir, &out)?;
     let input_size = report.spec.network.keypoints.input_size;
-    let k = trainer.skeleton().num_keypoints();
-    let mut bytes = backbone_keypoints_onnx(trainer.backbone(), &head, input_size, k)?;
-    if json.weights == "float16" {
-        bytes = crate::export::fp16::weights_to_fp16(&bytes)?.0;
-    }
-    let path = out.join(KEYPOINTS_FILE);
-    std::fs::write(&path, bytes).map_err(io_error(&path))?;
-    json.graphs.keypoints = Some(keypoints_graph_io());
-    let plane = json.plane_size();
-    [json.input.width, json.input.height] = input_size;
-    json.input.normalization = BACKBONE_NORMALIZATION.into();
-    json.crop.plane_size = Some(plane);
-    let interpreter_training = match json.training.get("interpreter") {
-        Some(t) => t.clone(),
-        None => json.training.clone(),
-    };
-    json.training = serde_json::json!({
-        "interpreter": interpreter_training,
-        "keypoints": {
-            "stage": "keypoint estimator (stage 1: rendered images, heatmap L2): a fully convolutional head on the frozen, ImageNet-pretrained EfficientNet-Lite0",
-            "command": command,
-            "backbone": trainer.backbone().provenance,
-            "head": report.spec.head,
-            "seed": report.spec.seed,
-            "steps": report.steps_done,
-            "batch_size": report.spec.batch_size,
-            "train_set": report.spec.train_set,
-            "data": "model::render: procedural solids from model::synth objects, randomised backgrounds, distractors, occluders, blur, gain, noise",
-            "render": report.spec.render,
-            "feature_time_s": report.feature_time_s,
-            "wall_time_s": report.wall_time_s,
-            "final_train_loss": report.final_train_loss,
-            "final_validation_loss": report.final_validation_loss,
-            "final_validation_pck": report.final_validation_pck,
-            "parameters": report.parameters,
-        },
+    let onnx = backbone_keypoints_onnx(trainer.backbone(), &head, input_size, trainer.skeleton().num_keypoints())?;
+    let record = serde_json::json!({
+        "stage": "keypoint estimator (stage 1: rendered images, heatmap L2): a fully convolutional head on the frozen, ImageNet-pretrained EfficientNet-Lite0",
+        "command": command,
+        "backbone": trainer.backbone().provenance,
+        "head": report.spec.head,
+        "seed": report.spec.seed,
+        "steps": report.steps_done,
+        "batch_size": report.spec.batch_size,
+        "train_set": report.spec.train_set,
+        "data": RENDER_DATA,
+        "render": report.spec.render,
+        "feature_time_s": report.feature_time_s,
+        "wall_time_s": report.wall_time_s,
+        "final_train_loss": report.final_train_loss,
+        "final_validation_loss": report.final_validation_loss,
+        "final_validation_pck": report.final_validation_pck,
+        "parameters": report.parameters,
     });
-    json.write(&out.join(MODEL_JSON))?;
+    let joined = JoinedEstimator { onnx, input_size, normalization: BACKBONE_NORMALIZATION, record };
+    let json = write_joined_model(json, trainer.skeleton(), interpreter_dir, &run_dir.join("model"), joined)?;
     Ok((report, json))
 }
 
@@ -259,62 +233,98 @@ pub fn train_keypoints_and_export(
     show_progress: bool,
 ) -> Result<(KeypointReport, ModelJson)> {
     let skeleton = Skeleton::builtin(&spec.network.category)?;
-    let mut json = model_json_of(interpreter_dir, &skeleton.category)?;
-    let [w, h] = spec.network.keypoints.heatmap_size();
+    let json = model_json_of(interpreter_dir, &skeleton.category)?;
+    check_heatmaps(&json, interpreter_dir, spec.network.keypoints.heatmap_size())?;
+    let mut trainer = KeypointTrainer::new(spec, skeleton, run_dir)?;
+    trainer.show_progress = show_progress;
+    let (model, report) = trainer.run(&cpu_training_device())?;
+    let record = serde_json::json!({
+        "stage": "keypoint estimator (stage 1: rendered images, heatmap L2)",
+        "command": command,
+        "seed": report.spec.seed,
+        "steps": report.steps_done,
+        "batch_size": report.spec.batch_size,
+        "train_set": report.spec.train_set,
+        "init_estimator": report.spec.init_estimator,
+        "data": RENDER_DATA,
+        "network": report.spec.network.keypoints,
+        "render": report.spec.render,
+        "wall_time_s": report.wall_time_s,
+        "final_train_loss": report.final_train_loss,
+        "final_validation_loss": report.final_validation_loss,
+        "final_validation_pck": report.final_validation_pck,
+        "parameters": report.parameters,
+    });
+    let joined = JoinedEstimator {
+        onnx: keypoint_net_onnx(&model, &report.spec.network.keypoints),
+        input_size: report.spec.network.keypoints.input_size,
+        normalization: CNN_NORMALIZATION,
+        record,
+    };
+    let json = write_joined_model(json, trainer.skeleton(), interpreter_dir, &run_dir.join("model"), joined)?;
+    Ok((report, json))
+}
+
+/// What stage 1's training renders are, for the training record.
+const RENDER_DATA: &str = "model::render: procedural solids from model::synth objects, randomised backgrounds, distractors, occluders, blur, gain, noise";
+
+/// Refuses to join an estimator writing `[w, h]` heatmaps to the interpreter of `dir` when that
+/// reads another size (checked before training, not after).
+fn check_heatmaps(json: &ModelJson, dir: &Path, [w, h]: [usize; 2]) -> Result<()> {
     if [json.heatmap.width, json.heatmap.height] != [w, h] {
         return Err(ModelError::InvalidConfig(format!(
             "the interpreter in {} reads {}x{} heatmaps, the keypoint estimator writes {w}x{h}",
-            interpreter_dir.display(),
+            dir.display(),
             json.heatmap.width,
             json.heatmap.height
         )));
     }
-    // An interpreter exported before model.json named keypoints for COCO files gains the names.
-    json.keypoint_naming.get_or_insert_with(|| KeypointNaming::for_skeleton(&skeleton));
-    let mut trainer = KeypointTrainer::new(spec, skeleton, run_dir)?;
-    trainer.show_progress = show_progress;
-    let (model, report) = trainer.run(&cpu_training_device())?;
-    let out = run_dir.join("model");
-    copy_interpreters(&json, interpreter_dir, &out)?;
-    let keypoints = write_keypoints_graph(&out, &model, &report.spec.network.keypoints)?;
+    Ok(())
+}
+
+/// A trained keypoint estimator for [`write_joined_model`].
+struct JoinedEstimator {
+    onnx: Vec<u8>,
+    /// Network input (width, height).
+    input_size: [usize; 2],
+    /// model.json's `input.normalization` for it.
+    normalization: &'static str,
+    /// Its `training.keypoints`.
+    record: serde_json::Value,
+}
+
+/// Writes the model directory `out`: the interpreter graphs of `interpreter_dir` (described by
+/// `json`), the estimator as `keypoints.onnx` (float16 weights when the interpreter's are, so
+/// model.json's `weights` holds for every graph), and model.json with the estimator's input and
+/// its training record beside the interpreter's.
+fn write_joined_model(
+    mut json: ModelJson,
+    skeleton: &Skeleton,
+    interpreter_dir: &Path,
+    out: &Path,
+    estimator: JoinedEstimator,
+) -> Result<ModelJson> {
+    copy_interpreters(&json, interpreter_dir, out)?;
+    let mut onnx = estimator.onnx;
     if json.weights == "float16" {
-        // Joining a float16 interpreter: store the new estimator the same way, so model.json's
-        // `weights` holds for both graphs.
-        let path = out.join(&keypoints.file);
-        let bytes = std::fs::read(&path).map_err(io_error(&path))?;
-        let (half, _) = crate::export::fp16::weights_to_fp16(&bytes)?;
-        std::fs::write(&path, half).map_err(io_error(&path))?;
+        onnx = crate::export::fp16::weights_to_fp16(&onnx)?.0;
     }
-    json.graphs.keypoints = Some(keypoints);
+    let path = out.join(KEYPOINTS_FILE);
+    std::fs::write(&path, onnx).map_err(io_error(&path))?;
+    json.graphs.keypoints = Some(keypoints_graph_io());
+    // An interpreter exported before model.json named keypoints for COCO files gains the names.
+    json.keypoint_naming.get_or_insert_with(|| KeypointNaming::for_skeleton(skeleton));
     let plane = json.plane_size();
-    [json.input.width, json.input.height] = report.spec.network.keypoints.input_size;
+    [json.input.width, json.input.height] = estimator.input_size;
+    json.input.normalization = estimator.normalization.into();
     json.crop.plane_size = Some(plane);
     let interpreter_training = match json.training.get("interpreter") {
         Some(t) => t.clone(),
         None => json.training.clone(),
     };
-    json.training = serde_json::json!({
-        "interpreter": interpreter_training,
-        "keypoints": {
-            "stage": "keypoint estimator (stage 1: rendered images, heatmap L2)",
-            "command": command,
-            "seed": report.spec.seed,
-            "steps": report.steps_done,
-            "batch_size": report.spec.batch_size,
-            "train_set": report.spec.train_set,
-            "init_estimator": report.spec.init_estimator,
-            "data": "model::render: procedural solids from model::synth objects, randomised backgrounds, distractors, occluders, blur, gain, noise",
-            "network": report.spec.network.keypoints,
-            "render": report.spec.render,
-            "wall_time_s": report.wall_time_s,
-            "final_train_loss": report.final_train_loss,
-            "final_validation_loss": report.final_validation_loss,
-            "final_validation_pck": report.final_validation_pck,
-            "parameters": report.parameters,
-        },
-    });
+    json.training = serde_json::json!({ "interpreter": interpreter_training, "keypoints": estimator.record });
     json.write(&out.join(MODEL_JSON))?;
-    Ok((report, json))
+    Ok(json)
 }
 
 /// Copies the interpreter graphs of the model directory `from` (described by `json`: the
