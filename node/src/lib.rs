@@ -6,7 +6,8 @@
 //! markers, a debug overlay, `/diagnostics` and optionally `/tf`. `mock_camera` publishes
 //! rendered scenes of known objects with their ground truth. Data flows one way:
 //! frames (`image`) → pairs (`sync`) → crops and inference (`pipeline`) → camera frame
-//! (`pose`) → messages (`outputs`, `overlay`, `diagnostics`). Frames may also come, and
+//! (`pose`) → messages (`outputs`, `overlay`, `diagnostics`). `node::Inn3dNode` is that loop
+//! without its transport; `live::LiveNode` wires it to ROS 2. Frames may also come, and
 //! processed frames go, over iceoryx2 shared memory on the same host (`shm`).
 
 #[cfg(all(feature = "jazzy", feature = "humble"))]
@@ -26,7 +27,9 @@ pub mod diagnostics;
 pub mod frame_input;
 pub mod image;
 pub mod image_folder;
+pub mod live;
 pub mod logging;
+pub mod node;
 pub mod outputs;
 pub mod overlay;
 pub mod pipeline;

@@ -108,6 +108,7 @@ impl<I, D> ApproximateSync<I, D> {
 
     /// Pairs what can be paired and gives up on what cannot.
     fn settle(&mut self, out: &mut Vec<SyncEvent<I, D>>) {
+        let mut paired = false;
         let mut i = 0;
         while i < self.images.queue.len() {
             let t_img = self.images.queue[i].stamp;
@@ -135,11 +136,28 @@ impl<I, D> ApproximateSync<I, D> {
                     self.images.newest = Some(img.stamp);
                     self.detections.newest = Some(d.stamp);
                     out.push(SyncEvent::Pair(img.message, d.message));
+                    paired = true;
                 }
                 _ => i += 1,
             }
         }
+        if paired {
+            self.remark_skew();
+        }
         self.give_up(out);
+    }
+
+    /// After a pair has re-anchored the clocks, judges every queued message's skew against them
+    /// again. A far-off stamp that arrived before the other topic had any (so nothing to be
+    /// skewed against) is skewed from here on, and cannot expire the other topic's messages.
+    fn remark_skew(&mut self) {
+        let max_skew = self.max_skew_ns;
+        for q in &mut self.images.queue {
+            q.skewed = is_skewed(q.stamp, self.detections.newest, max_skew);
+        }
+        for q in &mut self.detections.queue {
+            q.skewed = is_skewed(q.stamp, self.images.newest, max_skew);
+        }
     }
 
     /// Drops what can no longer pair: an image once the detections' clock is more than slop
@@ -206,6 +224,24 @@ mod tests {
 
     fn pairs(events: &[SyncEvent<u32, u32>]) -> Vec<(u32, u32)> {
         events.iter().filter_map(|e| if let SyncEvent::Pair(a, b) = e { Some((*a, *b)) } else { None }).collect()
+    }
+
+    #[test]
+    fn a_far_future_first_image_is_skewed_once_the_clocks_are_anchored() {
+        let second = 1_000_000_000;
+        let mut s = ApproximateSync::new(0.01, 5);
+        let mut out = Vec::new();
+        // The very first message: nothing to judge its stamp against yet.
+        s.push_image(1_000_000 * second, 0, &mut out);
+        for t in 10..14 {
+            s.push_detections(t * second, t as u32, &mut out);
+            s.push_image(t * second, t as u32, &mut out);
+        }
+        assert_eq!(pairs(&out), [(10, 10), (11, 11), (12, 12), (13, 13)], "{out:?}");
+        for _ in 0..5 {
+            s.push_image(20 * second, 20, &mut out);
+        }
+        assert!(out.contains(&SyncEvent::SkewedImage(0)), "given up by count as skewed: {out:?}");
     }
 
     #[test]

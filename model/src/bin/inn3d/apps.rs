@@ -1,0 +1,343 @@
+//! The image applications: `predict` (one image), `lift` (2D labels to 3D), `retrieve` (an image folder ranked).
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use inn3d_model::coco::CocoFile;
+use inn3d_model::draw;
+use inn3d_model::image_objects::{self, ObjectReport};
+use inn3d_model::infer::Backend;
+use inn3d_model::lift::{self, BoxRule, LiftOptions};
+use inn3d_model::predict::{Inference, Interpreter, Predictor};
+use inn3d_model::refine::Refinement;
+use inn3d_model::retrieve::{self, RetrieveBy};
+use std::path::{Path, PathBuf};
+
+use super::args::{RefineArgs, command_line, parse_box, parse_rename, progress};
+
+#[derive(Args)]
+pub struct PredictCommand {
+    /// Model directory (models/<category>) with a keypoint estimator.
+    #[arg(long)]
+    model: PathBuf,
+    /// PNG or JPEG.
+    image: PathBuf,
+    /// Object box X,Y,W,H in image pixels (top-left corner); repeat for several objects
+    /// (default: the whole image is one object's crop).
+    #[arg(long, value_parser = parse_box)]
+    bbox: Vec<[f64; 4]>,
+    /// Grow each box by this factor (default: 1 for the whole image; for given boxes, the margin
+    /// that makes a box tight around the object frame it like the training crops).
+    #[arg(long)]
+    margin: Option<f64>,
+    /// Output directory.
+    #[arg(long, default_value = ".")]
+    out: PathBuf,
+    /// Inference backend: ort, tract or auto.
+    #[arg(long, default_value = "auto")]
+    backend: Backend,
+    /// Average the estimator's heatmaps with those of the mirrored crop (twice its time).
+    #[arg(long)]
+    mirror_averaging: bool,
+    /// Refine each object's parameters after the interpreter: a few Levenberg–Marquardt steps
+    /// fitting its projection to the decoded keypoints, weighted by their scores.
+    #[arg(long)]
+    refine: bool,
+}
+
+impl PredictCommand {
+    pub fn run(self) -> Result<()> {
+        let PredictCommand { model, image, bbox, margin, out, backend, mirror_averaging, refine } = self;
+        let refinement = refine.then(Refinement::default);
+        predict_image(&model, &image, &bbox, margin, &out, Inference { backend, mirror_averaging, refinement })
+    }
+}
+
+#[derive(Args)]
+pub struct LiftCommand {
+    /// Model directory (models/<category>); only its interpreter for labels is used.
+    #[arg(long)]
+    model: PathBuf,
+    /// COCO keypoint annotations (categories with `keypoints` names, annotations with x,y,v triples and bbox).
+    #[arg(long)]
+    coco: PathBuf,
+    /// Output JSON: per annotation 3D keypoints, parameters, reprojection error; a summary.
+    #[arg(long)]
+    json: PathBuf,
+    /// Map a COCO keypoint name to a model name, COCO=MODEL (repeatable).
+    #[arg(long, value_parser = parse_rename)]
+    rename: Vec<(String, String)>,
+    /// Lift only this COCO category id.
+    #[arg(long)]
+    category_id: Option<i64>,
+    /// What the annotations' boxes are: `tight` (a detector's box around the object, COCO's
+    /// convention: grown by the tight-box margin), `loose` (hand-drawn with room around the
+    /// object, as Keypoint-5's), `keypoints` (ignore the box: the labels' own tight box).
+    #[arg(long = "box", default_value = "tight")]
+    box_rule: BoxRule,
+    /// Grow each box by this factor instead of the box rule's margin.
+    #[arg(long)]
+    margin: Option<f64>,
+    /// Report the interpreter's skeletons as they are, without the refinement after it (the
+    /// summary's rows give both either way).
+    #[arg(long)]
+    no_refine: bool,
+    #[command(flatten)]
+    refinement: RefineArgs,
+    /// Also write a figure of the first --sheet-count lifted annotations: labels and
+    /// reprojection, then the 3D skeleton from two other viewpoints (depth flips show there).
+    #[arg(long)]
+    sheet: Option<PathBuf>,
+    #[arg(long, default_value_t = 12)]
+    sheet_count: usize,
+    #[arg(long, default_value = "auto")]
+    backend: Backend,
+}
+
+impl LiftCommand {
+    pub fn run(self) -> Result<()> {
+        let LiftCommand {
+            model,
+            coco,
+            json,
+            rename,
+            category_id,
+            box_rule,
+            margin,
+            no_refine,
+            refinement,
+            sheet,
+            sheet_count,
+            backend,
+        } = self;
+        let mut interpreter = Interpreter::load_for_labels(&model, backend, 0)?;
+        let text = std::fs::read_to_string(&coco).with_context(|| format!("reading {}", coco.display()))?;
+        let file = CocoFile::parse(&text, &coco.display().to_string())?;
+        let options = LiftOptions {
+            box_rule,
+            margin,
+            refinement: (!no_refine).then(|| refinement.refinement()),
+            renames: rename.into_iter().collect(),
+            category_id,
+            ..LiftOptions::default()
+        };
+        let placement = lift::place(&interpreter.model, &interpreter.skeleton, &file, &options)?;
+        let report = lift::lift_placed(&mut interpreter, &file, &placement, &options)?;
+        for c in &report.categories {
+            println!(
+                "category {} {:?}: {} of {} keypoints matched{}",
+                c.id,
+                c.name,
+                c.matched.len(),
+                interpreter.skeleton.num_keypoints(),
+                if c.unmatched.is_empty() { String::new() } else { format!(", ignored {:?}", c.unmatched) }
+            );
+        }
+        let s = &report.summary;
+        println!(
+            "lifted {} of {} annotations ({} skipped), {} labelled keypoints: PCK@0.1 of the reprojected skeleton {:.1} %, mean reprojection error {:.2} px (box {}, margin {:.3}{})",
+            s.lifted,
+            s.annotations,
+            s.skipped,
+            s.keypoints_given,
+            100.0 * s.pck,
+            s.mean_reprojection_error_px,
+            s.box_rule.as_str(),
+            s.margin,
+            if s.refined { ", refined" } else { "" }
+        );
+        println!(
+            "| method | answered | reprojected PCK@0.1 % | mean reprojection error px | azimuth within 30° of the interpreter's % | median azimuth difference ° | seen from above % |\n|---|---|---|---|---|---|---|"
+        );
+        for m in &s.methods {
+            println!(
+                "| {} | {} | {:.1} | {:.2} | {:.1} | {:.1} | {:.1} |",
+                m.method,
+                m.answered,
+                100.0 * m.pck,
+                m.mean_reprojection_error_px,
+                100.0 * m.azimuth_within_30_of_interpreter,
+                m.azimuth_vs_interpreter_median_deg,
+                100.0 * m.from_above
+            );
+        }
+        for k in report.skipped.iter().take(5) {
+            println!("  skipped annotation {}: {}", k.id, k.reason);
+        }
+        if let Some(path) = &sheet {
+            let figure = lift::sheet(&report, &placement, &interpreter.skeleton, &file, sheet_count)?;
+            inn3d_model::draw::save_png(&figure, path)?;
+        }
+        let mut value = serde_json::to_value(&report)?;
+        value["command"] = serde_json::Value::String(command_line());
+        std::fs::write(&json, serde_json::to_string_pretty(&value)?)
+            .with_context(|| format!("writing {}", json.display()))?;
+        Ok(())
+    }
+}
+
+#[derive(Args)]
+pub struct RetrieveCommand {
+    #[arg(long)]
+    model: PathBuf,
+    /// `structure` (shape coefficients alpha) or `viewpoint` (rotation R).
+    #[arg(long)]
+    by: RetrieveBy,
+    /// The query image (one object, the whole image as its crop).
+    #[arg(long)]
+    query: PathBuf,
+    /// Folder of PNG/JPEG images to rank.
+    dir: PathBuf,
+    /// Results shown on the contact sheet.
+    #[arg(long, default_value_t = 11)]
+    top: usize,
+    /// Contact sheet PNG: the query, then the results nearest first (bar: distance).
+    #[arg(long, default_value = "retrieval.png")]
+    sheet: PathBuf,
+    /// The whole ranking as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    #[arg(long, default_value = "auto")]
+    backend: Backend,
+}
+
+impl RetrieveCommand {
+    pub fn run(self) -> Result<()> {
+        let RetrieveCommand { model, by, query, dir, top, sheet, json, backend } = self;
+        retrieve_images(&model, by, &query, &dir, top, &sheet, json.as_deref(), backend)
+    }
+}
+
+/// `inn3d predict`: one image, its boxes, three files out.
+fn predict_image(
+    model: &Path,
+    image: &Path,
+    boxes: &[[f64; 4]],
+    margin: Option<f64>,
+    out: &Path,
+    inference: Inference,
+) -> Result<()> {
+    let mut predictor = Predictor::open(model, inference, 0)?;
+    let boxes: Vec<_> = boxes.iter().map(|b| image_objects::box_from_corner(*b)).collect();
+    let (picture, margin, results) = image_objects::predict_file(&mut predictor, image, &boxes, margin)?;
+    let skeleton = predictor.skeleton().clone();
+    let (mut objects, mut reports) = (Vec::new(), Vec::new());
+    for (i, result) in results.into_iter().enumerate() {
+        match result {
+            Ok(o) => {
+                let r = ObjectReport::new(&skeleton, &o);
+                println!(
+                    "object {i}: confidence {:.2}, azimuth {:.1}°, camera {:.1}° above the horizon, reprojection error {:.1} px",
+                    r.confidence,
+                    r.skeleton.pose.azimuth_deg,
+                    r.skeleton.pose.above_horizon_deg,
+                    r.reprojection_error_px
+                );
+                reports.push(serde_json::to_value(&r)?);
+                objects.push(o);
+            }
+            Err(e) => {
+                println!("object {i}: skipped: {e}");
+                reports.push(serde_json::json!({ "error": e.to_string() }));
+            }
+        }
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let stem = image.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "image".into());
+    let overlay = out.join(format!("{stem}_overlay.png"));
+    draw::save_png(&draw::prediction_overlay(&picture, &objects, &skeleton.edges)?, &overlay)?;
+    let views: Vec<_> = objects.iter().map(|o| (&o.prediction.shape, o.prediction.params.angles)).collect();
+    let view_png = out.join(format!("{stem}_3d.png"));
+    draw::save_png(&draw::skeleton_views(&views, &skeleton.edges)?, &view_png)?;
+    let json = out.join(format!("{stem}.json"));
+    let report = serde_json::json!({
+        "command": command_line(), "image": image, "width": picture.width, "height": picture.height,
+        "model": model, "category": skeleton.category, "backend": predictor.backend(), "margin": margin,
+        "units": "2D: image pixels; 3D: object frame (y up, z front, x the object's left), model units; T and 1/f: input-plane pixels",
+        "edges": skeleton.edges, "objects": reports,
+    });
+    std::fs::write(&json, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    println!("-> {}, {}, {}", overlay.display(), view_png.display(), json.display());
+    if objects.is_empty() {
+        bail!("no object of {} could be predicted", image.display());
+    }
+    Ok(())
+}
+
+/// `inn3d retrieve`: every image of `dir` ranked by distance to the query in the chosen space.
+#[allow(clippy::too_many_arguments)]
+fn retrieve_images(
+    model: &Path,
+    by: RetrieveBy,
+    query: &Path,
+    dir: &Path,
+    top: usize,
+    sheet: &Path,
+    json: Option<&Path>,
+    backend: Backend,
+) -> Result<()> {
+    let mut predictor = Predictor::load(model, backend, 0)?;
+    let skeleton = predictor.skeleton().clone();
+    let mut one = |path: &Path| -> Result<(image_objects::RgbImage, image_objects::ImageObject)> {
+        let (picture, _, mut objects) = image_objects::predict_file(&mut predictor, path, &[], None)?;
+        Ok((picture, objects.remove(0)?))
+    };
+    let (query_image, query_object) = one(query)?;
+    let files = image_objects::image_files(dir).with_context(|| format!("reading {}", dir.display()))?;
+    if files.is_empty() {
+        bail!("{}: no .png, .jpg or .jpeg files", dir.display());
+    }
+    let bar = progress(files.len() as u64, "retrieve");
+    let mut items = Vec::new();
+    for path in files {
+        match one(&path) {
+            Ok(item) => items.push((path, item)),
+            Err(e) => tracing::warn!(file = %path.display(), error = %e, "skipped"),
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let features = |o: &image_objects::ImageObject| retrieve::features(&skeleton, &o.prediction.params, by);
+    let ranked =
+        retrieve::rank(&features(&query_object), &items.iter().map(|(_, (_, o))| features(o)).collect::<Vec<_>>());
+    let overlay = |image: &image_objects::RgbImage, o: &image_objects::ImageObject| {
+        draw::prediction_overlay(image, std::slice::from_ref(o), &skeleton.edges)
+    };
+    let tiles = ranked
+        .iter()
+        .take(top)
+        .map(|&(i, d)| Ok((overlay(&items[i].1.0, &items[i].1.1)?, d)))
+        .collect::<Result<Vec<_>>>()?;
+    draw::save_png(&draw::retrieval_sheet(&overlay(&query_image, &query_object)?, &tiles, 160, 6)?, sheet)?;
+    let rows: Vec<serde_json::Value> = ranked
+        .iter()
+        .enumerate()
+        .map(|(rank, &(i, d))| {
+            let (path, (_, o)) = &items[i];
+            let a = o.prediction.params.angles;
+            serde_json::json!({
+                "rank": rank + 1, "file": path, "distance": d,
+                "viewpoint_angle_deg": retrieve::viewpoint_angle_deg(&query_object.prediction.params, &o.prediction.params),
+                "azimuth_deg": a.azimuth.to_degrees(), "elevation_deg": a.elevation.to_degrees(),
+                "alpha": o.prediction.params.alpha.as_slice(),
+            })
+        })
+        .collect();
+    println!("{:>4}  {:>9}  {:>9}  file", "rank", "distance", "angle °");
+    for r in rows.iter().take(top) {
+        println!(
+            "{:>4}  {:>9.4}  {:>9.1}  {}",
+            r["rank"].as_u64().unwrap_or_default(),
+            r["distance"].as_f64().unwrap_or(f64::NAN),
+            r["viewpoint_angle_deg"].as_f64().unwrap_or(f64::NAN),
+            r["file"].as_str().unwrap_or_default()
+        );
+    }
+    println!("{} images ranked by {by:?} -> {}", rows.len(), sheet.display());
+    if let Some(j) = json {
+        let report = serde_json::json!({ "command": command_line(), "query": query, "by": format!("{by:?}").to_lowercase(), "ranking": rows });
+        std::fs::write(j, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("writing {}", j.display()))?;
+    }
+    Ok(())
+}

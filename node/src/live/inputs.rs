@@ -1,0 +1,132 @@
+//! The node's subscriptions: `image` (over DDS, or iceoryx2 shared memory), `detections`,
+//! `camera_info` and, with `use_sim_time`, `/clock`. Each poll hands everything waiting to the
+//! node, bounded per input so a reader that keeps failing cannot starve the others.
+
+use inn3d_launch::RosArgs;
+use inn3d_msgs::RosMessage;
+use inn3d_msgs::builtin_interfaces::Time;
+use inn3d_msgs::rosgraph_msgs::Clock;
+use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
+use inn3d_msgs::vision_msgs::Detection2DArray;
+use ros2_client::dds::{Node, Subscription};
+
+use super::StartError;
+use crate::config::{ImageTransport, InputReliability, NodeConfig};
+use crate::frame_input::InputFrame;
+use crate::node::Inn3dNode;
+use crate::ros;
+use crate::shm::{self, frames::FrameSubscriber};
+
+/// At most this many messages of one input per poll.
+const MAX_TAKEN: usize = 1000;
+
+pub struct Inputs {
+    images: Option<Subscription<Image>>,
+    shm_frames: Option<FrameSubscriber>,
+    detections: Subscription<Detection2DArray>,
+    camera_info: Subscription<CameraInfo>,
+    clock: Option<Subscription<Clock>>,
+    /// The latest /clock (use_sim_time).
+    pub sim_now: Option<Time>,
+}
+
+impl Inputs {
+    pub fn new(node: &mut Node, args: &RosArgs, config: &NodeConfig, node_name: &str) -> Result<Inputs, StartError> {
+        let qos = ros::input_qos(config.input_reliability == InputReliability::Reliable, config.input_depth);
+        let (images, shm_frames) = match config.image_transport {
+            ImageTransport::Dds => (Some(ros::subscribe::<Image>(node, args.remap("image"), qos.clone())?), None),
+            ImageTransport::Iceoryx2 => {
+                let service = match config.iceoryx2_image_service.as_str() {
+                    "" => shm::service_for_topic(args.remap("image")),
+                    name => name.to_string(),
+                };
+                let frames = FrameSubscriber::new(node_name, &service)
+                    .map_err(|source| StartError::Shm { what: "subscribing to frames", source })?;
+                tracing::info!(service, "frames from iceoryx2");
+                (None, Some(frames))
+            }
+        };
+        // use_sim_time: the node's clock is /clock (rosgraph_msgs/Clock, as `ros2 bag play
+        // --clock` and `inn3d_bag play --clock` publish it). ros2-client's own sim time listens
+        // for another type.
+        let clock = match config.use_sim_time {
+            true => Some(ros::subscribe::<Clock>(node, "/clock", ros::input_qos(false, 1))?),
+            false => None,
+        };
+        Ok(Inputs {
+            images,
+            shm_frames,
+            detections: ros::subscribe(node, args.remap("detections"), qos.clone())?,
+            camera_info: ros::subscribe(node, args.remap("camera_info"), qos)?,
+            clock,
+            sim_now: None,
+        })
+    }
+
+    /// Hands every waiting message to `node`, camera_info and detections before images (a frame
+    /// and its detections that arrive together pair in one pass). True when anything arrived.
+    pub fn poll(&mut self, node: &mut Inn3dNode) -> bool {
+        let mut busy = take_all(&self.camera_info, node, "camera_info_decode", |n, info| n.on_camera_info(&info));
+        busy |= take_all(&self.detections, node, "detections_decode", Inn3dNode::on_detections);
+        if let Some(images) = &self.images {
+            busy |= take_all(images, node, "image_decode", |n, image| {
+                let sequence = n.images_received();
+                n.on_image(InputFrame::Dds(image, sequence))
+            });
+        }
+        if let Some(frames) = &self.shm_frames {
+            busy |= receive_frames(frames, node);
+        }
+        if let Some(clock) = &self.clock {
+            let mut latest = None;
+            busy |= take_all(clock, node, "clock_decode", |_, c| latest = Some(c.clock));
+            self.sim_now = latest.or(self.sim_now);
+        }
+        busy
+    }
+}
+
+/// Hands every waiting message of `sub` to `f`; a message that does not decode (truncated or
+/// corrupt CDR) is counted as `kind` and skipped. True when anything arrived.
+fn take_all<M: RosMessage + 'static>(
+    sub: &Subscription<M>,
+    node: &mut Inn3dNode,
+    kind: &str,
+    mut f: impl FnMut(&mut Inn3dNode, M),
+) -> bool {
+    let mut any = false;
+    for _ in 0..MAX_TAKEN {
+        match sub.take() {
+            Ok(Some((m, _))) => {
+                any = true;
+                f(node, m);
+            }
+            Ok(None) => return any,
+            Err(e) => {
+                any = true;
+                node.on_bad_message(kind, &format!("{e:?}"));
+            }
+        }
+    }
+    any
+}
+
+/// Hands every frame waiting in shared memory to `node` (bounded by what a subscriber may
+/// borrow); true when any came.
+fn receive_frames(frames: &FrameSubscriber, node: &mut Inn3dNode) -> bool {
+    let mut any = false;
+    for _ in 0..shm::SUBSCRIBER_BUFFER {
+        match frames.receive() {
+            Ok(Some(frame)) => {
+                any = true;
+                node.on_image(InputFrame::Shm(frame));
+            }
+            Ok(None) => break,
+            Err(e) => {
+                node.on_bad_message("iceoryx2_receive", &e);
+                break;
+            }
+        }
+    }
+    any
+}

@@ -1,0 +1,111 @@
+//! The node's publishers: one DDS topic per output (remapped as `--ros-args -r` says), `/tf`
+//! when `publish_tf` is set, and processed frames over iceoryx2 when a service is named.
+
+use inn3d_launch::RosArgs;
+use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
+use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
+use inn3d_msgs::sensor_msgs::Image;
+use inn3d_msgs::tf2_msgs::TFMessage;
+use inn3d_msgs::vision_msgs::Detection3DArray;
+use inn3d_msgs::visualization_msgs::MarkerArray;
+use ros2_client::dds::{Node, Publisher};
+
+use super::StartError;
+use crate::config::NodeConfig;
+use crate::node::{Frame, FrameOutput, FrameSink, SendError};
+use crate::ros;
+use crate::shm::results::ResultsPublisher;
+
+pub struct Publishers {
+    keypoints: Publisher<ObjectKeypointsArray>,
+    skeletons: Publisher<Skeleton3DArray>,
+    detections_3d: Publisher<Detection3DArray>,
+    markers: Publisher<MarkerArray>,
+    debug_image: Publisher<Image>,
+    diagnostics: Publisher<DiagnosticArray>,
+    tf: Option<Publisher<TFMessage>>,
+    /// Processed frames with their results, over iceoryx2.
+    shm_results: Option<ResultsPublisher>,
+}
+
+impl Publishers {
+    pub fn new(
+        node: &mut Node,
+        args: &RosArgs,
+        config: &NodeConfig,
+        node_name: &str,
+    ) -> Result<Publishers, StartError> {
+        let qos = ros::output_qos(10);
+        let shm_results = match config.iceoryx2_results_service.as_str() {
+            "" => None,
+            service => {
+                let publisher = ResultsPublisher::new(node_name, service)
+                    .map_err(|source| StartError::Shm { what: "publishing results", source })?;
+                tracing::info!(service, "processed frames to iceoryx2");
+                Some(publisher)
+            }
+        };
+        let tf = match config.publish_tf {
+            true => Some(ros::publisher(node, args.remap("/tf"), qos.clone())?),
+            false => None,
+        };
+        Ok(Publishers {
+            keypoints: ros::publisher(node, args.remap("keypoints"), qos.clone())?,
+            skeletons: ros::publisher(node, args.remap("skeletons"), qos.clone())?,
+            detections_3d: ros::publisher(node, args.remap("detections_3d"), qos.clone())?,
+            markers: ros::publisher(node, args.remap("markers"), qos.clone())?,
+            debug_image: ros::publisher(node, args.remap("debug_image"), ros::output_qos(2))?,
+            diagnostics: ros::publisher(node, args.remap("/diagnostics"), qos)?,
+            tf,
+            shm_results,
+        })
+    }
+
+    pub fn diagnostics(&self, msg: DiagnosticArray) {
+        publish("diagnostics", &self.diagnostics, msg);
+    }
+
+    /// A sink for one frame; `node` answers whether the debug overlay has subscribers.
+    pub fn sink<'a>(&'a mut self, node: &'a Node) -> DdsSink<'a> {
+        DdsSink { publishers: self, node }
+    }
+}
+
+pub struct DdsSink<'a> {
+    publishers: &'a mut Publishers,
+    node: &'a Node,
+}
+
+impl FrameSink for DdsSink<'_> {
+    fn wants_debug_image(&self) -> bool {
+        self.publishers.debug_image.get_subscription_count(self.node) > 0
+    }
+
+    fn send(&mut self, frame: &Frame, output: FrameOutput) -> Result<(), SendError> {
+        let p = &mut *self.publishers;
+        publish("keypoints", &p.keypoints, output.keypoints);
+        publish("skeletons", &p.skeletons, output.skeletons);
+        publish("detections_3d", &p.detections_3d, output.detections_3d);
+        publish("markers", &p.markers, output.markers);
+        if let (Some(tf), Some(msg)) = (&p.tf, output.tf) {
+            publish("tf", tf, msg);
+        }
+        if let Some(image) = output.debug_image {
+            publish("debug_image", &p.debug_image, image);
+        }
+        if let Some(results) = &mut p.shm_results {
+            let sent = frame.image.shm_parts().and_then(|(frame_header, rows)| {
+                results.publish(frame_header, rows, &output.category, &output.records, output.inference_ms)
+            });
+            sent.map_err(|e| SendError { kind: "iceoryx2_publish", source: Box::new(e) })?;
+        }
+        Ok(())
+    }
+}
+
+/// Publishes `msg`; a failure (no space in a reliable writer's window) is logged, never fatal.
+fn publish<M: serde::Serialize + std::fmt::Debug>(what: &str, publisher: &Publisher<M>, msg: M) {
+    if let Err(e) = publisher.publish(msg) {
+        tracing::debug!(what, error = ?e, "publish failed");
+    }
+}

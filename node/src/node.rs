@@ -1,0 +1,296 @@
+//! The node's behaviour without its transport: inputs in (`on_camera_info`, `on_detections`,
+//! `on_image`, `set_parameter`), at most one frame out per pass (`take_frame`, `on_frame`), and
+//! the diagnostics it keeps. `live::LiveNode` feeds it from DDS and iceoryx2; tests feed it
+//! directly. A frame goes one way: received → paired with its detections (`sync`) → the newest
+//! ready pair kept (load shedding) → `pipeline` → tracks → messages → a [`FrameSink`].
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use inn3d_launch::ParamValue;
+use inn3d_msgs::builtin_interfaces::Time;
+use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
+use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
+use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
+use inn3d_msgs::std_msgs::Header;
+use inn3d_msgs::tf2_msgs::TFMessage;
+use inn3d_msgs::vision_msgs::{Detection2DArray, Detection3DArray};
+use inn3d_msgs::visualization_msgs::MarkerArray;
+
+use crate::config::{self, ImageTransport, NodeConfig};
+use crate::diagnostics::Stats;
+use crate::frame_input::InputFrame;
+use crate::image::encode_rgb8;
+use crate::pipeline::Pipeline;
+use crate::pose::Intrinsics;
+use crate::shm::layout::ObjectRecord;
+use crate::sync::{ApproximateSync, SyncEvent};
+use crate::track::Tracker;
+use crate::{outputs, overlay, shm};
+
+/// The node's parameters by name, as declared to ROS.
+pub type Params = BTreeMap<String, ParamValue>;
+
+/// An image with its detections (none: the whole image is the object), as received.
+#[derive(Debug)]
+pub struct Frame {
+    pub image: InputFrame,
+    pub detections: Option<Detection2DArray>,
+    pub received: Instant,
+}
+
+/// What one processed frame publishes. Every message carries the image's header.
+#[derive(Debug)]
+pub struct FrameOutput {
+    pub header: Header,
+    pub keypoints: ObjectKeypointsArray,
+    pub skeletons: Skeleton3DArray,
+    pub detections_3d: Detection3DArray,
+    pub markers: MarkerArray,
+    /// When `publish_tf` is set.
+    pub tf: Option<TFMessage>,
+    /// When `debug_image` is set and the sink wants one.
+    pub debug_image: Option<Image>,
+    /// The objects for the processed-frames service over iceoryx2.
+    pub records: Vec<ObjectRecord>,
+    pub category: String,
+    pub inference_ms: f64,
+}
+
+/// A sink's failure to send a frame's messages: counted under `kind`, never fatal.
+#[derive(Debug, thiserror::Error)]
+#[error("{kind}: {source}")]
+pub struct SendError {
+    pub kind: &'static str,
+    #[source]
+    pub source: Box<dyn std::error::Error + Send + Sync>,
+}
+
+/// Where processed frames go: the DDS publishers in the live node, a list in tests.
+pub trait FrameSink {
+    /// Whether anyone looks at the debug overlay (it costs a render and a frame-sized message).
+    fn wants_debug_image(&self) -> bool;
+    fn send(&mut self, frame: &Frame, output: FrameOutput) -> Result<(), SendError>;
+}
+
+type FrameSync = ApproximateSync<(InputFrame, Instant), Detection2DArray>;
+
+pub struct Inn3dNode {
+    name: String,
+    params: Params,
+    pipeline: Pipeline,
+    tracker: Tracker,
+    sync: FrameSync,
+    events: Vec<SyncEvent<(InputFrame, Instant), Detection2DArray>>,
+    /// The newest frame ready since the last `take_frame`.
+    ready: Option<Frame>,
+    intrinsics: Option<Intrinsics>,
+    stats: Stats,
+    diagnostics_period: Duration,
+    last_diagnostics: Instant,
+}
+
+impl Inn3dNode {
+    /// A node named `name` (fully qualified) serving `pipeline`, whose configuration `params`
+    /// hold.
+    pub fn new(name: &str, params: Params, pipeline: Pipeline) -> Inn3dNode {
+        let config = &pipeline.config;
+        // A frame in shared memory stays borrowed while it waits for its detections, and a
+        // subscriber may hold only so many.
+        let queue_size = match config.image_transport {
+            ImageTransport::Dds => config.sync_queue_size,
+            ImageTransport::Iceoryx2 => config.sync_queue_size.min(shm::SUBSCRIBER_BORROWED - 1),
+        };
+        let sync = ApproximateSync::new(config.sync_slop, queue_size).with_max_stamp_skew(config.max_stamp_skew);
+        Inn3dNode {
+            name: name.into(),
+            tracker: Tracker::new(config.track_min_iou, config.track_timeout),
+            stats: Stats::new(pipeline.predictor.backend(), pipeline.category()),
+            diagnostics_period: Duration::from_secs_f64(config.diagnostics_period),
+            last_diagnostics: Instant::now(),
+            sync,
+            events: Vec::new(),
+            ready: None,
+            intrinsics: None,
+            params,
+            pipeline,
+        }
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub fn config(&self) -> &NodeConfig {
+        &self.pipeline.config
+    }
+
+    pub fn pipeline(&self) -> &Pipeline {
+        &self.pipeline
+    }
+
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// `ros2 param set`: a runtime parameter takes effect from the next frame; anything else is
+    /// refused with a warning (the validator refuses it over the wire first).
+    pub fn set_parameter(&mut self, name: String, value: ParamValue) {
+        if self.params.get(&name) == Some(&value) {
+            return;
+        }
+        match config::check_update(&self.params, &name, &value) {
+            Ok(updated) => {
+                tracing::info!(parameter = %name, value = ?value, "parameter set");
+                self.params.insert(name, value);
+                self.tracker.set_limits(updated.track_min_iou, updated.track_timeout);
+                self.diagnostics_period = Duration::from_secs_f64(updated.diagnostics_period);
+                self.pipeline.config = updated;
+            }
+            Err(e) => tracing::warn!(error = %e, "parameter change refused"),
+        }
+    }
+
+    /// A message that did not decode (truncated or corrupt CDR, a failed shared-memory read):
+    /// counted as `kind` and skipped.
+    pub fn on_bad_message(&mut self, kind: &str, detail: &dyn std::fmt::Display) {
+        self.stats.error(kind, detail);
+    }
+
+    pub fn on_camera_info(&mut self, info: &CameraInfo) {
+        self.intrinsics = Intrinsics::from_camera_info(info);
+        if self.intrinsics.is_none() {
+            self.stats.error("camera_info_invalid", &"CameraInfo.K is unset or not finite");
+        }
+        self.stats.camera_info = self.intrinsics.is_some();
+    }
+
+    pub fn on_detections(&mut self, detections: Detection2DArray) {
+        if self.stats.detections_in == 0 {
+            tracing::info!(detections = detections.detections.len(), "first detections");
+        }
+        self.stats.detections_in += 1;
+        if self.config().use_detections {
+            self.sync.push_detections(detections.header.stamp.as_nanos(), detections, &mut self.events);
+            self.collect_pairs();
+        }
+    }
+
+    /// The number of images received so far (a DDS frame's sequence number).
+    pub fn images_received(&self) -> u64 {
+        self.stats.images_in
+    }
+
+    pub fn on_image(&mut self, image: InputFrame) {
+        if self.stats.images_in == 0 {
+            let (width, height, encoding) = image.describe();
+            tracing::info!(width, height, encoding, "first image");
+        }
+        self.stats.image_in();
+        let received = Instant::now();
+        if self.config().use_detections {
+            self.sync.push_image(image.stamp_ns(), (image, received), &mut self.events);
+            self.collect_pairs();
+        } else {
+            self.keep_newest(Frame { image, detections: None, received });
+        }
+    }
+
+    fn collect_pairs(&mut self) {
+        for event in std::mem::take(&mut self.events) {
+            match event {
+                SyncEvent::Pair((image, received), detections) => {
+                    self.keep_newest(Frame { image, detections: Some(detections), received })
+                }
+                SyncEvent::UnmatchedImage(_) => {
+                    self.stats.error("image_without_detections", &"no detections within sync_slop")
+                }
+                SyncEvent::UnmatchedDetections(_) => self.stats.count("detections_without_image", 1),
+                SyncEvent::SkewedImage(_) => {
+                    self.stats.error("image_stamp_skewed", &"image stamp too far from the detections' (max_stamp_skew)")
+                }
+                SyncEvent::SkewedDetections(_) => self.stats.count("detections_stamp_skewed", 1),
+            }
+        }
+    }
+
+    /// Load shedding: of the frames that became ready since the last `take_frame`, only the
+    /// newest (by stamp) is kept; the others are counted as dropped_overload. A node that falls
+    /// behind answers the latest frame, not a backlog.
+    fn keep_newest(&mut self, frame: Frame) {
+        let kept = match self.ready.take() {
+            Some(old) => {
+                self.stats.overload_drop();
+                if old.image.stamp_ns() > frame.image.stamp_ns() { old } else { frame }
+            }
+            None => frame,
+        };
+        self.ready = Some(kept);
+    }
+
+    /// The frame to process now, if one is ready.
+    pub fn take_frame(&mut self) -> Option<Frame> {
+        self.ready.take()
+    }
+
+    /// One frame through the model into `sink`. Bad frames and detections are counted and
+    /// skipped.
+    pub fn on_frame(&mut self, frame: Frame, sink: &mut dyn FrameSink) {
+        let view = match frame.image.view() {
+            Ok(view) => view,
+            Err(e) => return self.stats.error(e.kind(), &e),
+        };
+        let mut result = self.pipeline.process_frame(&view, frame.detections.as_ref(), self.intrinsics);
+        let header = frame.image.header();
+        let boxes: Vec<(&str, _)> = result.objects.iter().map(|o| (o.class_id.as_str(), o.bbox)).collect();
+        let track_ids = self.tracker.assign(header.stamp.as_nanos() as f64 * 1e-9, &boxes);
+        for (o, id) in result.objects.iter_mut().zip(track_ids) {
+            o.track_id = id;
+        }
+        for (reason, n) in &result.skipped {
+            let detail = format!("{n} detection(s) in the frame stamped {:?}", header.stamp);
+            self.stats.errors_of(reason.as_str(), *n, &detail);
+        }
+        let (config, skeleton) = (&self.pipeline.config, self.pipeline.predictor.skeleton());
+        let objects = &result.objects;
+        let threshold = config.keypoint_score_threshold;
+        let debug_image = (config.debug_image && sink.wants_debug_image())
+            .then(|| overlay::render(&view, skeleton, objects))
+            .flatten()
+            .map(|rgb| encode_rgb8(header.clone(), view.width, view.height, rgb));
+        let output = FrameOutput {
+            keypoints: outputs::keypoints(&header, skeleton, objects, threshold),
+            skeletons: outputs::skeletons(&header, skeleton, objects),
+            detections_3d: outputs::detections_3d(&header, objects),
+            markers: outputs::markers(&header, skeleton, objects, config.marker_lifetime),
+            tf: config
+                .publish_tf
+                .then(|| TFMessage { transforms: outputs::transforms(&header, objects, &config.tf_child_prefix) }),
+            debug_image,
+            records: objects.iter().map(|o| shm::results::object_record(o, threshold)).collect(),
+            category: skeleton.category.clone(),
+            inference_ms: result.inference_ms,
+            header,
+        };
+        if let Err(e) = sink.send(&frame, output) {
+            self.stats.error(e.kind, &e);
+        }
+        let latency_ms = frame.received.elapsed().as_secs_f64() * 1e3;
+        self.stats.frame_out(result.objects.len(), result.inference_ms, latency_ms);
+    }
+
+    /// The diagnostics of the period just ended, once every `diagnostics_period`; `stamp` gives
+    /// the node's clock (wall or /clock).
+    pub fn diagnostics_due(&mut self, stamp: impl FnOnce() -> Time) -> Option<DiagnosticArray> {
+        if self.last_diagnostics.elapsed() < self.diagnostics_period {
+            return None;
+        }
+        self.last_diagnostics = Instant::now();
+        let header = Header { stamp: stamp(), frame_id: String::new() };
+        Some(self.stats.to_msg(header, &self.name))
+    }
+}

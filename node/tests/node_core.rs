@@ -1,0 +1,159 @@
+//! `Inn3dNode`, the node's loop without its transport, fed in process: what a frame publishes,
+//! load shedding, a poisoned stamp, runtime parameters and the debug overlay's rule.
+
+use inn3d_launch::ParamValue;
+use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_msgs::builtin_interfaces::Time;
+use inn3d_msgs::std_msgs::Header;
+use inn3d_node::config::NodeConfig;
+use inn3d_node::frame_input::InputFrame;
+use inn3d_node::node::{Frame, FrameOutput, FrameSink, Inn3dNode, SendError};
+use inn3d_node::pipeline::Pipeline;
+use inn3d_node::scene::{Scene, SceneMaker};
+
+/// Keeps what the node sends.
+#[derive(Default)]
+struct Collect {
+    debug_subscribers: bool,
+    sent: Vec<FrameOutput>,
+}
+
+impl FrameSink for Collect {
+    fn wants_debug_image(&self) -> bool {
+        self.debug_subscribers
+    }
+
+    fn send(&mut self, _frame: &Frame, output: FrameOutput) -> Result<(), SendError> {
+        self.sent.push(output);
+        Ok(())
+    }
+}
+
+fn node_with(overrides: &[(&str, ParamValue)]) -> (Inn3dNode, SceneMaker) {
+    let dir = inn3d_node::resolve_model_dir(None);
+    let mut params = NodeConfig::defaults();
+    params.insert("backend".into(), ParamValue::String("tract".into()));
+    params.insert("inference_threads".into(), ParamValue::Integer(1));
+    for (name, value) in overrides {
+        params.insert(name.to_string(), value.clone());
+    }
+    let pipeline = Pipeline::new(&dir, NodeConfig::from_params(&params).unwrap()).unwrap();
+    let scenes = SceneMaker::new(ModelJson::read(&dir.join(MODEL_JSON)).unwrap(), 640, 480, 1, 3).unwrap();
+    (Inn3dNode::new("/inn3d_node", params, pipeline), scenes)
+}
+
+fn scene_at(scenes: &mut SceneMaker, secs: i32, frame_id: &str) -> Scene {
+    let header = Header { stamp: Time { sec: secs, nanosec: 0 }, frame_id: frame_id.into() };
+    scenes.next(&header).unwrap()
+}
+
+/// Hands a scene's detections and image to the node, in the live loop's order.
+fn feed(node: &mut Inn3dNode, scene: Scene) {
+    node.on_detections(scene.detections);
+    let sequence = node.images_received();
+    node.on_image(InputFrame::Dds(scene.image, sequence));
+}
+
+/// Processes the ready frame, if any; true when one was.
+fn serve(node: &mut Inn3dNode, sink: &mut Collect) -> bool {
+    match node.take_frame() {
+        Some(frame) => {
+            node.on_frame(frame, sink);
+            true
+        }
+        None => false,
+    }
+}
+
+#[test]
+fn a_frame_publishes_every_output_with_the_image_header() {
+    let (mut node, mut scenes) = node_with(&[("publish_tf", ParamValue::Bool(true))]);
+    let mut sink = Collect::default();
+    feed(&mut node, scene_at(&mut scenes, 7, "camera_optical"));
+    assert!(serve(&mut node, &mut sink));
+    let out = &sink.sent[0];
+    assert_eq!((out.header.stamp.sec, out.header.frame_id.as_str()), (7, "camera_optical"));
+    assert_eq!(out.keypoints.header, out.header);
+    assert_eq!(out.skeletons.header, out.header);
+    assert_eq!(out.detections_3d.header, out.header);
+    assert_eq!(out.keypoints.objects.len(), 1);
+    assert_eq!(out.skeletons.skeletons.len(), 1);
+    assert!(out.markers.markers.iter().all(|m| m.header == out.header));
+    let tf = out.tf.as_ref().expect("publish_tf is set");
+    assert!(tf.transforms.iter().all(|t| t.header == out.header));
+    assert!(out.debug_image.is_none(), "no overlay without subscribers");
+    assert_eq!(node.stats().frames_out, 1);
+}
+
+#[test]
+fn the_overlay_is_drawn_only_for_subscribers() {
+    let (mut node, mut scenes) = node_with(&[]);
+    let mut sink = Collect { debug_subscribers: true, ..Collect::default() };
+    feed(&mut node, scene_at(&mut scenes, 1, "cam"));
+    assert!(serve(&mut node, &mut sink));
+    let image = sink.sent[0].debug_image.as_ref().expect("a subscriber wants the overlay");
+    assert_eq!((image.width, image.height, image.header.frame_id.as_str()), (640, 480, "cam"));
+    node.set_parameter("debug_image".into(), ParamValue::Bool(false));
+    feed(&mut node, scene_at(&mut scenes, 2, "cam"));
+    assert!(serve(&mut node, &mut sink));
+    assert!(sink.sent[1].debug_image.is_none(), "debug_image switched off at run time");
+}
+
+#[test]
+fn a_backlog_is_shed_oldest_first() {
+    let (mut node, mut scenes) = node_with(&[]);
+    let mut sink = Collect::default();
+    for secs in 1..=5 {
+        feed(&mut node, scene_at(&mut scenes, secs, "cam"));
+    }
+    assert!(serve(&mut node, &mut sink));
+    assert!(!serve(&mut node, &mut sink), "one frame per pass");
+    assert_eq!(sink.sent.len(), 1);
+    assert_eq!(sink.sent[0].header.stamp.sec, 5, "the newest frame is answered");
+    assert_eq!(node.stats().errors.get("dropped_overload"), Some(&4));
+    // Once the load ends, the next frame is answered at once.
+    feed(&mut node, scene_at(&mut scenes, 6, "cam"));
+    assert!(serve(&mut node, &mut sink));
+    assert_eq!(sink.sent[1].header.stamp.sec, 6);
+}
+
+#[test]
+fn a_far_future_image_without_detections_does_not_stall_the_node() {
+    let (mut node, mut scenes) = node_with(&[]);
+    let mut sink = Collect::default();
+    let poisoned = scene_at(&mut scenes, 1_000_000, "cam");
+    let sequence = node.images_received();
+    node.on_image(InputFrame::Dds(poisoned.image, sequence));
+    for secs in 10..13 {
+        feed(&mut node, scene_at(&mut scenes, secs, "cam"));
+        assert!(serve(&mut node, &mut sink), "the frame stamped {secs} s was not answered: {:?}", node.stats().errors);
+    }
+    let answered: Vec<i32> = sink.sent.iter().map(|o| o.header.stamp.sec).collect();
+    assert_eq!(answered, [10, 11, 12]);
+}
+
+#[test]
+fn runtime_parameters_apply_and_start_up_ones_are_refused() {
+    let (mut node, mut scenes) = node_with(&[]);
+    let mut sink = Collect::default();
+    node.set_parameter("class_ids".into(), ParamValue::StringArray(vec!["car".into()]));
+    assert_eq!(node.config().class_ids, ["car"]);
+    feed(&mut node, scene_at(&mut scenes, 1, "cam"));
+    assert!(serve(&mut node, &mut sink));
+    assert!(sink.sent[0].skeletons.skeletons.is_empty(), "a chair is not among the class_ids");
+    let backend = node.config().backend.clone();
+    node.set_parameter("backend".into(), ParamValue::String("ort".into()));
+    assert_eq!(node.config().backend, backend, "backend is read at start-up only");
+    assert_eq!(node.params().get("backend"), Some(&ParamValue::String(backend)));
+}
+
+#[test]
+fn diagnostics_come_once_per_period() {
+    let (mut node, _) = node_with(&[("diagnostics_period", ParamValue::Double(3600.0))]);
+    assert!(node.diagnostics_due(Time::default).is_none(), "not before the first period ends");
+    node.set_parameter("diagnostics_period".into(), ParamValue::Double(1e-6));
+    std::thread::sleep(std::time::Duration::from_millis(1));
+    let msg = node.diagnostics_due(|| Time { sec: 42, nanosec: 0 }).expect("the period has ended");
+    assert_eq!(msg.header.stamp.sec, 42);
+    assert!(msg.status[0].name.starts_with("/inn3d_node"));
+}
