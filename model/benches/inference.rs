@@ -12,7 +12,9 @@
 use std::time::{Duration, Instant};
 
 use inn3d_model::baseline::{self, BaselineConfig};
-use inn3d_model::export::{INTERPRETER_FILE, KEYPOINTS_FILE, ModelExport};
+use inn3d_model::contract::{INTERPRETER_FILE, KEYPOINTS_FILE};
+use inn3d_model::detect::{DetectOptions, Detector};
+use inn3d_model::export::ModelExport;
 use inn3d_model::infer::{self, Backend, Graph};
 use inn3d_model::nn::flops::{interpreter_flops, keypoint_net_flops};
 use inn3d_model::nn::{Interpreter, KeypointNet, NetworkConfig, ParamCodec, cpu_device};
@@ -115,6 +117,33 @@ fn main() {
     backbone_estimator_table(&skeleton, &config);
     mirror_averaging_table();
     refinement_table(&skeleton);
+    detector_table();
+}
+
+/// The COCO detector (`models/detector`) on a 640×480 frame: the whole `detect` (letterbox,
+/// graph, decoding, suppression) per backend and ONNX Runtime thread count.
+fn detector_table() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/detector");
+    let (w, h) = (640, 480);
+    let rgb: Vec<u8> = (0..w * h * 3).map(|i| ((i * 7919) % 251) as u8).collect();
+    let frame = inn3d_model::crop::Interleaved8::packed_rgb(&rgb, w, h).expect("frame");
+    let options = DetectOptions::default();
+    println!();
+    println!("| models/detector, 640×480 frame | backend | threads | ms/frame |");
+    println!("|---|---|---|---|");
+    for (backend, threads) in [(Backend::Ort, 1), (Backend::Ort, 2), (Backend::Tract, 1)] {
+        let mut detector = match Detector::open(&dir, backend, threads) {
+            Ok(d) => d,
+            Err(e) => {
+                println!("| | {backend:?} | {threads} | skipped: {e} |");
+                continue;
+            }
+        };
+        let median = median_of(Duration::from_secs(3), || {
+            detector.detect(&frame, &options).expect("detect");
+        });
+        println!("| | {} | {threads} | {:.2} |", detector.backend(), median.as_secs_f64() * 1e3);
+    }
 }
 
 /// The keypoint estimator on the pretrained backbone (EfficientNet-Lite0 + the heatmap head,

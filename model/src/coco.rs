@@ -78,7 +78,7 @@ impl CocoFile {
             id: 1,
             name: skeleton.category.clone(),
             // The names `inn3d lift` reads (Keypoint-5's for the paper's categories).
-            keypoints: crate::export::model_json::KeypointNaming::for_skeleton(skeleton).coco_names,
+            keypoints: crate::contract::model_json::KeypointNaming::for_skeleton(skeleton).coco_names,
             skeleton: skeleton.edges.iter().map(|&[a, b]| [a + 1, b + 1]).collect(),
         };
         let mut file = CocoFile { info: None, images: Vec::new(), annotations: Vec::new(), categories: vec![category] };

@@ -299,7 +299,16 @@ pub fn predict_file(
     boxes: &[BoxXywh],
     margin: Option<f64>,
 ) -> Result<(RgbImage, f64, Vec<Result<ImageObject>>)> {
-    let image = RgbImage::read(path)?;
+    predict_picture(predictor, RgbImage::read(path)?, boxes, margin)
+}
+
+/// As [`predict_file`], on an image already read.
+pub fn predict_picture(
+    predictor: &mut Predictor,
+    image: RgbImage,
+    boxes: &[BoxXywh],
+    margin: Option<f64>,
+) -> Result<(RgbImage, f64, Vec<Result<ImageObject>>)> {
     let margin = match margin {
         Some(m) => m,
         None if boxes.is_empty() => 1.0,

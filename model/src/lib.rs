@@ -20,7 +20,9 @@ pub mod backbone;
 pub mod baseline;
 pub mod camera;
 pub mod coco;
+pub mod contract;
 pub mod crop;
+pub mod detect;
 pub mod draw;
 pub mod error;
 pub mod eval;
@@ -31,6 +33,7 @@ pub mod infer;
 pub mod lift;
 pub mod meshes;
 pub mod metrics;
+#[cfg(feature = "train")]
 pub mod nn;
 pub mod plot;
 pub mod predict;
@@ -39,6 +42,7 @@ pub mod render;
 pub mod retrieve;
 pub mod skeleton;
 pub mod synth;
+#[cfg(feature = "train")]
 pub mod train;
 
 pub use error::{ModelError, Result};

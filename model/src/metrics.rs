@@ -136,6 +136,12 @@ pub fn median(values: &[f64]) -> f64 {
     if v.len() % 2 == 1 { v[m] } else { (v[m - 1] + v[m]) / 2.0 }
 }
 
+/// PCK@0.1 of `pred` against `gt`, all keypoints, threshold 0.1 × the larger side of gt's box.
+pub fn pck_of_box(pred: &Matrix2xX<f64>, gt: &Matrix2xX<f64>) -> f64 {
+    let extent = |r: usize| gt.row(r).max() - gt.row(r).min();
+    pck(pred, gt, &vec![true; gt.ncols()], [extent(0), extent(1)], 0.1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

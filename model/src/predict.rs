@@ -8,8 +8,8 @@ use std::path::Path;
 use nalgebra::{Matrix2xX, Matrix3xX};
 
 use crate::camera::{self, SkeletonParams};
+use crate::contract::{MODEL_JSON, ModelJson};
 use crate::error::{ModelError, Result};
-use crate::export::{MODEL_JSON, ModelJson};
 use crate::flip;
 use crate::infer::{self, Backend, Graph, Threads};
 use crate::refine::Refinement;
@@ -64,7 +64,7 @@ impl Interpreter {
         dir: &Path,
         backend: Backend,
         threads: Threads,
-        which: impl Fn(&ModelJson) -> &crate::export::model_json::GraphIo,
+        which: impl Fn(&ModelJson) -> &crate::contract::model_json::GraphIo,
     ) -> Result<Interpreter> {
         let model = ModelJson::read(&dir.join(MODEL_JSON))?;
         let file = which(&model).file.clone();

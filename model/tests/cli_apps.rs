@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use inn3d_model::export::model_json::KeypointNaming;
+use inn3d_model::contract::model_json::KeypointNaming;
 use inn3d_model::image_objects::RgbImage;
 use inn3d_model::metrics;
 use inn3d_model::render::{RenderConfig, RenderedSample, Renderer};
@@ -385,4 +385,38 @@ fn eval_rendered_compares_lifting_methods_on_the_same_estimated_heatmaps() {
     for plot in ["rendered_recall.png", "rendered_azimuth.png"] {
         assert!(RgbImage::read(&dir.path().join(plot)).unwrap().width > 100, "{plot}");
     }
+}
+
+#[test]
+fn detect_writes_the_boxes_and_predict_detect_says_when_there_is_no_object_of_its_category() {
+    let dir = tempfile::tempdir().unwrap();
+    let photo = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/backbone/coffee_224.png");
+    let detector = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/detector");
+    let json = dir.path().join("detections.json");
+    let (photo_s, detector_s, json_s) = (photo.to_str().unwrap(), detector.to_str().unwrap(), json.to_str().unwrap());
+    let out = inn3d(&["detect", photo_s, "--detector", detector_s, "--class", "cup", "--json", json_s]);
+    assert!(out.status.success());
+    let report = read_json(&json);
+    let found = report["images"][0]["detections"].as_array().unwrap();
+    assert!(!found.is_empty() && found.iter().all(|d| d["class"] == "cup"), "{report}");
+    let [x, y, w, h] = [0, 1, 2, 3].map(|i| found[0]["box_xywh"][i].as_f64().unwrap());
+    assert!(x >= -1.0 && y >= -1.0 && x + w <= 225.0 && y + h <= 225.0 && w > 50.0, "{report}");
+
+    // A coffee cup holds no chair: predict --detect fails and says why.
+    let model = chair_model();
+    let out_dir = dir.path().join("pred");
+    let out = inn3d(&[
+        "predict",
+        "--model",
+        model.to_str().unwrap(),
+        photo_s,
+        "--detect",
+        "--detector",
+        detector_s,
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("found no chair"), "{stderr}");
 }

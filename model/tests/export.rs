@@ -5,7 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use burn::prelude::*;
-use inn3d_model::export::{INTERPRETER_FILE, KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson};
+use inn3d_model::contract::{INTERPRETER_FILE, KEYPOINTS_FILE, MODEL_JSON, ModelJson};
+use inn3d_model::export::ModelExport;
 use inn3d_model::infer::{self, Backend, Graph};
 use inn3d_model::nn::{
     Interpreter, KeypointNet, NetworkConfig, ParamCodec, ParamDecoder, cpu_device, cpu_training_device, tensor_from,

@@ -1,7 +1,8 @@
 //! Without a usable ONNX Runtime library, `Backend::Ort` is a clear error and `Backend::Auto`
 //! falls back to tract. (Its own test binary: ort's environment is process-wide.)
 
-use inn3d_model::export::{INTERPRETER_FILE, ModelExport};
+use inn3d_model::contract::INTERPRETER_FILE;
+use inn3d_model::export::ModelExport;
 use inn3d_model::infer::{self, Backend};
 use inn3d_model::nn::{Interpreter, NetworkConfig, ParamCodec, cpu_device};
 use inn3d_model::skeleton::Skeleton;

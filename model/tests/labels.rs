@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use inn3d_model::coco::CocoFile;
-use inn3d_model::export::model_json::KeypointNaming;
-use inn3d_model::export::{LABELS_INTERPRETER_FILE, ModelJson};
+use inn3d_model::contract::model_json::KeypointNaming;
+use inn3d_model::contract::{LABELS_INTERPRETER_FILE, ModelJson};
 use inn3d_model::infer::Backend;
 use inn3d_model::lift::{self, BoxRule, LOOSE_BOX_MARGIN, LiftOptions};
 use inn3d_model::predict::Interpreter;

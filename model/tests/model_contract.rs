@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use inn3d_model::ModelError;
-use inn3d_model::export::ModelJson;
+use inn3d_model::contract::ModelJson;
 use inn3d_model::infer::Backend;
 use inn3d_model::predict::Predictor;
 use serde_json::Value;

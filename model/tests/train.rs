@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use inn3d_model::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
+use inn3d_model::contract::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use inn3d_model::nn::{NetworkConfig, cpu_device, tensor_values};
 use inn3d_model::skeleton::Skeleton;
 use inn3d_model::train::{InterpreterTrainer, Overrides, Preset, interpreter_spec};

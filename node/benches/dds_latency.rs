@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_msgs::builtin_interfaces::Time;
 use inn3d_msgs::inn3d_msgs::Skeleton3DArray;
 use inn3d_msgs::sensor_msgs::Image;

@@ -2,7 +2,7 @@
 //! a random background, with the detections a perfect detector would give and the ground truth.
 //! Used by `mock_camera` and by the tests that publish frames through another DDS stack.
 
-use inn3d_model::export::ModelJson;
+use inn3d_model::contract::ModelJson;
 use inn3d_model::render::background::paint_background;
 use inn3d_model::render::raster::Canvas;
 use inn3d_model::render::{RenderConfig, Renderer};

@@ -12,7 +12,7 @@ use std::process::Command;
 use std::time::Duration;
 
 use common::*;
-use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_msgs::builtin_interfaces::Time;
 use inn3d_msgs::inn3d_msgs::ObjectKeypointsArray;
 use inn3d_msgs::sensor_msgs::{CameraInfo, Image};

@@ -12,7 +12,7 @@ use std::io::BufRead;
 use std::process::{Command, Stdio};
 
 use common::*;
-use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_model::metrics;
 use inn3d_msgs::builtin_interfaces::Time;
 use inn3d_msgs::geometry_msgs::Point;

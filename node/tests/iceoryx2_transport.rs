@@ -14,7 +14,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::*;
-use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
 use inn3d_msgs::inn3d_msgs::ObjectKeypointsArray;
 use inn3d_msgs::std_msgs::Header;

@@ -10,7 +10,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use common::*;
-use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_model::metrics;
 use inn3d_msgs::builtin_interfaces::Time;
 use inn3d_msgs::inn3d_msgs::{ObjectKeypoints, ObjectKeypointsArray};

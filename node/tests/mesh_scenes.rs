@@ -4,7 +4,7 @@
 mod common;
 
 use common::*;
-use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_model::meshes::library::MeshLibrary;
 use inn3d_model::meshes::{MeshSplit, sweethome3d};
 use inn3d_model::render::{MeshSource, RenderConfig};

@@ -21,7 +21,7 @@ const FRAMES: usize = 30;
 fn node_lifts_mock_camera_objects_close_to_ground_truth() {
     let domain = 61;
     let model = bundled_model();
-    let category = inn3d_model::export::ModelJson::read(&model.join("model.json")).unwrap().category;
+    let category = inn3d_model::contract::ModelJson::read(&model.join("model.json")).unwrap().category;
     let model_arg = format!("model_dir:={}", model.display());
     let (_ctx, mut node) = test_node(domain, "inn3d_test_listener");
     let keypoints_sub = reliable_sub::<ObjectKeypointsArray>(&mut node, "/keypoints");

@@ -2,7 +2,7 @@
 //! load shedding, a poisoned stamp, runtime parameters and the debug overlay's rule.
 
 use inn3d_launch::ParamValue;
-use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_msgs::builtin_interfaces::Time;
 use inn3d_msgs::std_msgs::Header;
 use inn3d_node::config::NodeConfig;

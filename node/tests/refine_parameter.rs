@@ -3,7 +3,7 @@
 //! when it is switched off again (it is a runtime parameter: read per frame).
 
 use inn3d_launch::ParamValue;
-use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_msgs::std_msgs::Header;
 use inn3d_node::config::{NodeConfig, check_update};
 use inn3d_node::pipeline::Pipeline;

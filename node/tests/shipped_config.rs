@@ -58,7 +58,7 @@ fn the_objects_launch_file_runs_one_node_per_category_on_its_bundled_model() {
         let params = args.resolve_parameters(&name, NodeConfig::defaults()).unwrap();
         let config = NodeConfig::from_params(&params).unwrap();
         let model_dir = config.model_dir.clone().expect("a model_dir per node");
-        let json = inn3d_model::export::ModelJson::read(&model_dir.join("model.json")).unwrap();
+        let json = inn3d_model::contract::ModelJson::read(&model_dir.join("model.json")).unwrap();
         assert_eq!(name, format!("/inn3d/{0}/inn3d_{0}", json.category), "namespace and name say the category");
         assert!(json.graphs.keypoints.is_some(), "{}: no keypoint estimator", model_dir.display());
         assert!(!config.class_ids.is_empty() && config.class_ids.iter().all(|c| !classes.contains(c)), "{name}");

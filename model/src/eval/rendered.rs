@@ -15,14 +15,14 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::baseline::{self, BaselineConfig};
+use crate::contract::{MODEL_JSON, ModelJson};
 use crate::error::Result;
-use crate::export::{MODEL_JSON, ModelJson};
 use crate::metrics;
+use crate::metrics::pck_of_box;
 use crate::plot::{LinePlot, Series};
 use crate::predict::{Inference, Interpreter, Predictor};
 use crate::render::{RenderConfig, RenderedSample, Renderer, render_batch};
 use crate::synth::{SynthConfig, heatmap};
-use crate::train::pck_of_box;
 
 /// The test seed: training uses 11 (keypoints) and 7 (interpreter), validation the next ones.
 pub const TEST_SEED: u64 = 2026;

@@ -9,8 +9,7 @@ use crate::nn::{KeypointNet, KeypointNetConfig};
 pub const INPUT: &str = "image";
 pub const OUTPUT: &str = "heatmaps";
 pub const OUTPUT_INITIAL: &str = "heatmaps_initial";
-/// model.json's `input.normalization` for this graph.
-pub const CNN_NORMALIZATION: &str = "inside the graph: per image and channel to zero mean, unit variance";
+pub use crate::contract::model_json::CNN_NORMALIZATION;
 
 /// Serializes `model` (on an inference device: batch norm from its running statistics).
 pub fn keypoint_net_onnx(model: &KeypointNet, config: &KeypointNetConfig) -> Vec<u8> {

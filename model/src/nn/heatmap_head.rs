@@ -9,23 +9,8 @@
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Initializer, PaddingConfig2d, Relu};
 use burn::prelude::*;
-use serde::{Deserialize, Serialize};
 
-/// Width and depth of the head (`[keypoints.head]` in a category config).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HeatmapHeadConfig {
-    /// Channels of the summed pyramid and of every block.
-    pub channels: usize,
-    /// Residual depthwise-separable 3×3 blocks after the sum.
-    pub blocks: usize,
-}
-
-impl Default for HeatmapHeadConfig {
-    fn default() -> HeatmapHeadConfig {
-        HeatmapHeadConfig { channels: 96, blocks: 3 }
-    }
-}
+pub use crate::contract::network::HeatmapHeadConfig;
 
 #[derive(Module, Debug)]
 pub struct HeatmapHead {

@@ -3,16 +3,14 @@
 //! the parameter normalisation between them and the skeletons, and the differentiable
 //! projection layer with its losses.
 
-pub mod codec;
-pub mod config;
 pub mod flops;
 pub mod heatmap_head;
 pub mod interpreter;
 pub mod keypoint_net;
 pub mod projection;
 
-pub use codec::ParamCodec;
-pub use config::{InterpreterConfig, KeypointNetConfig, NetworkConfig, TrainingConfig};
+pub use crate::contract::network as config;
+pub use crate::contract::{InterpreterConfig, KeypointNetConfig, NetworkConfig, ParamCodec, TrainingConfig, codec};
 pub use heatmap_head::{HeatmapHead, HeatmapHeadConfig};
 pub use interpreter::Interpreter;
 pub use keypoint_net::{KeypointNet, KeypointOutput};

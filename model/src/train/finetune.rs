@@ -21,10 +21,10 @@ use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{CheckpointDir, CheckpointState};
 use super::interpreter::learning_rate;
+use crate::contract::model_json::{GraphIo, KeypointNaming};
+use crate::contract::{INTERPRETER_FILE, LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use crate::error::{ModelError, Result, io_error};
 use crate::export::import::interpreter_from_onnx;
-use crate::export::model_json::{GraphIo, KeypointNaming};
-use crate::export::{INTERPRETER_FILE, LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use crate::infer::Backend;
 use crate::nn::projection::reprojection_loss;
 use crate::nn::{Interpreter, NetworkConfig, ParamDecoder, ProjectionLayer, tensor_from, tensor_values};

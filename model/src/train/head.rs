@@ -18,11 +18,12 @@ use nalgebra::Matrix2xX;
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{CheckpointDir, CheckpointState};
-use super::keypoints::{pck_of_box, write_loss_plot};
+use super::keypoints::write_loss_plot;
 use super::learning_rate;
 use crate::backbone::EfficientNetLite0;
 use crate::error::{ModelError, Result};
 use crate::infer::{Graph, OrtGraph, Threads};
+use crate::metrics::pck_of_box;
 use crate::nn::keypoint_net::weighted_heatmap_l2;
 use crate::nn::{HeatmapHead, HeatmapHeadConfig, NetworkConfig, tensor_from, tensor_values};
 use crate::render::{RenderConfig, Renderer, render_batch};

@@ -11,7 +11,6 @@ use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use indicatif::ProgressBar;
-use nalgebra::Matrix2xX;
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{CheckpointDir, CheckpointState};
@@ -252,7 +251,7 @@ impl KeypointTrainer {
             for (i, s) in samples.iter().enumerate() {
                 let maps = &values[i * cells..(i + 1) * cells];
                 let (points, _) = heatmap::decode(maps, k, &g, self.spec.synth.heatmap_sigma);
-                pcks.push(pck_of_box(&points, &s.sample.keypoints_2d));
+                pcks.push(metrics::pck_of_box(&points, &s.sample.keypoints_2d));
             }
         }
         let n = batch.size as f64;
@@ -267,12 +266,6 @@ impl KeypointTrainer {
             format!("keypoints {}", self.skeleton().category),
         )
     }
-}
-
-/// PCK@0.1 of `pred` against `gt`, all keypoints, threshold 0.1 × the larger side of gt's box.
-pub fn pck_of_box(pred: &Matrix2xX<f64>, gt: &Matrix2xX<f64>) -> f64 {
-    let extent = |r: usize| gt.row(r).max() - gt.row(r).min();
-    metrics::pck(pred, gt, &vec![true; gt.ncols()], [extent(0), extent(1)], 0.1)
 }
 
 /// Training loss (smoothed) and validation loss against the step, from the CSV lines.

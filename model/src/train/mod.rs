@@ -11,10 +11,11 @@ pub mod labels;
 pub mod presets;
 pub mod synth_batch;
 
+pub use crate::metrics::pck_of_box;
 pub use finetune::{FinetuneReport, FinetuneSpec, FinetuneTrainer, finetune_and_export};
 pub use head::{HeadReport, HeadSpec, HeadTrainer};
 pub use interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer, learning_rate};
-pub use keypoints::{KeypointReport, KeypointSpec, KeypointTrainer, pck_of_box};
+pub use keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
 pub use labels::{LabelsReport, LabelsSpec, LabelsTrainer, train_labels_and_export};
 pub use presets::{
     Overrides, Preset, finetune_spec, head_spec, interpreter_spec, keypoint_spec, labels_spec, train_head_and_export,
@@ -57,7 +58,7 @@ pub(crate) fn resumed_csv(
 /// (float16 weights when its model.json says so), what stage 3 and stage 3 on labels export.
 pub(crate) fn write_interpreter(
     model: &crate::nn::Interpreter,
-    json: &crate::export::ModelJson,
+    json: &crate::contract::ModelJson,
     num_keypoints: usize,
     path: &std::path::Path,
 ) -> crate::Result<()> {
@@ -70,7 +71,7 @@ pub(crate) fn write_interpreter(
 }
 
 /// Stores `record` as `training[stage]` of `json` (making `training` an object if it is not).
-pub(crate) fn record_training(json: &mut crate::export::ModelJson, stage: &str, record: serde_json::Value) {
+pub(crate) fn record_training(json: &mut crate::contract::ModelJson, stage: &str, record: serde_json::Value) {
     if !json.training.is_object() {
         json.training = serde_json::json!({});
     }

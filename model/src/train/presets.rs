@@ -9,13 +9,12 @@ use super::finetune::FinetuneSpec;
 use super::head::{HeadReport, HeadSpec, HeadTrainer};
 use super::interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer};
 use super::keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
+use crate::contract::model_json::KeypointNaming;
+use crate::contract::{KEYPOINTS_FILE, MODEL_JSON, ModelJson};
 use crate::error::{ModelError, Result, io_error};
 use crate::export::heatmap_head::{BACKBONE_NORMALIZATION, backbone_keypoints_onnx};
 use crate::export::keypoint_net::CNN_NORMALIZATION;
-use crate::export::{
-    KEYPOINTS_FILE, MODEL_JSON, ModelExport, ModelJson, keypoint_net_onnx, keypoints_graph_io,
-    model_json::KeypointNaming,
-};
+use crate::export::{ModelExport, keypoint_net_onnx, keypoints_graph_io};
 use crate::nn::{Interpreter, NetworkConfig, cpu_training_device};
 use crate::render::{RenderChanges, RenderConfig};
 use crate::skeleton::Skeleton;

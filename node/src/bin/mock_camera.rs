@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result, bail};
 use inn3d_launch::{ParamValue, RosArgs};
-use inn3d_model::export::{MODEL_JSON, ModelJson};
+use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_model::meshes::MeshSplit;
 use inn3d_model::render::{MeshSource, RenderConfig};
 use inn3d_msgs::RosMessage;

@@ -3,8 +3,9 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use inn3d_model::coco::CocoFile;
+use inn3d_model::detect::{self, DetectOptions, Detector};
 use inn3d_model::draw;
-use inn3d_model::image_objects::{self, ObjectReport};
+use inn3d_model::image_objects::{self, ObjectReport, RgbImage};
 use inn3d_model::infer::Backend;
 use inn3d_model::lift::{self, BoxRule, LiftOptions};
 use inn3d_model::predict::{Inference, Interpreter, Predictor};
@@ -42,13 +43,39 @@ pub struct PredictCommand {
     /// fitting its projection to the decoded keypoints, weighted by their scores.
     #[arg(long)]
     refine: bool,
+    /// Find the objects with the COCO detector first (instead of --bbox): every detection of the
+    /// model's category (chair; couch for the sofa, dining table for the table) is lifted.
+    #[arg(long, conflicts_with = "bbox")]
+    detect: bool,
+    /// The detector's model directory (`scripts/import-detector`).
+    #[arg(long, default_value = "models/detector")]
+    detector: PathBuf,
+    /// Detections scoring below this are ignored.
+    #[arg(long, default_value_t = DetectOptions::default().score_threshold)]
+    detect_score: f64,
 }
 
 impl PredictCommand {
     pub fn run(self) -> Result<()> {
-        let PredictCommand { model, image, bbox, margin, out, backend, mirror_averaging, refine } = self;
+        let PredictCommand {
+            model,
+            image,
+            bbox,
+            margin,
+            out,
+            backend,
+            mirror_averaging,
+            refine,
+            detect,
+            detector,
+            detect_score,
+        } = self;
         let refinement = refine.then(Refinement::default);
-        predict_image(&model, &image, &bbox, margin, &out, Inference { backend, mirror_averaging, refinement })
+        let boxes = match detect {
+            true => Boxes::Detected { detector, score_threshold: detect_score },
+            false => Boxes::Given(bbox),
+        };
+        predict_image(&model, &image, boxes, margin, &out, Inference { backend, mirror_averaging, refinement })
     }
 }
 
@@ -208,17 +235,149 @@ impl RetrieveCommand {
 }
 
 /// `inn3d predict`: one image, its boxes, three files out.
+#[derive(Args)]
+pub struct DetectCommand {
+    /// PNG or JPEG images, or folders of them.
+    #[arg(required = true)]
+    images: Vec<PathBuf>,
+    /// The detector's model directory (`scripts/import-detector`).
+    #[arg(long, default_value = "models/detector")]
+    detector: PathBuf,
+    /// Only these COCO classes (repeatable; default: the five our models lift: chair, couch,
+    /// bed, dining table, car).
+    #[arg(long = "class")]
+    classes: Vec<String>,
+    #[arg(long, default_value_t = DetectOptions::default().score_threshold)]
+    score: f64,
+    #[arg(long, default_value = "auto")]
+    backend: Backend,
+    /// The detections of every image, as JSON (boxes X,Y,W,H from the top-left corner, pixels).
+    #[arg(long)]
+    json: PathBuf,
+}
+
+impl DetectCommand {
+    pub fn run(self) -> Result<()> {
+        let DetectCommand { images, detector, classes, score, backend, json } = self;
+        let classes = match classes.is_empty() {
+            true => ["chair", "sofa", "bed", "table", "car"]
+                .iter()
+                .flat_map(|c| detect::coco_classes(c))
+                .map(|c| c.to_string())
+                .collect(),
+            false => classes,
+        };
+        let mut detector = Detector::open(&detector, backend, 0)?;
+        let options = DetectOptions { score_threshold: score, classes, ..DetectOptions::default() };
+        let files = image_files(&images)?;
+        let bar = progress(files.len() as u64, "detect");
+        let mut reports = Vec::new();
+        for file in &files {
+            let picture = RgbImage::read(file)?;
+            let found = detector.detect(&picture.view()?, &options)?;
+            bar.inc(1);
+            reports.push(serde_json::json!({
+                "image": file, "width": picture.width, "height": picture.height,
+                "detections": found.iter().map(detection_json).collect::<Vec<_>>(),
+            }));
+        }
+        bar.finish_and_clear();
+        let found: usize = reports.iter().map(|r| r["detections"].as_array().map_or(0, Vec::len)).sum();
+        println!("{found} detections in {} images -> {}", files.len(), json.display());
+        let report = serde_json::json!({
+            "command": command_line(), "backend": detector.backend(), "network": detector.spec().network,
+            "options": { "score_threshold": options.score_threshold, "iou_threshold": options.iou_threshold, "classes": options.classes },
+            "images": reports,
+        });
+        std::fs::write(&json, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("writing {}", json.display()))?;
+        Ok(())
+    }
+}
+
+/// The images named, and those in the folders named (PNG and JPEG, sorted).
+fn image_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    for path in paths {
+        if path.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(path)
+                .with_context(|| format!("reading {}", path.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase()).unwrap_or_default();
+                    ["png", "jpg", "jpeg"].contains(&ext.as_str())
+                })
+                .collect();
+            found.sort();
+            files.extend(found);
+        } else {
+            files.push(path.clone());
+        }
+    }
+    Ok(files)
+}
+
+fn detection_json(d: &detect::Detection) -> serde_json::Value {
+    let b = d.bbox;
+    serde_json::json!({
+        "class": d.class, "score": d.score,
+        "box_xywh": [b.cx - b.width / 2.0, b.cy - b.height / 2.0, b.width, b.height],
+    })
+}
+
+/// Where `predict`'s objects are.
+enum Boxes {
+    /// X,Y,W,H boxes from the command line (none: the whole image).
+    Given(Vec<[f64; 4]>),
+    /// The COCO detector's boxes of the model's category.
+    Detected { detector: PathBuf, score_threshold: f64 },
+}
+
 fn predict_image(
     model: &Path,
     image: &Path,
-    boxes: &[[f64; 4]],
+    boxes: Boxes,
     margin: Option<f64>,
     out: &Path,
     inference: Inference,
 ) -> Result<()> {
+    let backend = inference.backend;
     let mut predictor = Predictor::open(model, inference, 0)?;
-    let boxes: Vec<_> = boxes.iter().map(|b| image_objects::box_from_corner(*b)).collect();
-    let (picture, margin, results) = image_objects::predict_file(&mut predictor, image, &boxes, margin)?;
+    let picture = RgbImage::read(image)?;
+    let (boxes, detections): (Vec<_>, _) = match boxes {
+        Boxes::Given(b) => (b.iter().map(|b| image_objects::box_from_corner(*b)).collect(), None),
+        Boxes::Detected { detector, score_threshold } => {
+            let category = predictor.skeleton().category.clone();
+            let classes: Vec<String> = detect::coco_classes(&category).iter().map(|c| c.to_string()).collect();
+            if classes.is_empty() {
+                bail!("the COCO detector has no class for a {category} model");
+            }
+            let mut detector = Detector::open(&detector, backend, 0)?;
+            let options = DetectOptions { score_threshold, classes: classes.clone(), ..DetectOptions::default() };
+            let found = detector.detect(&picture.view()?, &options)?;
+            for d in &found {
+                let b = d.bbox;
+                println!(
+                    "detected {} {:.2} at x {:.0}..{:.0}, y {:.0}..{:.0}",
+                    d.class,
+                    d.score,
+                    b.cx - b.width / 2.0,
+                    b.cx + b.width / 2.0,
+                    b.cy - b.height / 2.0,
+                    b.cy + b.height / 2.0
+                );
+            }
+            if found.is_empty() {
+                bail!(
+                    "the detector found no {} in {} (score ≥ {score_threshold})",
+                    classes.join(" or "),
+                    image.display()
+                );
+            }
+            (found.iter().map(|d| d.bbox).collect(), Some(found))
+        }
+    };
+    let (picture, margin, results) = image_objects::predict_picture(&mut predictor, picture, &boxes, margin)?;
     let skeleton = predictor.skeleton().clone();
     let (mut objects, mut reports) = (Vec::new(), Vec::new());
     for (i, result) in results.into_iter().enumerate() {
@@ -254,6 +413,7 @@ fn predict_image(
         "model": model, "category": skeleton.category, "backend": predictor.backend(), "margin": margin,
         "units": "2D: image pixels; 3D: object frame (y up, z front, x the object's left), model units; T and 1/f: input-plane pixels",
         "edges": skeleton.edges, "objects": reports,
+        "detections": detections.map(|found| found.iter().map(detection_json).collect::<Vec<_>>()),
     });
     std::fs::write(&json, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", json.display()))?;

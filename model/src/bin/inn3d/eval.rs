@@ -3,9 +3,9 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use inn3d_model::baseline::BaselineConfig;
+use inn3d_model::contract::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use inn3d_model::eval;
 use inn3d_model::eval::synthetic::{self, Comparison};
-use inn3d_model::export::{INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use inn3d_model::infer::{self, Backend};
 use inn3d_model::predict::Inference;
 use inn3d_model::skeleton::Skeleton;

@@ -37,6 +37,9 @@ enum Command {
     /// (keypoints and the projected wireframe), OUT/<image>_3d.png (the skeleton from other
     /// viewpoints) and OUT/<image>.json (2D, 3D, alpha, pose, 1/f).
     Predict(apps::PredictCommand),
+    /// Find chairs, sofas, beds, tables and cars (or any COCO class) in images with the COCO
+    /// detector and write the boxes as JSON.
+    Detect(apps::DetectCommand),
     /// Lift 2D keypoint labels in COCO keypoint format to 3D skeletons with a model's interpreter.
     Lift(apps::LiftCommand),
     /// Rank the images of a folder by similarity to a query image in 3D structure or viewpoint (the
@@ -68,6 +71,7 @@ fn main() -> Result<()> {
         Command::Render(c) => c.run(),
         Command::Fp16(c) => c.run(),
         Command::Predict(c) => c.run(),
+        Command::Detect(c) => c.run(),
         Command::Lift(c) => c.run(),
         Command::Retrieve(c) => c.run(),
         Command::Train(c) => c.run(),

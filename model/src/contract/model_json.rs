@@ -6,12 +6,14 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::camera::{num_params, param_name};
+use crate::contract::{NetworkConfig, ParamCodec};
 use crate::error::{ModelError, Result, io_error};
-use crate::nn::{NetworkConfig, ParamCodec};
 use crate::skeleton::{ParamRanges, Skeleton};
 
 pub const FORMAT: &str = "inn3d-model";
 pub const FORMAT_VERSION: u32 = 1;
+/// `input.normalization` of the paper CNN's graph, which normalises inside itself.
+pub const CNN_NORMALIZATION: &str = "inside the graph: per image and channel to zero mean, unit variance";
 
 fn float32() -> String {
     "float32".into()
@@ -199,7 +201,7 @@ impl ModelJson {
                 channels: "RGB".into(),
                 layout: "NCHW float32".into(),
                 value_range: [0.0, 1.0],
-                normalization: super::keypoint_net::CNN_NORMALIZATION.into(),
+                normalization: CNN_NORMALIZATION.into(),
             },
             heatmap: Heatmap {
                 width: hw,

@@ -55,7 +55,7 @@ pub struct KeypointNetConfig {
     /// The heatmap head of the estimator on the pretrained backbone (`--backbone`); absent: its
     /// default width and depth.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub head: Option<super::HeatmapHeadConfig>,
+    pub head: Option<HeatmapHeadConfig>,
 }
 
 /// The 3D interpreter (paper Fig. 2c): fully connected layers over the K heatmaps.
@@ -159,5 +159,21 @@ impl KeypointNetConfig {
     pub fn heatmap_size(&self) -> [usize; 2] {
         let s = self.stride();
         [self.input_size[0] / s, self.input_size[1] / s]
+    }
+}
+
+/// Width and depth of the head (`[keypoints.head]` in a category config).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeatmapHeadConfig {
+    /// Channels of the summed pyramid and of every block.
+    pub channels: usize,
+    /// Residual depthwise-separable 3×3 blocks after the sum.
+    pub blocks: usize,
+}
+
+impl Default for HeatmapHeadConfig {
+    fn default() -> HeatmapHeadConfig {
+        HeatmapHeadConfig { channels: 96, blocks: 3 }
     }
 }
