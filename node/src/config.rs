@@ -220,16 +220,29 @@ pub fn check_update(
     name: &str,
     value: &ParamValue,
 ) -> Result<NodeConfig, ConfigError> {
+    updated(params, name, value, RUNTIME_PARAMETERS, NodeConfig::from_params)
+}
+
+/// Any node's configuration after setting `name` to `value`: a parameter of `runtime` with a
+/// value `parse` accepts, or another one set to the value it already has.
+pub(crate) fn updated<T>(
+    params: &BTreeMap<String, ParamValue>,
+    name: &str,
+    value: &ParamValue,
+    runtime: &[&str],
+    parse: impl Fn(&BTreeMap<String, ParamValue>) -> Result<T, ConfigError>,
+) -> Result<T, ConfigError> {
     let current = params.get(name).ok_or_else(|| ConfigError::Unknown(name.into()))?;
-    if !RUNTIME_PARAMETERS.contains(&name) && current != value {
+    if !runtime.contains(&name) && current != value {
         return Err(ConfigError::ReadOnly(name.into()));
     }
     let mut updated = params.clone();
     updated.insert(name.into(), value.clone());
-    NodeConfig::from_params(&updated)
+    parse(&updated)
 }
 
-struct Reader<'a>(&'a BTreeMap<String, ParamValue>);
+/// Typed reads of a parameter map whose every name has a default.
+pub(crate) struct Reader<'a>(pub(crate) &'a BTreeMap<String, ParamValue>);
 
 impl Reader<'_> {
     fn get(&self, name: &str) -> &ParamValue {
@@ -240,7 +253,7 @@ impl Reader<'_> {
         ConfigError::Type { name: name.into(), expected, got: self.get(name).type_name() }
     }
 
-    fn string(&self, name: &str) -> Result<String, ConfigError> {
+    pub(crate) fn string(&self, name: &str) -> Result<String, ConfigError> {
         self.get(name).as_str().map(str::to_string).ok_or_else(|| self.wrong(name, "string"))
     }
 
@@ -253,22 +266,22 @@ impl Reader<'_> {
         })
     }
 
-    fn strings(&self, name: &str) -> Result<Vec<String>, ConfigError> {
+    pub(crate) fn strings(&self, name: &str) -> Result<Vec<String>, ConfigError> {
         match self.get(name) {
             ParamValue::StringArray(v) => Ok(v.clone()),
             _ => Err(self.wrong(name, "string array")),
         }
     }
 
-    fn bool(&self, name: &str) -> Result<bool, ConfigError> {
+    pub(crate) fn bool(&self, name: &str) -> Result<bool, ConfigError> {
         self.get(name).as_bool().ok_or_else(|| self.wrong(name, "boolean"))
     }
 
-    fn double(&self, name: &str) -> Result<f64, ConfigError> {
+    pub(crate) fn double(&self, name: &str) -> Result<f64, ConfigError> {
         self.get(name).as_f64().ok_or_else(|| self.wrong(name, "double"))
     }
 
-    fn positive(&self, name: &str) -> Result<usize, ConfigError> {
+    pub(crate) fn positive(&self, name: &str) -> Result<usize, ConfigError> {
         let v = self.get(name).as_i64().ok_or_else(|| self.wrong(name, "integer"))?;
         usize::try_from(v)
             .ok()

@@ -29,6 +29,8 @@ pub struct ImageFolder {
     files: Vec<PathBuf>,
     boxes: BTreeMap<String, Vec<[f64; 4]>>,
     class_id: String,
+    /// Larger images are scaled down to this longest side (0: as they are).
+    max_side: usize,
 }
 
 impl ImageFolder {
@@ -48,7 +50,14 @@ impl ImageFolder {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => BTreeMap::new(),
             Err(e) => return Err(read_err(&boxes_path, &e)),
         };
-        Ok(Self { dir: dir.to_path_buf(), files, boxes, class_id: class_id.to_string() })
+        Ok(Self { dir: dir.to_path_buf(), files, boxes, class_id: class_id.to_string(), max_side: 0 })
+    }
+
+    /// Scales images whose longest side exceeds `max_side` down to it (their boxes with them),
+    /// as a camera's frames: a 20-megapixel photo is 60 MB of rgb8, which best-effort DDS loses.
+    pub fn with_max_side(mut self, max_side: usize) -> Self {
+        self.max_side = max_side;
+        self
     }
 
     pub fn dir(&self) -> &Path {
@@ -67,8 +76,20 @@ impl ImageFolder {
     /// the file (ids `<file name>-<k>`).
     pub fn frame(&self, i: usize, header: &Header) -> Result<(Image, Option<Detection2DArray>), FolderError> {
         let path = &self.files[i];
-        let rgb =
+        let mut rgb =
             image::open(path).map_err(|e| FolderError::Read { path: path.clone(), reason: e.to_string() })?.into_rgb8();
+        let longest = rgb.width().max(rgb.height()) as usize;
+        let scale =
+            if self.max_side > 0 && longest > self.max_side { self.max_side as f64 / longest as f64 } else { 1.0 };
+        if scale < 1.0 {
+            let size = |v: u32| ((v as f64 * scale).round() as u32).max(1);
+            rgb = image::imageops::resize(
+                &rgb,
+                size(rgb.width()),
+                size(rgb.height()),
+                image::imageops::FilterType::Triangle,
+            );
+        }
         let (w, h) = rgb.dimensions();
         let image = encode_rgb8(header.clone(), w as usize, h as usize, rgb.into_raw());
         let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
@@ -77,7 +98,8 @@ impl ImageFolder {
             detections: boxes
                 .iter()
                 .enumerate()
-                .map(|(k, &[x, y, w, h])| Detection2D {
+                .map(|(k, &b)| (k, b.map(|v| v * scale)))
+                .map(|(k, [x, y, w, h])| Detection2D {
                     header: header.clone(),
                     results: vec![ObjectHypothesisWithPose {
                         hypothesis: ObjectHypothesis { class_id: self.class_id.clone(), score: 1.0 },
@@ -93,5 +115,26 @@ impl ImageFolder {
                 .collect(),
         });
         Ok((image, detections))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_large_photo_is_scaled_to_the_longest_side_with_its_boxes() {
+        let dir = tempfile::tempdir().unwrap();
+        image::save_buffer(dir.path().join("a.png"), &vec![128u8; 100 * 50 * 3], 100, 50, image::ColorType::Rgb8)
+            .unwrap();
+        std::fs::write(dir.path().join(DETECTIONS_FILE), r#"{"a.png": [[10, 20, 40, 20]]}"#).unwrap();
+        let folder = ImageFolder::open(dir.path(), "chair").unwrap().with_max_side(50);
+        let (image, detections) = folder.frame(0, &Header::default()).unwrap();
+        assert_eq!((image.width, image.height), (50, 25));
+        let b = &detections.unwrap().detections[0].bbox;
+        assert_eq!((b.center.position.x, b.center.position.y, b.size_x, b.size_y), (15.0, 15.0, 20.0, 10.0));
+        let (image, _) =
+            ImageFolder::open(dir.path(), "chair").unwrap().with_max_side(200).frame(0, &Header::default()).unwrap();
+        assert_eq!((image.width, image.height), (100, 50), "smaller photos stay as they are");
     }
 }

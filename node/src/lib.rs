@@ -23,6 +23,7 @@ pub const ROS_DISTRO: &str = if cfg!(feature = "humble") { "humble" } else { "ja
 pub mod bag;
 pub mod bag_eval;
 pub mod config;
+pub mod detector;
 pub mod diagnostics;
 pub mod frame_input;
 pub mod image;

@@ -70,3 +70,52 @@ fn the_objects_launch_file_runs_one_node_per_category_on_its_bundled_model() {
     }
     assert_eq!(names, ["chair", "sofa", "bed", "table", "car"]);
 }
+
+#[test]
+fn the_detector_params_file_lists_exactly_its_parameters_with_valid_values() {
+    use inn3d_node::detector::DetectorConfig;
+    let path = launch_cfg().join("params/detector.yaml");
+    let listed = ParamsFile::read(&path).unwrap().parameters_for("/inn3d_detector");
+    let defaults = DetectorConfig::defaults();
+    let names = |m: &BTreeMap<String, _>| m.keys().cloned().collect::<Vec<String>>();
+    assert_eq!(names(&listed), names(&defaults), "params file vs DetectorConfig::defaults()");
+    let args = RosArgs::parse(["--ros-args".to_string(), "--params-file".into(), path.display().to_string()]).unwrap();
+    let resolved = args.resolve_parameters("/inn3d_detector", defaults).unwrap();
+    let config = DetectorConfig::from_params(&resolved).unwrap();
+    assert_eq!(
+        config,
+        DetectorConfig::from_params(&DetectorConfig::defaults()).unwrap(),
+        "the file states the defaults"
+    );
+}
+
+/// `photos.launch.yaml`: the folder through the detector, the node and the echo, the detector's
+/// class and the node's class_ids both the one COCO class given.
+#[test]
+fn the_photos_launch_file_runs_a_folder_through_the_detector_and_the_node() {
+    use inn3d_node::detector::DetectorConfig;
+    let dir = launch_cfg();
+    let overrides = BTreeMap::from([
+        ("image_dir".to_string(), "photos".to_string()),
+        ("model_dir".to_string(), "models/sofa".to_string()),
+        ("coco_class".to_string(), "couch".to_string()),
+    ]);
+    let launch = LaunchFile::read(&dir.join("photos.launch.yaml"), &overrides).unwrap();
+    let execs: Vec<&str> = launch.nodes.iter().map(|n| n.exec.as_str()).collect();
+    assert_eq!(execs, ["inn3d_detector", "inn3d_node", "inn3d_echo", "mock_camera"]);
+    let detector = RosArgs::parse(launch.nodes[0].arguments()).unwrap();
+    let config = DetectorConfig::from_params(
+        &detector.resolve_parameters("/inn3d_detector", DetectorConfig::defaults()).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(config.classes, ["couch"]);
+    let node = RosArgs::parse(launch.nodes[1].arguments()).unwrap();
+    let config =
+        NodeConfig::from_params(&node.resolve_parameters("/inn3d_node", NodeConfig::defaults()).unwrap()).unwrap();
+    assert_eq!(config.class_ids, ["couch"]);
+    assert_eq!(config.model_dir.as_deref(), Some(std::path::Path::new("models/sofa")));
+    let camera = RosArgs::parse(launch.nodes[3].arguments()).unwrap();
+    assert!(camera.parameters.iter().any(|(k, v)| k == "image_dir" && v.as_str() == Some("photos")));
+    let missing = LaunchFile::read(&dir.join("photos.launch.yaml"), &BTreeMap::new());
+    assert!(missing.is_err(), "image_dir has no default");
+}

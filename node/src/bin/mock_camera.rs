@@ -4,7 +4,7 @@
 //! Rendered scenes (default): objects of the model's category drawn by `inn3d_model::render`
 //! with another seed than training, one box per object (the region its input plane covers),
 //! ground truth on `ground_truth/keypoints` (2D, image pixels) and `ground_truth/skeletons` (3D
-//! keypoints in the object frame, alpha, rotation, 1/f). A folder (`image_dir`): its PNG/JPEG
+//! keypoints in the object frame, alpha, rotation, 1/f). A folder (`image_dir`; `image_max_side` scales larger photos down): its PNG/JPEG
 //! files in name order, with boxes from `detections.json` when the folder has one. With
 //! `mesh_library` (`inn3d meshes import`) the scenes show real furniture meshes of its
 //! `mesh_split` (default `test`: meshes no training saw) instead of stick figures.
@@ -114,6 +114,7 @@ fn defaults() -> BTreeMap<String, ParamValue> {
         ("focal_length", Double(525.0)),
         ("start_delay", Double(0.0)),
         ("image_dir", String("".into())),
+        ("image_max_side", Integer(0)),
         ("mesh_library", String("".into())),
         ("mesh_split", String("test".into())),
         ("transport", String("dds".into())),
@@ -185,7 +186,10 @@ fn main() -> Result<()> {
     std::thread::sleep(Duration::from_secs_f64(num("start_delay")?.max(0.0)));
 
     let mut source = match image_dir {
-        Some(dir) => Source::Folder(ImageFolder::open(&dir, &model.category)?),
+        Some(dir) => {
+            let max_side = usize::try_from(int("image_max_side")?).context("parameter image_max_side must be ≥ 0")?;
+            Source::Folder(ImageFolder::open(&dir, &model.category)?.with_max_side(max_side))
+        }
         None => {
             let render = scene_render(&p)?;
             Source::Scenes(Box::new(SceneMaker::with_render(model, width, height, objects as usize, seed, render)?))

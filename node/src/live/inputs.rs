@@ -18,7 +18,7 @@ use crate::ros;
 use crate::shm::{self, frames::FrameSubscriber};
 
 /// At most this many messages of one input per poll.
-const MAX_TAKEN: usize = 1000;
+pub(crate) const MAX_TAKEN: usize = 1000;
 
 pub struct Inputs {
     images: Option<Subscription<Image>>,

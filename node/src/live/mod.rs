@@ -2,6 +2,7 @@
 //! subscriptions, publishers and parameter services) and, where configured, to iceoryx2.
 //! `inn3d_node`'s `main` is `LiveNode::start(args)?.spin()`.
 
+pub mod detector;
 mod inputs;
 mod params;
 mod publishers;
@@ -26,7 +27,7 @@ use crate::shm::ShmError;
 pub const NODE_NAME: &str = "inn3d_node";
 
 /// When nothing arrived in a pass, the loop sleeps this long before polling again.
-const IDLE_POLL: Duration = Duration::from_millis(2);
+pub(crate) const IDLE_POLL: Duration = Duration::from_millis(2);
 
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
@@ -71,7 +72,7 @@ impl LiveNode {
         tracing::info!(model = %dir.display(), category = pipeline.category(), backend = pipeline.predictor.backend(), "model loaded");
 
         let context = ros::context_from_env()?;
-        let (options, parameter_changes) = params::declare(&params);
+        let (options, parameter_changes) = params::declare(&params, crate::config::check_update);
         let mut ros_node = context.new_node(ros::node_name(&fqn)?, options).map_err(|e| dds_error("node", e))?;
         tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
         let inputs = Inputs::new(&mut ros_node, args, &config, NODE_NAME)?;
@@ -114,6 +115,6 @@ impl LiveNode {
     }
 }
 
-fn dds_error(what: &str, e: impl std::fmt::Debug) -> RosError {
+pub(crate) fn dds_error(what: &str, e: impl std::fmt::Debug) -> RosError {
     RosError::Dds { what: what.into(), reason: format!("{e:?}") }
 }

@@ -6,12 +6,16 @@ use std::sync::mpsc::{Receiver, channel};
 use inn3d_launch::ParamValue;
 use ros2_client::{NodeOptions, ParameterValue};
 
-use crate::config;
+use crate::config::ConfigError;
 use crate::node::Params;
 
 /// Node options declaring `params`, with parameter services whose accepted changes arrive on
-/// the returned channel. ros2-client's services call the validator, then the set action.
-pub fn declare(params: &Params) -> (NodeOptions, Receiver<(String, ParamValue)>) {
+/// the returned channel. ros2-client's services call the validator (`check`: the node's
+/// configuration after the change, against the start-up values), then the set action.
+pub fn declare<T>(
+    params: &Params,
+    check: impl Fn(&Params, &str, &ParamValue) -> Result<T, ConfigError> + Send + Sync + 'static,
+) -> (NodeOptions, Receiver<(String, ParamValue)>) {
     let (changes_tx, changes_rx) = channel::<(String, ParamValue)>();
     let startup = params.clone();
     let mut options = NodeOptions::new()
@@ -19,7 +23,7 @@ pub fn declare(params: &Params) -> (NodeOptions, Receiver<(String, ParamValue)>)
         .start_parameter_services(true)
         .parameter_validator(Box::new(move |name, value| {
             let value = param_value(value).ok_or_else(|| format!("parameter {name}: unsupported type"))?;
-            config::check_update(&startup, name, &value).map(|_| ()).map_err(|e| e.to_string())
+            check(&startup, name, &value).map(|_| ()).map_err(|e| e.to_string())
         }))
         .parameter_set_action(Box::new(move |name, value| {
             if let Some(value) = param_value(value) {

@@ -295,23 +295,13 @@ impl DetectCommand {
     }
 }
 
-/// The images named, and those in the folders named (PNG and JPEG, sorted).
+/// The images named, and those in the folders named (PNG and JPEG, in name order).
 fn image_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     for path in paths {
-        if path.is_dir() {
-            let mut found: Vec<PathBuf> = std::fs::read_dir(path)
-                .with_context(|| format!("reading {}", path.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| {
-                    let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase()).unwrap_or_default();
-                    ["png", "jpg", "jpeg"].contains(&ext.as_str())
-                })
-                .collect();
-            found.sort();
-            files.extend(found);
-        } else {
-            files.push(path.clone());
+        match path.is_dir() {
+            true => files.extend(image_objects::image_files(path)?),
+            false => files.push(path.clone()),
         }
     }
     Ok(files)

@@ -1,0 +1,97 @@
+//! The live detector: [`DetectorNode`] on ROS 2. `image` in (DDS), `detections` and
+//! `/diagnostics` out, parameters over the parameter services. `inn3d_detector`'s `main` is
+//! `LiveDetector::start(args)?.spin()`.
+
+use std::sync::mpsc::Receiver;
+
+use inn3d_launch::{ParamValue, RosArgs};
+use inn3d_model::detect::Detector;
+use inn3d_model::infer::Threads;
+use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
+use inn3d_msgs::sensor_msgs::Image;
+use inn3d_msgs::vision_msgs::Detection2DArray;
+use ros2_client::dds::{Node, Publisher, Subscription};
+
+use super::{StartError, dds_error, params};
+use crate::detector::DetectorNode;
+use crate::detector::config::{self, DetectorConfig, resolve_detector_dir};
+use crate::frame_input::InputFrame;
+use crate::ros;
+
+pub const DETECTOR_NODE_NAME: &str = "inn3d_detector";
+
+pub struct LiveDetector {
+    core: DetectorNode,
+    _ros_node: Node,
+    images: Subscription<Image>,
+    detections: Publisher<Detection2DArray>,
+    diagnostics: Publisher<DiagnosticArray>,
+    parameter_changes: Receiver<(String, ParamValue)>,
+}
+
+impl LiveDetector {
+    pub fn start(args: &RosArgs) -> Result<LiveDetector, StartError> {
+        let fqn = args.fully_qualified_name(DETECTOR_NODE_NAME);
+        let params = args.resolve_parameters(&fqn, DetectorConfig::defaults())?;
+        let config = DetectorConfig::from_params(&params)?;
+        let dir = resolve_detector_dir(config.detector_dir.as_deref());
+        let backend = config.backend.parse().map_err(|source| StartError::Model { dir: dir.clone(), source })?;
+        let threads = Threads { intra_op: config.inference_threads, spinning: config.inference_spinning };
+        let detector =
+            Detector::open(&dir, backend, threads).map_err(|source| StartError::Model { dir: dir.clone(), source })?;
+        tracing::info!(detector = %dir.display(), network = detector.spec().network, backend = detector.backend(), "detector loaded");
+
+        let context = ros::context_from_env()?;
+        let (options, parameter_changes) = params::declare(&params, config::check_update);
+        let mut ros_node = context.new_node(ros::node_name(&fqn)?, options).map_err(|e| dds_error("node", e))?;
+        let images = ros::subscribe(&mut ros_node, args.remap("image"), ros::input_qos(false, config.input_depth))?;
+        // Reliable, as other detectors publish: it matches best-effort readers (inn3d_node's default) too.
+        let detections = ros::publisher(&mut ros_node, args.remap("detections"), ros::output_qos(10))?;
+        let diagnostics = ros::publisher(&mut ros_node, args.remap("/diagnostics"), ros::output_qos(10))?;
+        let spinner = ros_node.spinner().map_err(|e| dds_error("the node's spinner", e))?;
+        smol::spawn(spinner.spin()).detach();
+        tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
+        let core = DetectorNode::new(&fqn, params, config, detector);
+        Ok(LiveDetector { core, _ros_node: ros_node, images, detections, diagnostics, parameter_changes })
+    }
+
+    pub fn spin(mut self) -> ! {
+        loop {
+            let busy = self.pass();
+            if !busy {
+                std::thread::sleep(super::IDLE_POLL);
+            }
+        }
+    }
+
+    fn pass(&mut self) -> bool {
+        for (name, value) in self.parameter_changes.try_iter() {
+            self.core.set_parameter(name, value);
+        }
+        let mut busy = false;
+        for _ in 0..super::inputs::MAX_TAKEN {
+            match self.images.take() {
+                Ok(Some((image, _))) => {
+                    busy = true;
+                    let sequence = self.core.images_received();
+                    self.core.on_image(InputFrame::Dds(image, sequence));
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    busy = true;
+                    self.core.on_bad_message("image_decode", &format!("{e:?}"));
+                }
+            }
+        }
+        if let Some(frame) = self.core.take_frame()
+            && let Some(msg) = self.core.on_frame(frame)
+            && let Err(e) = self.detections.publish(msg)
+        {
+            tracing::debug!(error = ?e, "publish failed");
+        }
+        if let Some(msg) = self.core.diagnostics_due(ros::now) {
+            let _ = self.diagnostics.publish(msg);
+        }
+        busy
+    }
+}
