@@ -28,6 +28,10 @@ use crate::sync::{ApproximateSync, SyncEvent};
 use crate::track::Tracker;
 use crate::{outputs, overlay, shm};
 
+/// Longer `header.frame_id`s are refused (`frame_id_too_long`): a TF frame name is a few dozen
+/// bytes, and every output message copies it, once per object in the marker and skeleton arrays.
+pub const MAX_FRAME_ID_BYTES: usize = 256;
+
 /// The node's parameters by name, as declared to ROS.
 pub type Params = BTreeMap<String, ParamValue>;
 
@@ -244,6 +248,11 @@ impl Inn3dNode {
             Ok(view) => view,
             Err(e) => return self.stats.error(e.kind(), &e),
         };
+        let frame_id_len = frame.image.header().frame_id.len();
+        if frame_id_len > MAX_FRAME_ID_BYTES {
+            let detail = format!("a frame_id of {frame_id_len} bytes (at most {MAX_FRAME_ID_BYTES})");
+            return self.stats.error("frame_id_too_long", &detail);
+        }
         let mut result = self.pipeline.process_frame(&view, frame.detections.as_ref(), self.intrinsics);
         let header = frame.image.header();
         let boxes: Vec<(&str, _)> = result.objects.iter().map(|o| (o.class_id.as_str(), o.bbox)).collect();

@@ -157,3 +157,16 @@ fn diagnostics_come_once_per_period() {
     assert_eq!(msg.header.stamp.sec, 42);
     assert!(msg.status[0].name.starts_with("/inn3d_node"));
 }
+
+#[test]
+fn an_absurd_frame_id_is_refused_and_the_next_frame_answered() {
+    let (mut node, mut scenes) = node_with(&[]);
+    let mut sink = Collect::default();
+    feed(&mut node, scene_at(&mut scenes, 1, &"x".repeat(64 * 1024)));
+    assert!(serve(&mut node, &mut sink));
+    assert!(sink.sent.is_empty());
+    assert_eq!(node.stats().errors.get("frame_id_too_long"), Some(&1));
+    feed(&mut node, scene_at(&mut scenes, 2, "camera_optical_frame"));
+    assert!(serve(&mut node, &mut sink));
+    assert_eq!(sink.sent.len(), 1);
+}

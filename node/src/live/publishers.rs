@@ -62,7 +62,9 @@ impl Publishers {
     }
 
     pub fn diagnostics(&self, msg: DiagnosticArray) {
-        publish("diagnostics", &self.diagnostics, msg);
+        if let Err(e) = self.diagnostics.publish(msg) {
+            tracing::debug!(error = ?e, "publishing diagnostics failed");
+        }
     }
 
     /// A sink for one frame; `node` answers whether the debug overlay has subscribers.
@@ -83,15 +85,16 @@ impl FrameSink for DdsSink<'_> {
 
     fn send(&mut self, frame: &Frame, output: FrameOutput) -> Result<(), SendError> {
         let p = &mut *self.publishers;
-        publish("keypoints", &p.keypoints, output.keypoints);
-        publish("skeletons", &p.skeletons, output.skeletons);
-        publish("detections_3d", &p.detections_3d, output.detections_3d);
-        publish("markers", &p.markers, output.markers);
+        let mut failed = Vec::new();
+        publish("keypoints", &p.keypoints, output.keypoints, &mut failed);
+        publish("skeletons", &p.skeletons, output.skeletons, &mut failed);
+        publish("detections_3d", &p.detections_3d, output.detections_3d, &mut failed);
+        publish("markers", &p.markers, output.markers, &mut failed);
         if let (Some(tf), Some(msg)) = (&p.tf, output.tf) {
-            publish("tf", tf, msg);
+            publish("tf", tf, msg, &mut failed);
         }
         if let Some(image) = output.debug_image {
-            publish("debug_image", &p.debug_image, image);
+            publish("debug_image", &p.debug_image, image, &mut failed);
         }
         if let Some(results) = &mut p.shm_results {
             let sent = frame.image.shm_parts().and_then(|(frame_header, rows)| {
@@ -99,13 +102,22 @@ impl FrameSink for DdsSink<'_> {
             });
             sent.map_err(|e| SendError { kind: "iceoryx2_publish", source: Box::new(e) })?;
         }
-        Ok(())
+        match failed.is_empty() {
+            true => Ok(()),
+            false => Err(SendError { kind: "publish_failed", source: failed.join("; ").into() }),
+        }
     }
 }
 
-/// Publishes `msg`; a failure (no space in a reliable writer's window) is logged, never fatal.
-fn publish<M: serde::Serialize + std::fmt::Debug>(what: &str, publisher: &Publisher<M>, msg: M) {
+/// Publishes `msg`; a failure (no space in a reliable writer's window, a message too large) is
+/// noted in `failed` for the diagnostics, never fatal.
+fn publish<M: serde::Serialize + std::fmt::Debug>(
+    what: &str,
+    publisher: &Publisher<M>,
+    msg: M,
+    failed: &mut Vec<String>,
+) {
     if let Err(e) = publisher.publish(msg) {
-        tracing::debug!(what, error = ?e, "publish failed");
+        failed.push(format!("{what}: {e:?}"));
     }
 }
