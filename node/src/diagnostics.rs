@@ -21,6 +21,9 @@ pub struct Stats {
     window_dropped: u64,
     inference_ms: Vec<f64>,
     latency_ms: Vec<f64>,
+    /// Wall clock at publishing minus the frame's header.stamp (the camera's and transport's
+    /// delay before the node, plus the node's own).
+    stamp_lag_ms: Vec<f64>,
     /// Dropped or skipped inputs by reason, since start.
     pub errors: BTreeMap<String, u64>,
     pub backend: String,
@@ -44,6 +47,7 @@ impl Stats {
             window_dropped: 0,
             inference_ms: Vec::new(),
             latency_ms: Vec::new(),
+            stamp_lag_ms: Vec::new(),
             errors: BTreeMap::new(),
             backend: backend.into(),
             model: model.into(),
@@ -65,6 +69,13 @@ impl Stats {
             self.inference_ms.push(inference_ms);
         }
         self.latency_ms.push(latency_ms);
+    }
+
+    /// A published frame's stamp lag (ms): now minus its header.stamp, on the wall clock.
+    pub fn stamp_lag(&mut self, ms: f64) {
+        if ms.is_finite() {
+            self.stamp_lag_ms.push(ms);
+        }
     }
 
     /// Counts a skipped input and logs it, at most once per kind every 5 s.
@@ -119,6 +130,8 @@ impl Stats {
             kv("inference_ms_max", format!("{:.2}", max(&self.inference_ms))),
             kv("latency_ms_mean", format!("{:.2}", mean(&self.latency_ms))),
             kv("latency_ms_max", format!("{:.2}", max(&self.latency_ms))),
+            kv("stamp_lag_ms_mean", format!("{:.2}", mean(&self.stamp_lag_ms))),
+            kv("stamp_lag_ms_max", format!("{:.2}", max(&self.stamp_lag_ms))),
             kv("images_in", self.images_in.to_string()),
             kv("detections_in", self.detections_in.to_string()),
             kv("frames_out", self.frames_out.to_string()),
@@ -134,6 +147,7 @@ impl Stats {
         self.window_dropped = 0;
         self.inference_ms.clear();
         self.latency_ms.clear();
+        self.stamp_lag_ms.clear();
         DiagnosticArray {
             header,
             status: vec![DiagnosticStatus {

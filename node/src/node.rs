@@ -253,6 +253,7 @@ impl Inn3dNode {
             let detail = format!("a frame_id of {frame_id_len} bytes (at most {MAX_FRAME_ID_BYTES})");
             return self.stats.error("frame_id_too_long", &detail);
         }
+        let stamp_ns = frame.image.stamp_ns();
         let mut result = self.pipeline.process_frame(&view, frame.detections.as_ref(), self.intrinsics);
         let header = frame.image.header();
         let boxes: Vec<(&str, _)> = result.objects.iter().map(|o| (o.class_id.as_str(), o.bbox)).collect();
@@ -290,6 +291,10 @@ impl Inn3dNode {
         }
         let latency_ms = frame.received.elapsed().as_secs_f64() * 1e3;
         self.stats.frame_out(result.objects.len(), result.inference_ms, latency_ms);
+        // On /clock the stamps are the bag's: no wall-clock lag to speak of.
+        if !self.pipeline.config.use_sim_time {
+            self.stats.stamp_lag((crate::ros::now().as_nanos() - stamp_ns) as f64 * 1e-6);
+        }
     }
 
     /// The diagnostics of the period just ended, once every `diagnostics_period`; `stamp` gives

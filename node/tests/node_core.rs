@@ -156,6 +156,17 @@ fn diagnostics_come_once_per_period() {
     let msg = node.diagnostics_due(|| Time { sec: 42, nanosec: 0 }).expect("the period has ended");
     assert_eq!(msg.header.stamp.sec, 42);
     assert!(msg.status[0].name.starts_with("/inn3d_node"));
+    // A frame stamped 2 s ago: its stamp lag is about 2,000 ms.
+    let (mut node, mut scenes) = node_with(&[("diagnostics_period", ParamValue::Double(1e-6))]);
+    let now = inn3d_node::ros::now();
+    let mut scene = scenes.next(&Header { stamp: Time { sec: now.sec - 2, ..now }, frame_id: "cam".into() }).unwrap();
+    scene.detections.header.stamp = scene.image.header.stamp;
+    feed(&mut node, scene);
+    assert!(serve(&mut node, &mut Collect::default()));
+    std::thread::sleep(std::time::Duration::from_millis(1));
+    let msg = node.diagnostics_due(Time::default).unwrap();
+    let lag: f64 = msg.status[0].values.iter().find(|v| v.key == "stamp_lag_ms_max").unwrap().value.parse().unwrap();
+    assert!((1990.0..3000.0).contains(&lag), "stamp lag {lag} ms");
 }
 
 #[test]
