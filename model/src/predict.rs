@@ -227,6 +227,17 @@ pub struct Predictor {
     mirror_batch: Vec<f32>,
     /// The last batch's mirror-averaged heatmaps (while mirror averaging is on).
     averaged: Vec<f32>,
+    /// Where the last `predict` spent its time.
+    last_times: StageTimes,
+}
+
+/// Where one `predict` call spent its time (milliseconds).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    /// The keypoint estimator's graph (both passes with mirror averaging, and the averaging).
+    pub estimator_ms: f64,
+    /// Decoding the heatmaps, the interpreter's graph, the projection and any refinement.
+    pub lift_ms: f64,
 }
 
 /// The keypoint estimator's answer for a batch of crops.
@@ -273,6 +284,7 @@ impl Predictor {
             mirror_partners: None,
             mirror_batch: Vec::new(),
             averaged: Vec::new(),
+            last_times: StageTimes::default(),
         })
     }
 
@@ -341,10 +353,20 @@ impl Predictor {
     /// Runs `batch` crops (`[batch, 3, H, W]`, row-major) through both graphs. Per object, an
     /// error when the network's output is not finite or puts the skeleton behind the camera.
     pub fn predict(&mut self, crops: &[f32], batch: usize) -> Result<Vec<Result<Prediction>>> {
+        let start = std::time::Instant::now();
         self.run_estimator(crops, batch)?;
+        let estimated = std::time::Instant::now();
         let heatmaps = &self.keypoint_outputs[0];
         let keypoint_heatmaps = if self.mirror_partners.is_some() { &self.averaged } else { heatmaps };
-        self.interpreter.lift_decoding(heatmaps, keypoint_heatmaps, batch)
+        let lifted = self.interpreter.lift_decoding(heatmaps, keypoint_heatmaps, batch);
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        self.last_times = StageTimes { estimator_ms: ms(estimated - start), lift_ms: ms(estimated.elapsed()) };
+        lifted
+    }
+
+    /// Where the last [`Predictor::predict`] spent its time.
+    pub fn last_stage_times(&self) -> StageTimes {
+        self.last_times
     }
 
     /// The keypoint estimator alone on `batch` crops, one pass each (whatever

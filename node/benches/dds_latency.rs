@@ -16,6 +16,7 @@ use std::time::{Duration, Instant};
 
 use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_msgs::builtin_interfaces::Time;
+use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
 use inn3d_msgs::inn3d_msgs::Skeleton3DArray;
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::std_msgs::Header;
@@ -50,6 +51,7 @@ fn main() {
     let image_pub = ros::publisher::<Image>(&mut node, "/image", ros::sensor_qos(2)).unwrap();
     let det_pub = ros::publisher::<Detection2DArray>(&mut node, "/detections", ros::sensor_qos(2)).unwrap();
     let answers = ros::subscribe::<Skeleton3DArray>(&mut node, "/skeletons", ros::output_qos(50)).unwrap();
+    let diagnostics = ros::subscribe::<DiagnosticArray>(&mut node, "/diagnostics", ros::output_qos(50)).unwrap();
     smol::spawn(node.spinner().unwrap().spin()).detach();
 
     let model = ModelJson::read(&model_dir.join(MODEL_JSON)).unwrap();
@@ -64,10 +66,12 @@ fn main() {
         "| inference_threads | inference_spinning | objects | answered | p50 ms | p90 ms | p99 ms | max ms | node CPU ms/frame |"
     );
     println!("|---|---|---|---|---|---|---|---|---|");
+    let mut stage_rows = Vec::new();
     for (threads, spinning) in [(2, false), (2, true), (1, false), (1, true)] {
         let mut node_proc = Command::new(env!("CARGO_BIN_EXE_inn3d_node"))
             .args(["--ros-args", "-p", &format!("model_dir:={}", model_dir.display()), "-p", "input_depth:=2"])
             .args(["-p", &format!("inference_threads:={threads}"), "-p", &format!("inference_spinning:={spinning}")])
+            .args(["-p", "diagnostics_period:=1.0"])
             .env("ROS_DOMAIN_ID", DOMAIN.to_string())
             .env("RUST_LOG", "warn")
             .stdout(Stdio::null())
@@ -89,6 +93,8 @@ fn main() {
             let mut sent: BTreeMap<i64, Instant> = BTreeMap::new();
             let mut cpu_start = None;
             let mut latencies = Vec::new();
+            // Per stage, the node's per-second means over the measured frames.
+            let mut stages: BTreeMap<String, Vec<f64>> = BTreeMap::new();
             let start = Instant::now();
             for i in 0..FRAMES + WARMUP {
                 let stamp = ros::now();
@@ -113,6 +119,17 @@ fn main() {
                             latencies.push(t.elapsed().as_secs_f64() * 1e3);
                         }
                     }
+                    while let Ok(Some((d, _))) = diagnostics.take() {
+                        if i < WARMUP + 5 {
+                            continue; // windows that may hold warm-up frames
+                        }
+                        for kv in d.status.iter().flat_map(|s| &s.values) {
+                            let stage = kv.key.strip_prefix("stage_").and_then(|k| k.strip_suffix("_ms_mean"));
+                            if let (Some(stage), Ok(ms)) = (stage, kv.value.parse::<f64>()) {
+                                stages.entry(stage.to_string()).or_default().push(ms);
+                            }
+                        }
+                    }
                     std::thread::sleep(Duration::from_micros(200));
                 }
             }
@@ -129,8 +146,31 @@ fn main() {
                 q(0.99),
                 latencies.last().copied().unwrap_or(f64::NAN)
             );
+            let mean = |v: &Vec<f64>| v.iter().sum::<f64>() / v.len().max(1) as f64;
+            let stage_means: BTreeMap<String, f64> = stages.iter().map(|(k, v)| (k.clone(), mean(v))).collect();
+            stage_rows.push((threads, spinning, objects, stage_means, q(0.5)));
         }
         let _ = node_proc.kill();
         let _ = node_proc.wait();
+    }
+    // Where a frame's time goes inside the node (its /diagnostics stage means), against the
+    // latency measured here: the rest is DDS delivery of the image in and the answer out.
+    const STAGES: [&str; 7] = ["wait", "crop", "estimator", "lift", "pose", "messages", "publish"];
+    println!();
+    println!("per-stage means inside the node, ms (from its /diagnostics), and the rest of the p50 latency");
+    println!(
+        "| inference_threads | inference_spinning | objects | {} | sum | p50 latency | outside the node |",
+        STAGES.join(" | ")
+    );
+    println!("|---|---|---|{}---|---|---|", "---|".repeat(STAGES.len()));
+    for (threads, spinning, objects, means, p50) in stage_rows {
+        let values: Vec<f64> = STAGES.iter().map(|s| means.get(*s).copied().unwrap_or(f64::NAN)).collect();
+        let sum: f64 = values.iter().sum();
+        let cells: Vec<String> = values.iter().map(|v| format!("{v:.2}")).collect();
+        println!(
+            "| {threads} | {spinning} | {objects} | {} | {sum:.2} | {p50:.1} | {:.1} |",
+            cells.join(" | "),
+            p50 - sum
+        );
     }
 }

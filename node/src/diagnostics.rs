@@ -24,6 +24,8 @@ pub struct Stats {
     /// Wall clock at publishing minus the frame's header.stamp (the camera's and transport's
     /// delay before the node, plus the node's own).
     stamp_lag_ms: Vec<f64>,
+    /// Per stage of a frame (receive to publish), its milliseconds in this window.
+    stage_ms: BTreeMap<&'static str, Vec<f64>>,
     /// Dropped or skipped inputs by reason, since start.
     pub errors: BTreeMap<String, u64>,
     pub backend: String,
@@ -48,6 +50,7 @@ impl Stats {
             inference_ms: Vec::new(),
             latency_ms: Vec::new(),
             stamp_lag_ms: Vec::new(),
+            stage_ms: BTreeMap::new(),
             errors: BTreeMap::new(),
             backend: backend.into(),
             model: model.into(),
@@ -76,6 +79,11 @@ impl Stats {
         if ms.is_finite() {
             self.stamp_lag_ms.push(ms);
         }
+    }
+
+    /// One stage's milliseconds in one frame (`stage_<name>_ms_mean`/`_max` in the window).
+    pub fn stage(&mut self, name: &'static str, ms: f64) {
+        self.stage_ms.entry(name).or_default().push(ms);
     }
 
     /// Counts a skipped input and logs it, at most once per kind every 5 s.
@@ -140,6 +148,10 @@ impl Stats {
             kv("model", self.model.clone()),
             kv("camera_info", self.camera_info.to_string()),
         ];
+        for (stage, ms) in &self.stage_ms {
+            values.push(kv(&format!("stage_{stage}_ms_mean"), format!("{:.2}", mean(ms))));
+            values.push(kv(&format!("stage_{stage}_ms_max"), format!("{:.2}", max(ms))));
+        }
         values.extend(self.errors.iter().map(|(k, v)| kv(&format!("skipped_{k}"), v.to_string())));
         self.window_start = Instant::now();
         self.window_images = 0;
@@ -148,6 +160,7 @@ impl Stats {
         self.inference_ms.clear();
         self.latency_ms.clear();
         self.stamp_lag_ms.clear();
+        self.stage_ms.values_mut().for_each(Vec::clear);
         DiagnosticArray {
             header,
             status: vec![DiagnosticStatus {

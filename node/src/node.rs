@@ -244,6 +244,8 @@ impl Inn3dNode {
     /// One frame through the model into `sink`. Bad frames and detections are counted and
     /// skipped.
     pub fn on_frame(&mut self, frame: Frame, sink: &mut dyn FrameSink) {
+        // From arrival to here: waiting for the detections, and behind the frame before it.
+        let wait_ms = frame.received.elapsed().as_secs_f64() * 1e3;
         let view = match frame.image.view() {
             Ok(view) => view,
             Err(e) => return self.stats.error(e.kind(), &e),
@@ -265,6 +267,7 @@ impl Inn3dNode {
             let detail = format!("{n} detection(s) in the frame stamped {:?}", header.stamp);
             self.stats.errors_of(reason.as_str(), *n, &detail);
         }
+        let messages_start = Instant::now();
         let (config, skeleton) = (&self.pipeline.config, self.pipeline.predictor.skeleton());
         let objects = &result.objects;
         let threshold = config.keypoint_score_threshold;
@@ -286,9 +289,17 @@ impl Inn3dNode {
             inference_ms: result.inference_ms,
             header,
         };
+        let publish_start = Instant::now();
         if let Err(e) = sink.send(&frame, output) {
             self.stats.error(e.kind, &e);
         }
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        self.stats.stage("wait", wait_ms);
+        for &(stage, stage_ms) in &result.stages {
+            self.stats.stage(stage, stage_ms);
+        }
+        self.stats.stage("messages", ms(publish_start - messages_start));
+        self.stats.stage("publish", ms(publish_start.elapsed()));
         let latency_ms = frame.received.elapsed().as_secs_f64() * 1e3;
         self.stats.frame_out(result.objects.len(), result.inference_ms, latency_ms);
         // On /clock the stamps are the bag's: no wall-clock lag to speak of.

@@ -46,6 +46,8 @@ pub struct FrameResult {
     /// Skipped inputs by reason (diagnostics counters).
     pub skipped: BTreeMap<SkipReason, u64>,
     pub inference_ms: f64,
+    /// Milliseconds per stage: crop, estimator, lift (decode, interpreter, projection), pose.
+    pub stages: Vec<(&'static str, f64)>,
 }
 
 impl FrameResult {
@@ -163,6 +165,7 @@ impl Pipeline {
         intrinsics: Option<Intrinsics>,
     ) -> FrameResult {
         let mut result = FrameResult::default();
+        let started = Instant::now();
         let plane = self.predictor.plane_size();
         let input = self.predictor.input_size();
         self.crops.clear();
@@ -214,6 +217,7 @@ impl Pipeline {
             self.predictor.set_refinement(self.config.refine.then(Refinement::default));
         }
         let t = Instant::now();
+        result.stages.push(("crop", (t - started).as_secs_f64() * 1e3));
         let predictions = match self.predictor.predict(&self.crops, accepted.len()) {
             Ok(p) => p,
             Err(e) => {
@@ -223,6 +227,9 @@ impl Pipeline {
             }
         };
         result.inference_ms = t.elapsed().as_secs_f64() * 1e3;
+        let times = self.predictor.last_stage_times();
+        result.stages.extend([("estimator", times.estimator_ms), ("lift", times.lift_ms)]);
+        let posed = Instant::now();
         for ((d, window), prediction) in accepted.into_iter().zip(predictions) {
             let prediction = match prediction {
                 Ok(p) => p,
@@ -247,6 +254,7 @@ impl Pipeline {
                 pose,
             });
         }
+        result.stages.push(("pose", posed.elapsed().as_secs_f64() * 1e3));
         result
     }
 }

@@ -167,6 +167,11 @@ fn diagnostics_come_once_per_period() {
     let msg = node.diagnostics_due(Time::default).unwrap();
     let lag: f64 = msg.status[0].values.iter().find(|v| v.key == "stamp_lag_ms_max").unwrap().value.parse().unwrap();
     assert!((1990.0..3000.0).contains(&lag), "stamp lag {lag} ms");
+    for stage in ["wait", "crop", "estimator", "lift", "pose", "messages", "publish"] {
+        let key = format!("stage_{stage}_ms_mean");
+        let value = msg.status[0].values.iter().find(|v| v.key == key);
+        assert!(value.is_some_and(|v| v.value.parse::<f64>().is_ok_and(|ms| ms >= 0.0)), "{key}: {value:?}");
+    }
 }
 
 #[test]
