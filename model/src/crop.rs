@@ -100,28 +100,38 @@ impl CropWindow {
         out.resize(start + 3 * ow * oh, 0.0);
         let planes = &mut out[start..];
         let (data, row_step, bpp, rgb) = (image.data, image.step, image.bytes_per_pixel, image.rgb_offsets);
-        let texel = |x: i64, y: i64, c: usize| -> f32 {
+        // A pixel's three channels; zeros outside the image.
+        let texel = |x: i64, y: i64| -> [f32; 3] {
             if x < 0 || y < 0 || x >= iw as i64 || y >= ih as i64 {
-                0.0
+                [0.0; 3]
             } else {
-                data[y as usize * row_step + x as usize * bpp + rgb[c]] as f32
+                let at = y as usize * row_step + x as usize * bpp;
+                rgb.map(|c| data[at + c] as f32)
             }
         };
+        // The sub-samples' image positions in pixel-centre coordinates, per output column and
+        // row: the integer pixel left of (above) each and the fraction past it. Computed once
+        // per crop instead of once per pixel; the arithmetic is unchanged, so are the values.
+        let subsample = |origin: f64, i: usize, s: usize| -> (i64, f32) {
+            let v = origin + (i as f64 + (s as f64 + 0.5) / n as f64) * step - 0.5;
+            let f = v.floor();
+            (f as i64, (v - f) as f32)
+        };
+        let columns: Vec<(i64, f32)> =
+            (0..ow).flat_map(|col| (0..n).map(move |sx| (col, sx))).map(|(col, sx)| subsample(x0, col, sx)).collect();
+        let rows: Vec<(i64, f32)> =
+            (0..oh).flat_map(|row| (0..n).map(move |sy| (row, sy))).map(|(row, sy)| subsample(y0, row, sy)).collect();
         let norm = 1.0 / (255.0 * (n * n) as f32);
         for row in 0..oh {
             for col in 0..ow {
                 let mut acc = [0f32; 3];
-                for sy in 0..n {
-                    for sx in 0..n {
-                        // Image position of the sub-sample, in pixel-centre coordinates.
-                        let x = x0 + (col as f64 + (sx as f64 + 0.5) / n as f64) * step - 0.5;
-                        let y = y0 + (row as f64 + (sy as f64 + 0.5) / n as f64) * step - 0.5;
-                        let (fx, fy) = (x.floor(), y.floor());
-                        let (tx, ty) = ((x - fx) as f32, (y - fy) as f32);
-                        let (xi, yi) = (fx as i64, fy as i64);
+                for &(yi, ty) in &rows[row * n..(row + 1) * n] {
+                    for &(xi, tx) in &columns[col * n..(col + 1) * n] {
+                        let (t00, t10) = (texel(xi, yi), texel(xi + 1, yi));
+                        let (t01, t11) = (texel(xi, yi + 1), texel(xi + 1, yi + 1));
                         for (c, a) in acc.iter_mut().enumerate() {
-                            let top = texel(xi, yi, c) * (1.0 - tx) + texel(xi + 1, yi, c) * tx;
-                            let bottom = texel(xi, yi + 1, c) * (1.0 - tx) + texel(xi + 1, yi + 1, c) * tx;
+                            let top = t00[c] * (1.0 - tx) + t10[c] * tx;
+                            let bottom = t01[c] * (1.0 - tx) + t11[c] * tx;
                             *a += top * (1.0 - ty) + bottom * ty;
                         }
                     }

@@ -1,6 +1,6 @@
 //! The shared-memory layout of frames and results: `#[repr(C)]` user headers and records that a
 //! C, C++ or Python iceoryx2 peer reads with its own struct of the same fields (README,
-//! "Zero-copy frames over iceoryx2"; `node/tests/iceoryx2_peer.py` is such a reader). The type
+//! "Zero-copy frames over iceoryx2"; `tests/peers/iceoryx2_peer.py` is such a reader). The type
 //! names are part of the contract: iceoryx2 only connects ports whose types have the same name,
 //! size and alignment, so a layout change must change the name.
 

@@ -30,7 +30,7 @@ fn nan_model_outputs_are_counted_and_every_frame_still_answered() {
     let domain = 70;
     let poisoned = std::env::temp_dir().join(format!("inn3d-nan-model-{}", std::process::id()));
     let status = Command::new(repo().join(".venv/bin/python3"))
-        .arg(repo().join("node/tests/poison_model.py"))
+        .arg(repo().join("tests/peers/poison_model.py"))
         .arg(bundled_model())
         .arg(&poisoned)
         .status()

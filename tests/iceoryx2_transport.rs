@@ -88,7 +88,7 @@ fn frames_in_over_iceoryx2_results_out_to_rust_and_python_peers() {
     assert!(python.exists(), "{} is missing: scripts/test-all creates it", python.display());
     let mut peer = Proc(
         Command::new(python)
-            .arg(repo().join("node/tests/iceoryx2_peer.py"))
+            .arg(repo().join("tests/peers/iceoryx2_peer.py"))
             .args([&results_service, &FRAMES.to_string(), &peer_json.display().to_string(), "90"])
             .stdout(Stdio::inherit())
             .stderr(Stdio::inherit())

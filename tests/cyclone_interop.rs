@@ -47,7 +47,7 @@ fn cyclone_dds_peer_and_node_understand_each_other() {
     let python = repo().join(".venv/bin/python3");
     assert!(python.exists(), "{} is missing: scripts/test-all creates it", python.display());
     let peer = Command::new(python)
-        .arg(repo().join("node/tests/cyclone_peer.py"))
+        .arg(repo().join("tests/peers/cyclone_peer.py"))
         .args(["--domain", &domain.to_string(), "--distro", inn3d_node::ROS_DISTRO, "--frames"])
         .arg(&frames_dir)
         .env("CYCLONEDDS_URI", CYCLONEDDS_URI)

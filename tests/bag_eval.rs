@@ -51,7 +51,7 @@ fn write_frames(dir: &Path) -> Vec<(Scene, CameraInfo)> {
 
 fn write_bag(frames: &Path, out: &Path, args: &[&str]) {
     let status = Command::new(repo().join(".venv/bin/python3"))
-        .arg(repo().join("node/tests/write_bag.py"))
+        .arg(repo().join("tests/peers/write_bag.py"))
         .arg(frames)
         .arg(out)
         .args(args)

@@ -35,7 +35,7 @@ fn a_recorded_bag_reads_independently_and_evaluates() {
     assert!(bag.join("metadata.yaml").exists());
 
     let out = Command::new(repo().join(".venv/bin/python3"))
-        .arg(repo().join("node/tests/read_bag.py"))
+        .arg(repo().join("tests/peers/read_bag.py"))
         .arg(&bag)
         .output()
         .unwrap();
