@@ -23,8 +23,6 @@ launch:
         - {from: params/inn3d.yaml}
         - {name: model_dir, value: $(var model_dir)}
         - {name: class_ids, value: ["$(var coco_class)"]}
-        # Detections come a detector's time after their frame; pair them by stamp anyway.
-        - {name: sync_slop, value: 0.05}
   - node:
       exec: inn3d_echo
       name: inn3d_echo

@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use inn3d_model::detect::{DetectOptions, Detection, Detector, coco_classes};
+use inn3d_model::detect::{DetectOptions, Detection, Detector, LIFTED_CLASSES};
 use inn3d_model::image_objects::RgbImage;
 use inn3d_model::infer::Backend;
 
@@ -34,10 +34,6 @@ fn detect(detector: &mut Detector, path: &Path, classes: &[&str]) -> (RgbImage, 
     (image, found)
 }
 
-fn furniture() -> Vec<&'static str> {
-    ["chair", "sofa", "bed", "table", "car"].iter().flat_map(|c| coco_classes(c).iter().copied()).collect()
-}
-
 #[test]
 fn photos_without_furniture_give_none_of_our_classes_but_what_they_show() {
     let dir = photos().join("skimage");
@@ -45,7 +41,7 @@ fn photos_without_furniture_give_none_of_our_classes_but_what_they_show() {
     for (photo, shows) in
         [("astronaut.png", "person"), ("chelsea.png", "cat"), ("motorcycle_left.png", "motorcycle"), ("rocket.jpg", "")]
     {
-        let (_, ours) = detect(&mut detector, &dir.join(photo), &furniture());
+        let (_, ours) = detect(&mut detector, &dir.join(photo), &LIFTED_CLASSES);
         assert!(ours.is_empty(), "{photo}: {ours:?}");
         if !shows.is_empty() {
             let (image, found) = detect(&mut detector, &dir.join(photo), &[shows]);
@@ -98,7 +94,7 @@ fn room_photos_give_the_hand_boxed_chairs_and_the_beds() {
         }
     }
     for file in ["pexels-2416933.jpg", "pexels-5853819.jpg"] {
-        let (_, found) = detect(&mut detector, &dir.join(file), &furniture());
+        let (_, found) = detect(&mut detector, &dir.join(file), &LIFTED_CLASSES);
         assert!(found.iter().any(|d| d.class == "bed" && d.score >= 0.5), "{file}: no bed in {found:?}");
     }
 }

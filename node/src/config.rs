@@ -241,6 +241,31 @@ pub(crate) fn updated<T>(
     parse(&updated)
 }
 
+/// `ros2 param set name value` on a node whose current values are `params`: the configuration
+/// after it, with `params` updated; None when the value is the current one, or when `check`
+/// refuses it (logged with the reason).
+pub(crate) fn apply_update<T>(
+    params: &mut BTreeMap<String, ParamValue>,
+    name: String,
+    value: ParamValue,
+    check: impl Fn(&BTreeMap<String, ParamValue>, &str, &ParamValue) -> Result<T, ConfigError>,
+) -> Option<T> {
+    if params.get(&name) == Some(&value) {
+        return None;
+    }
+    match check(params, &name, &value) {
+        Ok(updated) => {
+            tracing::info!(parameter = %name, value = ?value, "parameter set");
+            params.insert(name, value);
+            Some(updated)
+        }
+        Err(e) => {
+            tracing::warn!(error = %e, "parameter change refused");
+            None
+        }
+    }
+}
+
 /// Typed reads of a parameter map whose every name has a default.
 pub(crate) struct Reader<'a>(pub(crate) &'a BTreeMap<String, ParamValue>);
 

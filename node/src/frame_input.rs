@@ -3,6 +3,7 @@
 //! results keeps its header and raw rows.
 
 use inn3d_model::crop::Interleaved8;
+use inn3d_msgs::builtin_interfaces::Time;
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::std_msgs::Header;
 
@@ -26,8 +27,16 @@ impl InputFrame {
         }
     }
 
+    /// The stamp alone, without copying the frame_id (the sync and the load shedding read it per
+    /// message).
     pub fn stamp_ns(&self) -> i64 {
-        self.header().stamp.as_nanos()
+        match self {
+            InputFrame::Dds(image, _) => image.header.stamp.as_nanos(),
+            InputFrame::Shm(frame) => {
+                let h = frame.frame_header();
+                Time { sec: h.stamp_sec, nanosec: h.stamp_nanosec }.as_nanos()
+            }
+        }
     }
 
     /// The pixels where they lie, checked.

@@ -45,12 +45,18 @@ pub mod track;
 /// The exported model directory to use: `model_dir` when given, else the bundled chair model
 /// (`models/chair` under the current directory, or in the source tree this was built from).
 pub fn resolve_model_dir(model_dir: Option<&std::path::Path>) -> std::path::PathBuf {
-    if let Some(dir) = model_dir {
+    resolve_bundled(model_dir, "models/chair", "model.json")
+}
+
+/// `dir` when given, else `bundled` (a path in the source tree, e.g. `models/detector`) under
+/// the current directory when it holds `marker`, else in the source tree this was built from.
+pub(crate) fn resolve_bundled(dir: Option<&std::path::Path>, bundled: &str, marker: &str) -> std::path::PathBuf {
+    if let Some(dir) = dir {
         return dir.to_path_buf();
     }
-    let local = std::path::PathBuf::from("models/chair");
-    if local.join("model.json").exists() {
+    let local = std::path::PathBuf::from(bundled);
+    if local.join(marker).exists() {
         return local;
     }
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair")
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(bundled)
 }

@@ -144,18 +144,10 @@ impl Inn3dNode {
     /// `ros2 param set`: a runtime parameter takes effect from the next frame; anything else is
     /// refused with a warning (the validator refuses it over the wire first).
     pub fn set_parameter(&mut self, name: String, value: ParamValue) {
-        if self.params.get(&name) == Some(&value) {
-            return;
-        }
-        match config::check_update(&self.params, &name, &value) {
-            Ok(updated) => {
-                tracing::info!(parameter = %name, value = ?value, "parameter set");
-                self.params.insert(name, value);
-                self.tracker.set_limits(updated.track_min_iou, updated.track_timeout);
-                self.diagnostics_period = Duration::from_secs_f64(updated.diagnostics_period);
-                self.pipeline.config = updated;
-            }
-            Err(e) => tracing::warn!(error = %e, "parameter change refused"),
+        if let Some(updated) = config::apply_update(&mut self.params, name, value, config::check_update) {
+            self.tracker.set_limits(updated.track_min_iou, updated.track_timeout);
+            self.diagnostics_period = Duration::from_secs_f64(updated.diagnostics_period);
+            self.pipeline.config = updated;
         }
     }
 
@@ -250,14 +242,14 @@ impl Inn3dNode {
             Ok(view) => view,
             Err(e) => return self.stats.error(e.kind(), &e),
         };
-        let frame_id_len = frame.image.header().frame_id.len();
+        let header = frame.image.header();
+        let frame_id_len = header.frame_id.len();
         if frame_id_len > MAX_FRAME_ID_BYTES {
             let detail = format!("a frame_id of {frame_id_len} bytes (at most {MAX_FRAME_ID_BYTES})");
             return self.stats.error("frame_id_too_long", &detail);
         }
-        let stamp_ns = frame.image.stamp_ns();
+        let stamp_ns = header.stamp.as_nanos();
         let mut result = self.pipeline.process_frame(&view, frame.detections.as_ref(), self.intrinsics);
-        let header = frame.image.header();
         let boxes: Vec<(&str, _)> = result.objects.iter().map(|o| (o.class_id.as_str(), o.bbox)).collect();
         let track_ids = self.tracker.assign(header.stamp.as_nanos() as f64 * 1e-9, &boxes);
         for (o, id) in result.objects.iter_mut().zip(track_ids) {

@@ -9,6 +9,7 @@ zeros (no resampling), BGR, (v - mean) / std, NCHW.
 
 import hashlib
 import json
+import os
 import sys
 
 import numpy as np
@@ -16,7 +17,7 @@ import onnxruntime as ort
 import tensorflow as tf
 from PIL import Image
 
-sys.path.insert(0, __import__("os").path.dirname(__file__))
+sys.path.insert(0, os.path.dirname(__file__))
 from tfjs_to_onnx import graph_def, read_weights  # noqa: E402
 
 SIZE = 416
@@ -56,7 +57,7 @@ def main():
     session = ort.InferenceSession(onnx_path)
     got = dict(zip([o.name for o in session.get_outputs()], session.run(None, {input_name: x})))
 
-    gd = graph_def(model_json, read_weights(model_json, __import__("os").path.dirname(model_path)))
+    gd = graph_def(model_json, read_weights(model_json, os.path.dirname(model_path)))
     with tf.Graph().as_default() as g:
         tf.graph_util.import_graph_def(gd, name="")
         with tf.compat.v1.Session(graph=g) as s:

@@ -80,7 +80,7 @@ def graph_def(model_json, weights):
     return gd
 
 
-def float16_weights(model, names):
+def float16_weights(model):
     """Stores the float32 initializers that were float16 in TF.js (tf2onnx keeps their names or
     folds them into new ones: every float32 initializer of 1,024 values or more whose values are
     all exact in float16 is taken) as FLOAT16 with a Cast."""
@@ -146,7 +146,7 @@ def main():
     inputs = sorted(signature["inputs"])
     outputs = sorted(signature["outputs"])
     model_proto, _ = tf2onnx.convert.from_graph_def(gd, input_names=inputs, output_names=outputs, opset=OPSET)
-    model_proto = float16_weights(canonical_names(model_proto), set(weights))
+    model_proto = float16_weights(canonical_names(model_proto))
     onnx.checker.check_model(model_proto)
     onnx.save(model_proto, out_path)
     print(f"{out_path}: inputs {inputs}, outputs {outputs}, {len(model_proto.graph.node)} nodes, opset {OPSET}")

@@ -33,6 +33,9 @@ pub fn coco_classes(category: &str) -> &'static [&'static str] {
     }
 }
 
+/// Every COCO class some category's model lifts (`coco_classes` of each), once each.
+pub const LIFTED_CLASSES: [&str; 5] = ["chair", "couch", "bed", "dining table", "car"];
+
 /// One detected object in image pixels.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {
@@ -125,5 +128,26 @@ impl Detector {
             )));
         }
         Ok(known.iter().map(|k| classes.contains(k)).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lifted_classes_are_those_of_the_builtin_categories() {
+        let mut classes: Vec<&str> = Vec::new();
+        for category in crate::skeleton::BUILTIN {
+            for class in coco_classes(category) {
+                if !classes.contains(class) {
+                    classes.push(class);
+                }
+            }
+        }
+        classes.sort();
+        let mut lifted = LIFTED_CLASSES.to_vec();
+        lifted.sort();
+        assert_eq!(classes, lifted);
     }
 }

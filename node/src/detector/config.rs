@@ -30,7 +30,7 @@ pub struct DetectorConfig {
 impl DetectorConfig {
     pub fn defaults() -> BTreeMap<String, ParamValue> {
         use ParamValue::*;
-        let furniture = ["chair", "couch", "bed", "dining table", "car"].map(std::string::String::from).to_vec();
+        let furniture = inn3d_model::detect::LIFTED_CLASSES.map(std::string::String::from).to_vec();
         [
             ("detector_dir", String("".into())),
             ("classes", StringArray(furniture)),
@@ -87,14 +87,7 @@ pub fn check_update(
 
 /// The detector directory to use: `detector_dir` when given, else the bundled one.
 pub fn resolve_detector_dir(dir: Option<&std::path::Path>) -> PathBuf {
-    if let Some(dir) = dir {
-        return dir.to_path_buf();
-    }
-    let local = PathBuf::from("models/detector");
-    if local.join(inn3d_model::detect::DETECTOR_JSON).exists() {
-        return local;
-    }
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/detector")
+    crate::resolve_bundled(dir, "models/detector", inn3d_model::detect::DETECTOR_JSON)
 }
 
 #[cfg(test)]

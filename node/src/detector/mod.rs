@@ -61,16 +61,8 @@ impl DetectorNode {
 
     /// `ros2 param set`: a runtime parameter takes effect from the next frame.
     pub fn set_parameter(&mut self, name: String, value: ParamValue) {
-        if self.params.get(&name) == Some(&value) {
-            return;
-        }
-        match config::check_update(&self.params, &name, &value) {
-            Ok(updated) => {
-                tracing::info!(parameter = %name, value = ?value, "parameter set");
-                self.params.insert(name, value);
-                self.config = updated;
-            }
-            Err(e) => tracing::warn!(error = %e, "parameter change refused"),
+        if let Some(updated) = crate::config::apply_update(&mut self.params, name, value, config::check_update) {
+            self.config = updated;
         }
     }
 

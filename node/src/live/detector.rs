@@ -12,6 +12,7 @@ use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::Detection2DArray;
 use ros2_client::dds::{Node, Publisher, Subscription};
 
+use super::inputs::{CountsBadMessages, take_all};
 use super::{StartError, dds_error, params};
 use crate::detector::DetectorNode;
 use crate::detector::config::{self, DetectorConfig, resolve_detector_dir};
@@ -19,6 +20,12 @@ use crate::frame_input::InputFrame;
 use crate::ros;
 
 pub const DETECTOR_NODE_NAME: &str = "inn3d_detector";
+
+impl CountsBadMessages for DetectorNode {
+    fn bad_message(&mut self, kind: &str, detail: &dyn std::fmt::Display) {
+        self.on_bad_message(kind, detail);
+    }
+}
 
 pub struct LiveDetector {
     core: DetectorNode,
@@ -68,21 +75,10 @@ impl LiveDetector {
         for (name, value) in self.parameter_changes.try_iter() {
             self.core.set_parameter(name, value);
         }
-        let mut busy = false;
-        for _ in 0..super::inputs::MAX_TAKEN {
-            match self.images.take() {
-                Ok(Some((image, _))) => {
-                    busy = true;
-                    let sequence = self.core.images_received();
-                    self.core.on_image(InputFrame::Dds(image, sequence));
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    busy = true;
-                    self.core.on_bad_message("image_decode", &format!("{e:?}"));
-                }
-            }
-        }
+        let busy = take_all(&self.images, &mut self.core, "image_decode", |core, image| {
+            let sequence = core.images_received();
+            core.on_image(InputFrame::Dds(image, sequence))
+        });
         if let Some(frame) = self.core.take_frame()
             && let Some(msg) = self.core.on_frame(frame)
             && let Err(e) = self.detections.publish(msg)

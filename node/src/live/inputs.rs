@@ -18,7 +18,7 @@ use crate::ros;
 use crate::shm::{self, frames::FrameSubscriber};
 
 /// At most this many messages of one input per poll.
-pub(crate) const MAX_TAKEN: usize = 1000;
+const MAX_TAKEN: usize = 1000;
 
 pub struct Inputs {
     images: Option<Subscription<Image>>,
@@ -86,13 +86,24 @@ impl Inputs {
     }
 }
 
+/// A node that counts the messages it could not decode.
+pub(crate) trait CountsBadMessages {
+    fn bad_message(&mut self, kind: &str, detail: &dyn std::fmt::Display);
+}
+
+impl CountsBadMessages for Inn3dNode {
+    fn bad_message(&mut self, kind: &str, detail: &dyn std::fmt::Display) {
+        self.on_bad_message(kind, detail);
+    }
+}
+
 /// Hands every waiting message of `sub` to `f`; a message that does not decode (truncated or
 /// corrupt CDR) is counted as `kind` and skipped. True when anything arrived.
-fn take_all<M: RosMessage + 'static>(
+pub(crate) fn take_all<M: RosMessage + 'static, N: CountsBadMessages>(
     sub: &Subscription<M>,
-    node: &mut Inn3dNode,
+    node: &mut N,
     kind: &str,
-    mut f: impl FnMut(&mut Inn3dNode, M),
+    mut f: impl FnMut(&mut N, M),
 ) -> bool {
     let mut any = false;
     for _ in 0..MAX_TAKEN {
@@ -104,7 +115,7 @@ fn take_all<M: RosMessage + 'static>(
             Ok(None) => return any,
             Err(e) => {
                 any = true;
-                node.on_bad_message(kind, &format!("{e:?}"));
+                node.bad_message(kind, &format!("{e:?}"));
             }
         }
     }

@@ -260,11 +260,7 @@ impl DetectCommand {
     pub fn run(self) -> Result<()> {
         let DetectCommand { images, detector, classes, score, backend, json } = self;
         let classes = match classes.is_empty() {
-            true => ["chair", "sofa", "bed", "table", "car"]
-                .iter()
-                .flat_map(|c| detect::coco_classes(c))
-                .map(|c| c.to_string())
-                .collect(),
+            true => detect::LIFTED_CLASSES.map(String::from).to_vec(),
             false => classes,
         };
         let mut detector = Detector::open(&detector, backend, 0)?;
