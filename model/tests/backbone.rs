@@ -120,3 +120,48 @@ fn exported_estimator_matches_the_burn_head_in_both_backends() {
         assert!(worst < 1e-3, "{}: heatmaps differ from burn's by {worst}", graph.backend());
     }
 }
+
+/// The backbone's last blocks in burn (what stage 1 fine-tunes) compute what the ONNX trunk
+/// computes: the frozen graph's `tail_input` through `BackboneTail` gives the full pyramid's
+/// stride-16 and stride-32 levels, from the stride-2 block 11 ("SAME" padding at the end) on; and
+/// the tail's weights, put back with `with_tuned`, leave the graph unchanged until they change.
+#[test]
+fn fine_tunable_tail_in_burn_matches_the_onnx_trunk() {
+    use inn3d_model::backbone::efficientnet::TAIL_INPUT;
+    use inn3d_model::nn::backbone_tail::BackboneTail;
+    use inn3d_model::nn::{cpu_device, tensor_from, tensor_values};
+    let backbone = weights();
+    let (full, levels) = backbone.features_onnx([160, 120]).unwrap();
+    let (frozen, outputs) = backbone.frozen_features_onnx([160, 120], 8).unwrap();
+    let names: Vec<_> = outputs.iter().map(|l| (l.value.as_str(), l.channels, l.height, l.width)).collect();
+    assert_eq!(names, [(LEVEL_NAMES[0], 24, 40, 30), (LEVEL_NAMES[1], 40, 20, 15), (TAIL_INPUT, 80, 10, 8)]);
+    let input: Vec<f32> = (0..2 * 3 * 160 * 120).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect();
+    let mut pyramid = vec![Vec::new(); 4];
+    OrtGraph::from_bytes(&full, 1.into(), "features").unwrap().run(&input, 2, &mut pyramid).unwrap();
+    let mut frozen_out = vec![Vec::new(); 3];
+    OrtGraph::from_bytes(&frozen, 1.into(), "frozen").unwrap().run(&input, 2, &mut frozen_out).unwrap();
+    assert_eq!(frozen_out[..2], pyramid[..2]);
+
+    let device = cpu_device();
+    let tail = BackboneTail::new(&backbone, 8, [160, 120], &device).unwrap();
+    assert_eq!(tail.first_block(), 8);
+    let tail_levels = tail.forward(tensor_from(frozen_out[2].clone(), [2, 80, 10, 8], &device));
+    assert_eq!(tail_levels.len(), 2);
+    for (level, (got, want)) in levels[2..].iter().zip(tail_levels.into_iter().zip(&pyramid[2..])) {
+        assert_eq!(got.dims(), [2, level.channels, level.height, level.width]);
+        let got = tensor_values(got);
+        let worst = got.iter().zip(want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        assert!(worst < 1e-4 * scale.max(1.0), "{}: burn's tail differs from ONNX by {worst}", level.value);
+    }
+
+    let mut tuned = tail.folded();
+    assert_eq!(tuned.len(), 8 * 3);
+    let same = backbone.clone().with_tuned(tuned.clone()).unwrap().features_onnx([160, 120]).unwrap().0;
+    assert_eq!(same, full, "the tail's own weights put back change nothing");
+    tuned[0].1.bias[0] += 1.0;
+    let changed = backbone.clone().with_tuned(tuned.clone()).unwrap().features_onnx([160, 120]).unwrap().0;
+    assert_ne!(changed, full);
+    tuned[0].1.shape[0] += 1;
+    assert!(backbone.clone().with_tuned(tuned).is_err(), "a fine-tuned conv of another shape is refused");
+}

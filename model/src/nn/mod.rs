@@ -3,6 +3,7 @@
 //! the parameter normalisation between them and the skeletons, and the differentiable
 //! projection layer with its losses.
 
+pub mod backbone_tail;
 pub mod flops;
 pub mod heatmap_head;
 pub mod interpreter;

@@ -24,6 +24,7 @@ use crate::backbone::EfficientNetLite0;
 use crate::error::{ModelError, Result};
 use crate::infer::{Graph, OrtGraph, Threads};
 use crate::metrics::pck_of_box;
+use crate::nn::backbone_tail::BackboneTail;
 use crate::nn::keypoint_net::weighted_heatmap_l2;
 use crate::nn::{HeatmapHead, HeatmapHeadConfig, NetworkConfig, tensor_from, tensor_values};
 use crate::render::{RenderConfig, Renderer, render_batch};
@@ -49,6 +50,44 @@ pub struct HeadSpec {
     pub checkpoint_every: u64,
     /// Held-out renders (seed `seed + 1`) for validation loss and PCK@0.1 at every checkpoint.
     pub validation_samples: usize,
+    /// Fine-tune the backbone's blocks from this index on with the head (`None`: all frozen).
+    #[serde(default)]
+    pub tune_from: Option<usize>,
+    /// Start the head from this earlier run's checkpoint (`RUN/checkpoint`).
+    #[serde(default)]
+    pub init_head: Option<PathBuf>,
+}
+
+/// What stage 1 on the backbone trains: the heatmap head, and the backbone's last blocks when
+/// they are fine-tuned.
+#[derive(Module, Debug)]
+pub struct BackboneHead {
+    pub tail: Option<BackboneTail>,
+    pub head: HeatmapHead,
+}
+
+impl BackboneHead {
+    /// The frozen features (the pyramid levels, then the tail's input when there is a tail) →
+    /// heatmaps.
+    pub fn forward(&self, mut frozen: Vec<Tensor<4>>) -> Tensor<4> {
+        if let Some(tail) = &self.tail {
+            let input = frozen.pop().expect("the tail's input");
+            frozen.extend(tail.forward(input));
+        }
+        self.head.forward(frozen)
+    }
+
+    pub fn output_hw(&self) -> [usize; 2] {
+        self.head.output_hw()
+    }
+
+    /// The backbone as trained: `backbone` with the fine-tuned blocks' weights in place.
+    pub fn tuned_backbone(&self, backbone: &EfficientNetLite0) -> Result<EfficientNetLite0> {
+        match &self.tail {
+            Some(tail) => backbone.clone().with_tuned(tail.folded()),
+            None => Ok(backbone.clone()),
+        }
+    }
 }
 
 /// What a finished run reports (also written to `training.json`).
@@ -64,7 +103,7 @@ pub struct HeadReport {
     pub final_validation_loss: f64,
     /// PCK@0.1 of the decoded heatmaps (`synth::heatmap::decode`) on the held-out renders.
     pub final_validation_pck: f64,
-    /// Trainable parameters (the head's; the backbone's are frozen).
+    /// Trainable parameters (the head's, and the fine-tuned blocks').
     pub parameters: usize,
 }
 
@@ -184,17 +223,23 @@ impl HeadTrainer {
         self.renderer.generator.geometry()
     }
 
-    /// The feature graph for the spec's input, and its levels' `[C, H, W]` and strides.
+    /// The graph of the frozen features for the spec's input (the whole pyramid, or with
+    /// fine-tuned blocks the levels before them and their input), those outputs' `[C, H, W]`,
+    /// and the whole pyramid's (channels, stride) that the head reads.
     fn feature_graph(&self) -> Result<(OrtGraph, Vec<Level>, Vec<[usize; 3]>)> {
         let [w, h] = self.spec.network.keypoints.input_size;
-        let (onnx, levels) = self.backbone.features_onnx([h, w])?;
+        let (full, pyramid) = self.backbone.features_onnx([h, w])?;
+        let (onnx, outputs) = match self.spec.tune_from {
+            Some(from) => self.backbone.frozen_features_onnx([h, w], from)?,
+            None => (full, pyramid.clone()),
+        };
         let graph = OrtGraph::from_bytes(&onnx, Threads::from(0), "backbone features")?;
-        let channels_strides = levels.iter().map(|l| (l.channels, l.stride)).collect();
-        let shapes = levels.iter().map(|l| [l.channels, l.height, l.width]).collect();
+        let channels_strides = pyramid.iter().map(|l| (l.channels, l.stride)).collect();
+        let shapes = outputs.iter().map(|l| [l.channels, l.height, l.width]).collect();
         Ok((graph, channels_strides, shapes))
     }
 
-    fn new_head(&self, levels: &[(usize, usize)], device: &Device) -> Result<HeatmapHead> {
+    fn new_model(&self, levels: &[(usize, usize)], device: &Device) -> Result<BackboneHead> {
         let g = self.geometry();
         let [w, h] = self.spec.network.keypoints.input_size;
         if levels[0].1 * g.width != w || levels[0].1 * g.height != h {
@@ -204,18 +249,25 @@ impl HeadTrainer {
             )));
         }
         device.seed(self.spec.seed);
-        Ok(HeatmapHead::new(&self.spec.head, levels, [g.height, g.width], self.skeleton().num_keypoints(), device))
+        let k = self.skeleton().num_keypoints();
+        let mut head = HeatmapHead::new(&self.spec.head, levels, [g.height, g.width], k, device);
+        if let Some(run) = &self.spec.init_head {
+            head = load_head(head, run)?;
+        }
+        let tail =
+            self.spec.tune_from.map(|from| BackboneTail::new(&self.backbone, from, [h, w], device)).transpose()?;
+        Ok(BackboneHead { tail, head })
     }
 
     /// Trains to `spec.steps`, resuming from `out_dir/checkpoint` when it exists.
-    pub fn run(&self, device: &Device) -> Result<(HeatmapHead, HeadReport)> {
+    pub fn run(&self, device: &Device) -> Result<(BackboneHead, HeadReport)> {
         let io = crate::error::io_error;
         fs::create_dir_all(&self.out_dir).map_err(io(&self.out_dir))?;
         let (mut graph, levels, shapes) = self.feature_graph()?;
         let checkpoints = CheckpointDir::new(&self.out_dir);
         let same_run = |saved: &HeadSpec, now: &HeadSpec| &HeadSpec { steps: now.steps, ..saved.clone() } == now;
         let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
-            super::resume(&checkpoints, self.new_head(&levels, device)?, &self.spec, same_run)?;
+            super::resume(&checkpoints, self.new_model(&levels, device)?, &self.spec, same_run)?;
         let csv_path = self.out_dir.join("metrics.csv");
         // The kept lines are read before `resumed_csv` rewrites the file.
         let mut lines = super::csv_lines_up_to(&csv_path, start)?;
@@ -309,7 +361,7 @@ impl HeadTrainer {
     }
 
     /// Loss and PCK@0.1 on the held-out renders, without autodiff.
-    fn validate(&self, model: &HeatmapHead, cache: &FeatureCache, device: &Device) -> (f64, f64) {
+    fn validate(&self, model: &BackboneHead, cache: &FeatureCache, device: &Device) -> (f64, f64) {
         let inference = device.clone().inner();
         let model = model.valid();
         let k = self.skeleton().num_keypoints();
@@ -331,5 +383,20 @@ impl HeadTrainer {
         }
         let n = cache.len() as f64;
         (loss_sum / n, pck_sum / n)
+    }
+}
+
+/// `head` with the weights of an earlier run's checkpoint (`run/checkpoint/model.bpk`), written
+/// by a frozen-backbone run (a bare head) or a fine-tuning one (its `head`).
+fn load_head(head: HeatmapHead, run: &Path) -> Result<HeatmapHead> {
+    let path = run.join("checkpoint").join("model.bpk");
+    let bad = |reason: String| ModelError::Checkpoint { path: path.clone(), reason };
+    let load = || burn::store::ModuleRecord::load(&path).map_err(|e| bad(e.to_string()));
+    match head.clone().try_load_record(load()?) {
+        Ok(head) => Ok(head),
+        Err(bare) => {
+            let whole = BackboneHead { tail: None, head };
+            whole.try_load_record(load()?).map(|m| m.head).map_err(|e| bad(format!("not a head: {bare}; {e}")))
+        }
     }
 }

@@ -57,6 +57,10 @@ pub struct Overrides {
     /// Stage 3 on labels: weight of the synthetic batch's 3D loss, and the labels' jitter (px).
     pub synthetic_weight: Option<f64>,
     pub label_jitter: Option<f64>,
+    /// Stage 1 on the backbone: fine-tune its blocks from this index on, and start the head
+    /// from this earlier run.
+    pub tune_from: Option<usize>,
+    pub init_head: Option<std::path::PathBuf>,
 }
 
 /// Stage-2 spec of a preset for a category (network from `model/configs/<category>.toml`).
@@ -172,6 +176,8 @@ pub fn head_spec(category: &str, preset: Preset, o: &Overrides, backbone: &Path)
         seed: o.seed.unwrap_or(11),
         checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
         validation_samples,
+        tune_from: o.tune_from,
+        init_head: o.init_head.clone(),
     })
 }
 
@@ -191,14 +197,17 @@ pub fn train_head_and_export(
     let grid = trainer.geometry();
     check_heatmaps(&json, interpreter_dir, [grid.width, grid.height])?;
     trainer.show_progress = show_progress;
-    let (head, report) = trainer.run(&cpu_training_device())?;
+    let (model, report) = trainer.run(&cpu_training_device())?;
     let input_size = report.spec.network.keypoints.input_size;
-    let onnx = backbone_keypoints_onnx(trainer.backbone(), &head, input_size, trainer.skeleton().num_keypoints())?;
+    let backbone = model.tuned_backbone(trainer.backbone())?;
+    let onnx = backbone_keypoints_onnx(&backbone, &model.head, input_size, trainer.skeleton().num_keypoints())?;
     let record = serde_json::json!({
         "stage": "keypoint estimator (stage 1: rendered images, heatmap L2): a fully convolutional head on the frozen, ImageNet-pretrained EfficientNet-Lite0",
         "command": command,
         "backbone": trainer.backbone().provenance,
         "head": report.spec.head,
+        "fine_tuned_blocks_from": report.spec.tune_from,
+        "init_head": report.spec.init_head,
         "seed": report.spec.seed,
         "steps": report.steps_done,
         "batch_size": report.spec.batch_size,

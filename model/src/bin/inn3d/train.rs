@@ -55,6 +55,14 @@ pub struct TrainArgs {
     /// EfficientNet-Lite0 of these weights (`scripts/fetch-backbone`; bare flag: its default path).
     #[arg(long, num_args = 0..=1, default_missing_value = inn3d_model::backbone::DEFAULT_WEIGHTS, value_name = "WEIGHTS")]
     backbone: Option<PathBuf>,
+    /// Stage 1 on the backbone: fine-tune the backbone's blocks from this index on (of 0..16;
+    /// 8: the last three stages, strides 16 and 32) together with the head.
+    #[arg(long, requires = "backbone")]
+    tune_from: Option<usize>,
+    /// Stage 1 on the backbone: start the head from an earlier `--backbone` run's checkpoint
+    /// (its run directory).
+    #[arg(long, requires = "backbone")]
+    init_head: Option<PathBuf>,
     /// Adam's peak learning rate (default: the config's `training.learning_rate`, for stage 3
     /// its `training.finetune_learning_rate` when set).
     #[arg(long)]
@@ -93,6 +101,8 @@ impl TrainArgs {
             learning_rate: self.learning_rate,
             synthetic_weight: self.synthetic_weight,
             label_jitter: self.label_jitter,
+            tune_from: self.tune_from,
+            init_head: self.init_head.clone(),
         })
     }
 }
