@@ -82,6 +82,10 @@ pub enum ModelError {
 
     #[error("plot {path}: {reason}")]
     Plot { path: PathBuf, reason: String },
+
+    /// A generated block of a results page (`report`) that cannot be made.
+    #[error("results page {page}: {reason}")]
+    Report { page: PathBuf, reason: String },
 }
 
 pub type Result<T> = std::result::Result<T, ModelError>;

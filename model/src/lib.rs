@@ -39,6 +39,7 @@ pub mod plot;
 pub mod predict;
 pub mod refine;
 pub mod render;
+pub mod report;
 pub mod retrieve;
 pub mod skeleton;
 pub mod synth;

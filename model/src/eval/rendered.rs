@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Matrix2xX;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::baseline::{self, BaselineConfig};
 use crate::contract::{MODEL_JSON, ModelJson};
@@ -33,7 +33,7 @@ pub const TEST_SEED: u64 = 2026;
 pub const SIGMA_FRACTION: f64 = 0.05;
 
 /// One method's row.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RenderedRow {
     pub method: String,
     /// Objects it gave an answer for, out of the test set.
@@ -57,7 +57,7 @@ pub struct RenderedRow {
 }
 
 /// The whole evaluation.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RenderedEval {
     pub category: String,
     pub model: PathBuf,
@@ -72,6 +72,7 @@ pub struct RenderedEval {
     pub estimator_average_error: f64,
     /// Whether every estimator's 2D keypoints were decoded from mirror-averaged heatmaps
     /// (`crate::flip`; the interpreters and Zhou-perp lift the single pass's either way).
+    #[serde(default)]
     pub mirror_averaging: bool,
     pub rows: Vec<RenderedRow>,
 }
@@ -288,21 +289,26 @@ pub fn format_table(e: &RenderedEval) -> String {
         e.estimator_average_error,
     );
     for r in &e.rows {
-        s += &format!(
-            "| {} | {} | {:.1} | {:.1} | {:.2} | {:.4} | {:.4} | {:.1} | {:.1} | {:.1} |\n",
-            r.method,
-            r.answered,
-            100.0 * r.pck,
-            100.0 * r.pcp,
-            r.average_error,
-            r.rmse_3d_median,
-            r.rmse_3d_aligned_median,
-            r.rmse_3d_average_recall,
-            r.azimuth_accuracy_30,
-            r.azimuth_error_median_deg
-        );
+        s += &format_row(r);
     }
     s
+}
+
+/// One row of [`format_table`], with its line end.
+pub fn format_row(r: &RenderedRow) -> String {
+    format!(
+        "| {} | {} | {:.1} | {:.1} | {:.2} | {:.4} | {:.4} | {:.1} | {:.1} | {:.1} |\n",
+        r.method,
+        r.answered,
+        100.0 * r.pck,
+        100.0 * r.pcp,
+        r.average_error,
+        r.rmse_3d_median,
+        r.rmse_3d_aligned_median,
+        r.rmse_3d_average_recall,
+        r.azimuth_accuracy_30,
+        r.azimuth_error_median_deg
+    )
 }
 
 /// A recall figure: file, title, x label, thresholds, the curve of a row.

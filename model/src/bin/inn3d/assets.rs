@@ -1,4 +1,4 @@
-//! Data and asset commands: `skeleton`, `synth`, `render`, `meshes`, `fp16`, `assets`.
+//! Data and asset commands: `skeleton`, `synth`, `render`, `meshes`, `fp16`, `assets`, `report`.
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
@@ -331,4 +331,35 @@ fn print_report(r: &validation::ReconstructionReport) {
     println!("  {:<28} mean RMSE {:.4}  median {:.4}  p95 {:.4}", r.skeleton, r.mean_rmse, r.median_rmse, r.p95_rmse);
     let per: Vec<String> = r.per_keypoint.iter().map(|(n, v)| format!("{n} {v:.3}")).collect();
     println!("    per keypoint: {}", per.join(", "));
+}
+
+#[derive(Args)]
+pub struct ReportCommand {
+    /// The folder of results pages (searched recursively for `*.md`).
+    #[arg(long, default_value = "docs")]
+    docs: PathBuf,
+    /// Change nothing; fail when a page's generated tables differ from its JSON.
+    #[arg(long)]
+    check: bool,
+}
+
+impl ReportCommand {
+    pub fn run(self) -> Result<()> {
+        let summary = inn3d_model::report::report(&self.docs, !self.check)?;
+        let verb = if self.check { "not current" } else { "rewritten" };
+        for page in &summary.stale {
+            println!("{verb}: {}", page.display());
+        }
+        println!(
+            "{} generated tables on {} pages under {}; {} {verb}",
+            summary.blocks,
+            summary.pages,
+            self.docs.display(),
+            summary.stale.len()
+        );
+        if self.check && !summary.stale.is_empty() {
+            bail!("{} results pages are not current: run `inn3d report`", summary.stale.len());
+        }
+        Ok(())
+    }
 }

@@ -56,6 +56,9 @@ enum Command {
     /// Build or check the skeleton assets.
     #[command(subcommand)]
     Assets(assets::AssetsCommand),
+    /// Regenerate the results pages' tables in docs/ from the measured JSON beside them
+    /// (`--check`: only say which pages are not current, and fail if any).
+    Report(assets::ReportCommand),
 }
 
 fn main() -> Result<()> {
@@ -78,5 +81,6 @@ fn main() -> Result<()> {
         Command::Eval(c) => c.run(),
         Command::Meshes(c) => c.run(),
         Command::Assets(c) => c.run(),
+        Command::Report(c) => c.run(),
     }
 }

@@ -1,0 +1,216 @@
+//! `inn3d report`: the results pages' tables, generated from the measured JSON beside them, so
+//! that a number in `docs/` cannot drift from its measurement (issue 21).
+//!
+//! A page keeps its prose by hand and marks each generated table:
+//!
+//! ```text
+//! <!-- generated: rendered rendered_chair.json
+//!   3D-INN => 3D-INN (shipped: stages 1, 2, 3)
+//! -->
+//! …the table, rewritten by `inn3d report`…
+//! <!-- end generated -->
+//! ```
+//!
+//! The first line names the kind of measurement and its JSON file (relative to the page); the
+//! lines after it may rename the JSON's row labels for the page (`label => page label`), and for
+//! `rendered` append a row of another evaluation of the same test set
+//! (`+ other.json label => page label`). Kinds:
+//! `rendered` (`inn3d eval rendered --json`), `synthetic` (`inn3d eval synthetic`'s `eval.json`)
+//! and `baseline` (`inn3d eval baseline --json`), each printed as its command prints it.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+use crate::error::{ModelError, Result, io_error};
+use crate::eval::rendered::{RenderedEval, format_row, format_table};
+use crate::eval::synthetic::{Comparison, format_comparison};
+use crate::eval::{BaselineRow, format_baseline_table};
+
+const START: &str = "<!-- generated:";
+const END: &str = "<!-- end generated -->";
+
+/// One marked block: what to generate and how to label its rows.
+#[derive(Debug, Clone, PartialEq)]
+struct Block {
+    kind: String,
+    json: PathBuf,
+    renames: Vec<(String, String)>,
+    /// Rows of other files: (file, its label, the page's label).
+    appended: Vec<(PathBuf, String, String)>,
+}
+
+/// The value of a JSON file (relative to `dir`).
+fn read_json(dir: &Path, file: &Path) -> std::result::Result<Value, String> {
+    let path = dir.join(file);
+    let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The `field` of a JSON value read from `file`, as `T`.
+fn field<T: serde::de::DeserializeOwned>(value: &Value, name: &str, file: &Path) -> std::result::Result<T, String> {
+    let v = value.get(name).cloned().ok_or_else(|| format!("{}: no {name:?}", file.display()))?;
+    serde_json::from_value(v).map_err(|e| format!("{}: {name}: {e}", file.display()))
+}
+
+impl Block {
+    /// The start marker's text between `<!-- generated:` and `-->`.
+    fn parse(spec: &str) -> std::result::Result<Block, String> {
+        let mut lines = spec.lines().map(str::trim).filter(|l| !l.is_empty());
+        let first = lines.next().ok_or("an empty marker")?;
+        let (kind, json) = first.split_once(' ').ok_or_else(|| format!("{first:?}: expected `KIND FILE.json`"))?;
+        let (mut renames, mut appended) = (Vec::new(), Vec::new());
+        for l in lines {
+            let (from, to) = l.split_once("=>").ok_or_else(|| format!("{l:?}: expected `label => page label`"))?;
+            let to = to.trim().to_string();
+            match from.trim().strip_prefix('+') {
+                Some(other) => {
+                    let (file, label) = other
+                        .trim()
+                        .split_once(' ')
+                        .ok_or_else(|| format!("{l:?}: expected `+ FILE.json label => page label`"))?;
+                    appended.push((PathBuf::from(file), label.trim().to_string(), to));
+                }
+                None => renames.push((from.trim().to_string(), to)),
+            }
+        }
+        if !appended.is_empty() && kind != "rendered" {
+            return Err(format!("rows of other files are appended to `rendered` tables only, not {kind:?}"));
+        }
+        Ok(Block { kind: kind.to_string(), json: PathBuf::from(json.trim()), renames, appended })
+    }
+
+    /// The table from the JSON file (relative to `dir`), rows renamed and appended; its title
+    /// line apart from the table by a blank line.
+    fn generate(&self, dir: &Path) -> std::result::Result<String, String> {
+        let file = &self.json;
+        let value = read_json(dir, file)?;
+        let mut table = match self.kind.as_str() {
+            "rendered" => format_table(&field(&value, "evaluation", file)?),
+            "synthetic" => format_comparison(&field::<Comparison>(&value, "comparison", file)?),
+            "baseline" => format_baseline_table(
+                &field::<String>(&value, "category", file)?,
+                &field::<Vec<BaselineRow>>(&value, "rows", file)?,
+            ),
+            other => return Err(format!("unknown kind {other:?} (rendered, synthetic, baseline)")),
+        };
+        let label_cell = |label: &str| format!("\n| {label} |");
+        for (from, to) in &self.renames {
+            if !table.contains(&label_cell(from)) {
+                return Err(format!("{}: no row labelled {from:?} to rename", file.display()));
+            }
+            table = table.replacen(&label_cell(from), &label_cell(to), 1);
+        }
+        for (other, label, to) in &self.appended {
+            let eval: RenderedEval = field(&read_json(dir, other)?, "evaluation", other)?;
+            let row = eval
+                .rows
+                .iter()
+                .find(|r| r.method == *label)
+                .ok_or_else(|| format!("{}: no row labelled {label:?}", other.display()))?;
+            table += &format_row(&crate::eval::rendered::RenderedRow { method: to.clone(), ..row.clone() });
+        }
+        Ok(table.replacen('\n', "\n\n", 1))
+    }
+}
+
+/// `page` (the text of a Markdown file in `dir`) with every generated block made anew, and the
+/// number of blocks.
+pub fn regenerate(page: &str, dir: &Path, name: &Path) -> Result<(String, usize)> {
+    let bad = |reason: String| ModelError::Report { page: name.to_path_buf(), reason };
+    let mut out = String::with_capacity(page.len());
+    let mut rest = page;
+    let mut blocks = 0;
+    while let Some(start) = rest.find(START) {
+        let spec_end =
+            rest[start..].find("-->").map(|i| start + i).ok_or_else(|| bad("a marker never closed".into()))?;
+        let block = Block::parse(&rest[start + START.len()..spec_end]).map_err(bad)?;
+        let body_start = spec_end + "-->".len();
+        let end = rest[body_start..]
+            .find(END)
+            .map(|i| body_start + i)
+            .ok_or_else(|| bad(format!("no {END:?} after the block of {}", block.json.display())))?;
+        out.push_str(&rest[..body_start]);
+        out.push('\n');
+        out.push_str(&block.generate(dir).map_err(bad)?);
+        out.push_str(END);
+        rest = &rest[end + END.len()..];
+        blocks += 1;
+    }
+    out.push_str(rest);
+    Ok((out, blocks))
+}
+
+/// What `report` found: pages with generated blocks, how many blocks, and the pages whose text
+/// was (or, when checking, would be) changed.
+#[derive(Debug, Default)]
+pub struct ReportSummary {
+    pub pages: usize,
+    pub blocks: usize,
+    pub stale: Vec<PathBuf>,
+}
+
+/// Regenerates the blocks of every `*.md` under `docs` (recursively); with `write` false only
+/// reports the pages that are not current.
+pub fn report(docs: &Path, write: bool) -> Result<ReportSummary> {
+    let mut summary = ReportSummary::default();
+    for page in markdown_files(docs)? {
+        let text = fs::read_to_string(&page).map_err(io_error(&page))?;
+        let dir = page.parent().unwrap_or(docs);
+        let (fresh, blocks) = regenerate(&text, dir, &page)?;
+        if blocks == 0 {
+            continue;
+        }
+        summary.pages += 1;
+        summary.blocks += blocks;
+        if fresh != text {
+            if write {
+                fs::write(&page, &fresh).map_err(io_error(&page))?;
+            }
+            summary.stale.push(page);
+        }
+    }
+    Ok(summary)
+}
+
+/// The Markdown files under `dir`, sorted.
+fn markdown_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let mut pending = vec![dir.to_path_buf()];
+    while let Some(d) = pending.pop() {
+        for entry in fs::read_dir(&d).map_err(io_error(&d))? {
+            let path = entry.map_err(io_error(&d))?.path();
+            if path.is_dir() {
+                pending.push(path);
+            } else if path.extension().is_some_and(|e| e == "md") {
+                files.push(path);
+            }
+        }
+    }
+    files.sort();
+    Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn markers_parse_with_renames_and_refuse_what_they_cannot_read() {
+        let b = Block::parse(" rendered a.json\n  3D-INN => 3D-INN (shipped)\n").unwrap();
+        assert_eq!(b.kind, "rendered");
+        assert_eq!(b.json, PathBuf::from("a.json"));
+        assert_eq!(b.renames, [("3D-INN".to_string(), "3D-INN (shipped)".to_string())]);
+        let b = Block::parse("rendered a.json\n + b.json scratch => scratch (b)").unwrap();
+        assert_eq!(b.appended, [(PathBuf::from("b.json"), "scratch".to_string(), "scratch (b)".to_string())]);
+        assert!(Block::parse("baseline a.json\n + b.json x => y").is_err());
+        assert!(Block::parse("rendered").is_err());
+        assert!(Block::parse("rendered a.json\n no arrow").is_err());
+        let dir = std::env::temp_dir();
+        let page = "x <!-- generated: rendered no-such.json --> y";
+        assert!(regenerate(page, &dir, Path::new("p.md")).is_err(), "no end marker");
+        let page = "<!-- generated: rendered no-such-file.json -->\n<!-- end generated -->";
+        assert!(regenerate(page, &dir, Path::new("p.md")).is_err(), "no JSON file");
+    }
+}
