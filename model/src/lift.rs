@@ -485,6 +485,10 @@ fn zhou_perp(
 }
 
 /// Reads one annotation's labels in model order and its crop window; the reason when it cannot be lifted.
+/// Label and box coordinates beyond this many pixels come from no camera image; an annotation
+/// holding one is skipped (their squares overflow the fits' arithmetic).
+pub const MAX_PIXEL: f64 = 1e6;
+
 fn prepare(
     index: usize,
     annotation: &CocoAnnotation,
@@ -510,6 +514,12 @@ fn prepare(
     for (i, j) in category.coco_index.iter().enumerate() {
         if let Some(j) = *j {
             let (x, y, v) = (triples[3 * j], triples[3 * j + 1], triples[3 * j + 2]);
+            if v > 0.0 && (x.abs() > MAX_PIXEL || y.abs() > MAX_PIXEL) {
+                return Err(format!(
+                    "keypoint {} at ({x:e}, {y:e}) px, beyond ±{MAX_PIXEL:e}",
+                    coco_category.keypoints[j]
+                ));
+            }
             if v > 0.0 && x.is_finite() && y.is_finite() {
                 labels[(0, i)] = x;
                 labels[(1, i)] = y;
@@ -523,7 +533,7 @@ fn prepare(
     }
     let labels_box = keypoint_box(&labels, &present).expect("at least min_keypoints labels");
     let given_box = match annotation.bbox {
-        Some(b) if b.iter().all(|v| v.is_finite()) && b[2] > 0.0 && b[3] > 0.0 => Some(box_from_corner(b)),
+        Some(b) if b.iter().all(|v| v.abs() <= MAX_PIXEL) && b[2] > 0.0 && b[3] > 0.0 => Some(box_from_corner(b)),
         _ => None,
     };
     let crop_box = match options.box_rule {

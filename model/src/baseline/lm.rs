@@ -199,6 +199,11 @@ impl<'a> Problem<'a> {
                     continue;
                 };
                 let step = chol.solve(&(-&jtr));
+                if step.iter().any(|s| !s.is_finite()) {
+                    // Residuals beyond f64 (labels of 1e300 px) linearise to NaN: no step is
+                    // better than `p`, and clamping NaN against NaN bounds would panic.
+                    break;
+                }
                 let mut v = p.to_angle_vector();
                 for (i, &c) in self.free.iter().enumerate() {
                     v[c] += step[i];

@@ -91,6 +91,14 @@ pub fn fit_keypoints(skeleton: &Skeleton, x: &Matrix2xX<f64>, config: &BaselineC
             value: *v,
         });
     }
+    // Finite but so large that squares overflow (the SVD of the fit panics on NaN).
+    if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| v.abs() > 1e12) {
+        return Err(ModelError::InvalidInput(format!(
+            "2D keypoint {} ({}) at {v:e}: beyond any image",
+            i / 2,
+            skeleton.keypoint_names[i / 2]
+        )));
+    }
     if config.restarts == 0 || config.candidates == 0 {
         return Err(ModelError::InvalidConfig("baseline needs at least one restart and one candidate".into()));
     }

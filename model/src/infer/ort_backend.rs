@@ -110,8 +110,17 @@ impl OrtGraph {
             builder = builder.with_intra_threads(threads.intra_op).map_err(|e| ort_error(e.to_string()))?;
         }
         builder = builder.with_intra_op_spinning(threads.spinning).map_err(|e| ort_error(e.to_string()))?;
-        let session = builder.commit_from_memory(bytes).map_err(|e| ort_error(format!("{what}: {e}")))?;
-        Ok(OrtGraph { session, signature: GraphSignature::read(bytes)? })
+        // Our own reading first: it refuses what the graphs of this crate never hold.
+        let signature = GraphSignature::read(bytes)?;
+        // The ort crate unwraps some of ONNX Runtime's answers about a graph's inputs and
+        // outputs (`ValueType::to_tensor_type_info`: "infallible"), which a damaged file can make
+        // fail: a panic there is this graph's error, not the process's end.
+        let committed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| builder.commit_from_memory(bytes)));
+        let session = match committed {
+            Ok(session) => session.map_err(|e| ort_error(format!("{what}: {e}")))?,
+            Err(_) => return Err(ort_error(format!("{what}: ONNX Runtime could not describe the graph's inputs"))),
+        };
+        Ok(OrtGraph { session, signature })
     }
 }
 

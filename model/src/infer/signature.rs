@@ -34,8 +34,12 @@ impl GraphSignature {
                     _ => None,
                 })
                 .ok_or_else(|| bad(format!("{:?} has no tensor shape", v.name)))?;
-            shape.dim[1..]
-                .iter()
+            let (batch, rest) =
+                shape.dim.split_first().ok_or_else(|| bad(format!("{:?} has no dimensions", v.name)))?;
+            if matches!(batch.value, Some(Value::DimValue(n)) if n < 1) {
+                return Err(bad(format!("{:?}: batch dimension {:?}", v.name, batch.value)));
+            }
+            rest.iter()
                 .map(|d| match d.value {
                     Some(Value::DimValue(n)) if n > 0 => Ok(n as usize),
                     _ => Err(bad(format!("{:?}: only the first dimension may be symbolic", v.name))),

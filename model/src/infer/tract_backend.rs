@@ -41,12 +41,27 @@ impl TractGraph {
             return Ok(p.clone());
         }
         let shape = self.signature.batch_shape(batch);
-        let plan = tract_onnx::onnx()
-            .model_for_read(&mut self.bytes.as_slice())
-            .and_then(|m| m.with_input_fact(0, f32::fact(&shape).into()))
-            .and_then(|m| m.into_optimized())
-            .and_then(|m| m.into_runnable())
-            .map_err(tract_failed("planning the graph"))?;
+        let bytes = &self.bytes;
+        // tract indexes some attributes without checking them (a Conv's `pads` shorter than its
+        // kernel's rank panics in `PaddingSpec::compute_one`): a panic while planning a damaged
+        // file is this graph's error, not the process's end.
+        let planned = std::panic::catch_unwind(|| {
+            tract_onnx::onnx()
+                .model_for_read(&mut bytes.as_slice())
+                .and_then(|m| m.with_input_fact(0, f32::fact(&shape).into()))
+                .and_then(|m| m.into_optimized())
+                .and_then(|m| m.into_runnable())
+        });
+        let plan = match planned {
+            Ok(plan) => plan.map_err(tract_failed("planning the graph"))?,
+            Err(_) => {
+                return Err(ModelError::Inference {
+                    backend: "tract".into(),
+                    reason: "planning the graph: tract could not read its operators' attributes".into(),
+                    source: None,
+                });
+            }
+        };
         self.plans.insert(batch, plan.clone());
         Ok(plan)
     }

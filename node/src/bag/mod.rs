@@ -70,6 +70,15 @@ impl Bag {
                 "sqlite3" => Storage::Sqlite3,
                 other => return Err(BagError::Storage { path: path.into(), storage: other.into() }),
             };
+            // rosbag2 names its files relative to the bag; a path that leaves the bag
+            // (`../…`, `/…`) is a damaged or hostile metadata.yaml, not a file to open.
+            let outside = |f: &String| Path::new(f).components().any(|c| !matches!(c, std::path::Component::Normal(_)));
+            if let Some(f) = metadata.relative_file_paths.iter().find(|f| outside(f)) {
+                return Err(BagError::Metadata {
+                    path: path.into(),
+                    reason: format!("relative_file_paths entry {f:?} leaves the bag directory"),
+                });
+            }
             let files = metadata.relative_file_paths.iter().map(|f| path.join(f)).collect();
             return Ok(Bag { storage, files, metadata: Some(metadata) });
         }
