@@ -300,6 +300,11 @@ impl Inn3dNode {
         }
     }
 
+    /// How long until `diagnostics_due` has a message (zero when it has one now).
+    pub fn until_diagnostics(&self) -> Duration {
+        self.diagnostics_period.saturating_sub(self.last_diagnostics.elapsed())
+    }
+
     /// The diagnostics of the period just ended, once every `diagnostics_period`; `stamp` gives
     /// the node's clock (wall or /clock).
     pub fn diagnostics_due(&mut self, stamp: impl FnOnce() -> Time) -> Option<DiagnosticArray> {

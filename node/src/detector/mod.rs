@@ -117,6 +117,11 @@ impl DetectorNode {
         Some(msg)
     }
 
+    /// How long until `diagnostics_due` has a message (zero when it has one now).
+    pub fn until_diagnostics(&self) -> Duration {
+        Duration::from_secs_f64(self.config.diagnostics_period).saturating_sub(self.last_diagnostics.elapsed())
+    }
+
     pub fn diagnostics_due(&mut self, stamp: impl FnOnce() -> Time) -> Option<DiagnosticArray> {
         if self.last_diagnostics.elapsed() < Duration::from_secs_f64(self.config.diagnostics_period) {
             return None;

@@ -13,7 +13,7 @@ use inn3d_msgs::vision_msgs::Detection2DArray;
 use ros2_client::dds::{Node, Publisher, Subscription};
 
 use super::inputs::{CountsBadMessages, take_all};
-use super::{StartError, dds_error, params};
+use super::{StartError, Wakeup, dds_error, params};
 use crate::detector::DetectorNode;
 use crate::detector::config::{self, DetectorConfig, resolve_detector_dir};
 use crate::frame_input::InputFrame;
@@ -34,6 +34,7 @@ pub struct LiveDetector {
     detections: Publisher<Detection2DArray>,
     diagnostics: Publisher<DiagnosticArray>,
     parameter_changes: Receiver<(String, ParamValue)>,
+    wakeup: Wakeup,
 }
 
 impl LiveDetector {
@@ -49,9 +50,11 @@ impl LiveDetector {
         tracing::info!(detector = %dir.display(), network = detector.spec().network, backend = detector.backend(), "detector loaded");
 
         let context = ros::context_from_env()?;
-        let (options, parameter_changes) = params::declare(&params, config::check_update);
+        let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;
+        let (options, parameter_changes) = params::declare(&params, config::check_update, wakeup.waker());
         let mut ros_node = context.new_node(ros::node_name(&fqn)?, options).map_err(|e| dds_error("node", e))?;
-        let images = ros::subscribe(&mut ros_node, args.remap("image"), ros::input_qos(false, config.input_depth))?;
+        let mut images = ros::subscribe(&mut ros_node, args.remap("image"), ros::input_qos(false, config.input_depth))?;
+        wakeup.watch(&mut images).map_err(StartError::Wakeup)?;
         // Reliable, as other detectors publish: it matches best-effort readers (inn3d_node's default) too.
         let detections = ros::publisher(&mut ros_node, args.remap("detections"), ros::output_qos(10))?;
         let diagnostics = ros::publisher(&mut ros_node, args.remap("/diagnostics"), ros::output_qos(10))?;
@@ -59,14 +62,16 @@ impl LiveDetector {
         smol::spawn(spinner.spin()).detach();
         tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
         let core = DetectorNode::new(&fqn, params, config, detector);
-        Ok(LiveDetector { core, _ros_node: ros_node, images, detections, diagnostics, parameter_changes })
+        Ok(LiveDetector { core, _ros_node: ros_node, images, detections, diagnostics, parameter_changes, wakeup })
     }
 
+    /// Serves until the process ends; between passes with nothing to do it waits for an image
+    /// or a parameter change, or until diagnostics are due.
     pub fn spin(mut self) -> ! {
         loop {
             let busy = self.pass();
             if !busy {
-                std::thread::sleep(super::IDLE_POLL);
+                self.wakeup.wait(self.core.until_diagnostics());
             }
         }
     }

@@ -63,6 +63,24 @@ impl Inputs {
         })
     }
 
+    /// Makes every DDS subscription wake `wakeup` when it has data.
+    pub fn watch(&mut self, wakeup: &mut super::Wakeup) -> std::io::Result<()> {
+        wakeup.watch(&mut self.detections)?;
+        wakeup.watch(&mut self.camera_info)?;
+        if let Some(images) = &mut self.images {
+            wakeup.watch(images)?;
+        }
+        if let Some(clock) = &mut self.clock {
+            wakeup.watch(clock)?;
+        }
+        Ok(())
+    }
+
+    /// Whether every input wakes the loop (not so for iceoryx2 frames, which are polled).
+    pub fn can_wake(&self) -> bool {
+        self.shm_frames.is_none()
+    }
+
     /// Hands every waiting message to `node`, camera_info and detections before images (a frame
     /// and its detections that arrive together pair in one pass). True when anything arrived.
     pub fn poll(&mut self, node: &mut Inn3dNode) -> bool {

@@ -6,6 +6,7 @@ pub mod detector;
 mod inputs;
 mod params;
 mod publishers;
+mod wakeup;
 
 use std::path::PathBuf;
 use std::sync::mpsc::Receiver;
@@ -16,6 +17,7 @@ use ros2_client::dds::Node;
 
 pub use inputs::Inputs;
 pub use publishers::Publishers;
+pub use wakeup::Wakeup;
 
 use crate::config::{ConfigError, NodeConfig};
 use crate::node::Inn3dNode;
@@ -26,7 +28,8 @@ use crate::shm::ShmError;
 
 pub const NODE_NAME: &str = "inn3d_node";
 
-/// When nothing arrived in a pass, the loop sleeps this long before polling again.
+/// When nothing arrived in a pass and an input cannot wake the loop (iceoryx2 frames), it
+/// sleeps this long before polling again.
 pub(crate) const IDLE_POLL: Duration = Duration::from_millis(2);
 
 #[derive(Debug, thiserror::Error)]
@@ -43,6 +46,8 @@ pub enum StartError {
     },
     #[error(transparent)]
     Ros(#[from] RosError),
+    #[error("the loop's wake-up (mio)")]
+    Wakeup(#[source] std::io::Error),
     #[error("{what} over iceoryx2")]
     Shm {
         what: &'static str,
@@ -57,6 +62,7 @@ pub struct LiveNode {
     inputs: Inputs,
     publishers: Publishers,
     parameter_changes: Receiver<(String, ParamValue)>,
+    wakeup: Wakeup,
 }
 
 impl LiveNode {
@@ -72,24 +78,31 @@ impl LiveNode {
         tracing::info!(model = %dir.display(), category = pipeline.category(), backend = pipeline.predictor.backend(), "model loaded");
 
         let context = ros::context_from_env()?;
-        let (options, parameter_changes) = params::declare(&params, crate::config::check_update);
+        let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;
+        let (options, parameter_changes) = params::declare(&params, crate::config::check_update, wakeup.waker());
         let mut ros_node = context.new_node(ros::node_name(&fqn)?, options).map_err(|e| dds_error("node", e))?;
         tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
-        let inputs = Inputs::new(&mut ros_node, args, &config, NODE_NAME)?;
+        let mut inputs = Inputs::new(&mut ros_node, args, &config, NODE_NAME)?;
+        inputs.watch(&mut wakeup).map_err(StartError::Wakeup)?;
         let publishers = Publishers::new(&mut ros_node, args, &config, NODE_NAME)?;
         let spinner = ros_node.spinner().map_err(|e| dds_error("the node's spinner", e))?;
         smol::spawn(spinner.spin()).detach();
         let core = Inn3dNode::new(&fqn, params, pipeline);
-        Ok(LiveNode { core, ros_node, inputs, publishers, parameter_changes })
+        Ok(LiveNode { core, ros_node, inputs, publishers, parameter_changes, wakeup })
     }
 
     /// Serves until the process ends: parameter changes, then inputs, then the newest ready
-    /// frame, then diagnostics when due.
+    /// frame, then diagnostics when due; between passes with nothing to do it waits for an
+    /// input or a parameter change, or until diagnostics are due.
     pub fn spin(mut self) -> ! {
         loop {
             let busy = self.pass();
             if !busy {
-                std::thread::sleep(IDLE_POLL);
+                let until_diagnostics = self.core.until_diagnostics();
+                match self.inputs.can_wake() {
+                    true => self.wakeup.wait(until_diagnostics),
+                    false => std::thread::sleep(IDLE_POLL.min(until_diagnostics)),
+                }
             }
         }
     }

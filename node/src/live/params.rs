@@ -15,6 +15,7 @@ use crate::node::Params;
 pub fn declare<T>(
     params: &Params,
     check: impl Fn(&Params, &str, &ParamValue) -> Result<T, ConfigError> + Send + Sync + 'static,
+    waker: std::sync::Arc<mio::Waker>,
 ) -> (NodeOptions, Receiver<(String, ParamValue)>) {
     let (changes_tx, changes_rx) = channel::<(String, ParamValue)>();
     let startup = params.clone();
@@ -28,6 +29,7 @@ pub fn declare<T>(
         .parameter_set_action(Box::new(move |name, value| {
             if let Some(value) = param_value(value) {
                 let _ = changes_tx.send((name.to_string(), value));
+                let _ = waker.wake();
             }
             Ok(())
         }));

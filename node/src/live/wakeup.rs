@@ -1,0 +1,51 @@
+//! What a live loop waits on when a pass found nothing to do (issue 23: no fixed-period polling).
+//! The DDS readers signal new samples through mio (rustdds's readers are `mio::event::Source`s:
+//! a socket pair written on each sample, drained by `take`), a parameter change through a
+//! `mio::Waker`; otherwise the loop sleeps until its diagnostics are due. Inputs that cannot
+//! signal (iceoryx2 frames) keep a short poll.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use mio::{Events, Interest, Poll, Registry, Token, Waker};
+
+/// A poll that nothing wakes still returns after this long (a safety net, not a period).
+const LONGEST_WAIT: Duration = Duration::from_secs(1);
+const WAKER: Token = Token(usize::MAX);
+
+pub struct Wakeup {
+    poll: Poll,
+    events: Events,
+    waker: Arc<Waker>,
+    next_token: usize,
+}
+
+impl Wakeup {
+    pub fn new() -> std::io::Result<Wakeup> {
+        let poll = Poll::new()?;
+        let waker = Arc::new(Waker::new(poll.registry(), WAKER)?);
+        Ok(Wakeup { poll, events: Events::with_capacity(16), waker, next_token: 0 })
+    }
+
+    /// Something that wakes the loop from another thread (a parameter service).
+    pub fn waker(&self) -> Arc<Waker> {
+        self.waker.clone()
+    }
+
+    /// Makes `source` (a subscription) wake the loop when it has data.
+    pub fn watch(&mut self, source: &mut impl mio::event::Source) -> std::io::Result<()> {
+        let token = Token(self.next_token);
+        self.next_token += 1;
+        self.registry().register(source, token, Interest::READABLE)
+    }
+
+    fn registry(&self) -> &Registry {
+        self.poll.registry()
+    }
+
+    /// Blocks until a watched input has data, the waker is woken, or `timeout` (at most a
+    /// second) passes. An interrupted or failed poll just returns: the next pass looks anyway.
+    pub fn wait(&mut self, timeout: Duration) {
+        let _ = self.poll.poll(&mut self.events, Some(timeout.min(LONGEST_WAIT)));
+    }
+}
