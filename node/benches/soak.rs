@@ -1,6 +1,7 @@
 //! Soak and overload (issue 22): `inn3d_node` processes (the bundled chair model) fed over real
 //! DDS by this process, which takes every answer's latency on one clock.
 //!
+//! 0. **Start-up**: the nodes start while frames already come; how soon each answers its first.
 //! 1. **Soak**: `--cameras` mock cameras (default 4) at 30 Hz, one node per camera as a robot
 //!    would run them (each pair on its own domain), for `--minutes` (default 10). Per node:
 //!    answered / sent, what it dropped and skipped by reason (its `/diagnostics`), p50 / p99
@@ -235,8 +236,27 @@ fn main() {
     let (image, detections) = (scene.image.clone(), scene.detections.clone());
     let mut failed = Vec::new();
 
+    // Start-up: frames at the camera's rate from the moment the nodes start; the first answer.
+    let started = Instant::now();
     let mut cameras: Vec<Camera> = (0..count).map(|i| Camera::start(DOMAIN_BASE + i as u16, &model_dir)).collect();
-    std::thread::sleep(Duration::from_secs(5)); // discovery and model loading
+    let mut first_answer = vec![f64::NAN; count];
+    while started.elapsed() < Duration::from_secs(20) && first_answer.iter().any(|t| t.is_nan()) {
+        for (c, first) in cameras.iter_mut().zip(&mut first_answer) {
+            c.publish(&image, &detections, true);
+            if !c.poll().is_empty() && first.is_nan() {
+                *first = started.elapsed().as_secs_f64();
+            }
+        }
+        std::thread::sleep(Duration::from_secs_f64(1.0 / CAMERA_HZ));
+    }
+    let firsts: Vec<String> = first_answer.iter().map(|t| format!("{t:.2} s")).collect();
+    println!(
+        "start-up: {count} nodes started at once, frames at {CAMERA_HZ} Hz from then on; first answer after {}",
+        firsts.join(", ")
+    );
+    if first_answer.iter().any(|t| t.is_nan()) {
+        failed.push("a node answered nothing within 20 s of its start".to_string());
+    }
     run(&mut cameras, &image, &detections, CAMERA_HZ, 3.0);
     settle(&mut cameras, Duration::from_secs(2));
     cameras.iter_mut().for_each(Camera::reset);

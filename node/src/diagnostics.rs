@@ -65,6 +65,9 @@ impl Stats {
     }
 
     pub fn frame_out(&mut self, objects: usize, inference_ms: f64, latency_ms: f64) {
+        if self.frames_out == 0 {
+            tracing::info!(objects, inference_ms, "first frame answered");
+        }
         self.frames_out += 1;
         self.window_frames += 1;
         self.objects_out += objects as u64;
