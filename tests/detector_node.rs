@@ -68,25 +68,34 @@ fn a_frame_gives_its_detections_with_its_header_and_bad_frames_are_counted() {
     assert!(msg.detections.iter().all(|d| d.results[0].hypothesis.class_id == "chair"), "classes set at run time");
 }
 
-#[test]
-fn the_detector_node_answers_a_camera_on_the_wire() {
-    let domain = 131;
+/// The detector on the wire, fed by mock_camera playing a folder with the coffee photo over
+/// `transport` (`dds` or `iceoryx2` shared memory); its answers on DDS `/detections`.
+fn detector_answers_a_camera(domain: u16, transport: &str) {
     let dir = tempfile::tempdir().unwrap();
     std::fs::copy(coffee_png(), dir.path().join("coffee.png")).unwrap();
     let (_ctx, mut listener) = test_node(domain, "inn3d_test_detector");
     let sub = reliable_sub::<Detection2DArray>(&mut listener, "/detections");
     spin(&mut listener);
+    let service = format!("inn3d/test{}/detector_frames", std::process::id());
     let _detector = spawn_with(
         "inn3d_detector",
         env!("CARGO_BIN_EXE_inn3d_detector"),
         domain,
-        &[("classes", "[cup]".into()), ("backend", "tract".into()), ("inference_threads", "1".into())],
+        &[
+            ("classes", "[cup]".into()),
+            ("backend", "tract".into()),
+            ("inference_threads", "1".into()),
+            ("image_transport", transport.into()),
+            ("iceoryx2_image_service", service.clone()),
+        ],
     );
     let camera = [
         ("image_dir", dir.path().display().to_string()),
         ("frames", "0".into()),
         ("rate", "4.0".into()),
         ("start_delay", "2.0".into()),
+        ("transport", transport.into()),
+        ("iceoryx2_service", service),
     ];
     let _camera = spawn_with("mock_camera", env!("CARGO_BIN_EXE_mock_camera"), domain, &camera);
     let mut answers = Vec::new();
@@ -94,9 +103,19 @@ fn the_detector_node_answers_a_camera_on_the_wire() {
         drain(&sub, &mut answers);
         answers.len() >= 3
     });
-    assert!(answers.len() >= 3, "{} answers", answers.len());
+    assert!(answers.len() >= 3, "{transport}: {} answers", answers.len());
     for a in &answers {
         assert!(a.detections.iter().any(|d| d.results[0].hypothesis.class_id == "cup"), "{a:?}");
         assert!(a.detections.iter().all(|d| d.header == a.header));
     }
+}
+
+#[test]
+fn the_detector_node_answers_a_camera_on_the_wire() {
+    detector_answers_a_camera(131, "dds");
+}
+
+#[test]
+fn the_detector_node_takes_frames_over_iceoryx2() {
+    detector_answers_a_camera(132, "iceoryx2");
 }

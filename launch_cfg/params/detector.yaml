@@ -24,3 +24,8 @@
     input_depth: 2
     # (R) Seconds between /diagnostics messages.
     diagnostics_period: 1.0
+    # Where frames come from: dds (the image topic) or iceoryx2 (shared memory on this host, from
+    # a camera publishing the layout of inn3d_node's frames; see inn3d.yaml).
+    image_transport: dds
+    # The iceoryx2 service of the frames; "" is inn3d/<image topic> (inn3d/image by default).
+    iceoryx2_image_service: ""

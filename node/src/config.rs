@@ -283,7 +283,7 @@ impl Reader<'_> {
     }
 
     /// A string parameter that names one of `choices`.
-    fn choice<T: Copy>(&self, name: &str, choices: &[(&str, T)]) -> Result<T, ConfigError> {
+    pub(crate) fn choice<T: Copy>(&self, name: &str, choices: &[(&str, T)]) -> Result<T, ConfigError> {
         let value = self.string(name)?;
         choices.iter().find(|(text, _)| *text == value).map(|(_, v)| *v).ok_or_else(|| {
             let names: Vec<&str> = choices.iter().map(|(text, _)| *text).collect();

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use inn3d_launch::ParamValue;
 
-use crate::config::{ConfigError, Reader, updated};
+use crate::config::{ConfigError, ImageTransport, Reader, updated};
 
 /// Read per frame; the others choose the graph and its threads at start-up.
 pub const RUNTIME_PARAMETERS: &[&str] =
@@ -25,6 +25,10 @@ pub struct DetectorConfig {
     pub inference_spinning: bool,
     pub input_depth: usize,
     pub diagnostics_period: f64,
+    /// Where frames come from: the `image` topic, or an iceoryx2 service on this host.
+    pub image_transport: ImageTransport,
+    /// The iceoryx2 service of the frames ("": `inn3d/<image topic>`, as the node's).
+    pub iceoryx2_image_service: String,
 }
 
 impl DetectorConfig {
@@ -42,6 +46,8 @@ impl DetectorConfig {
             ("inference_spinning", Bool(false)),
             ("input_depth", Integer(2)),
             ("diagnostics_period", Double(1.0)),
+            ("image_transport", String("dds".into())),
+            ("iceoryx2_image_service", String("".into())),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
@@ -62,6 +68,9 @@ impl DetectorConfig {
             inference_spinning: r.bool("inference_spinning")?,
             input_depth: r.positive("input_depth")?,
             diagnostics_period: r.double("diagnostics_period")?,
+            image_transport: r
+                .choice("image_transport", &[("dds", ImageTransport::Dds), ("iceoryx2", ImageTransport::Iceoryx2)])?,
+            iceoryx2_image_service: r.string("iceoryx2_image_service")?,
         };
         for (name, v) in [("score_threshold", config.score_threshold), ("iou_threshold", config.iou_threshold)] {
             if !(0.0..=1.0).contains(&v) {

@@ -1,4 +1,5 @@
-//! The live detector: [`DetectorNode`] on ROS 2. `image` in (DDS), `detections` and
+//! The live detector: [`DetectorNode`] on ROS 2. `image` in (DDS, or iceoryx2 shared memory),
+//! `detections` and
 //! `/diagnostics` out, parameters over the parameter services. `inn3d_detector`'s `main` is
 //! `LiveDetector::start(args)?.spin()`.
 
@@ -12,12 +13,14 @@ use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::Detection2DArray;
 use ros2_client::dds::{Node, Publisher, Subscription};
 
-use super::inputs::{CountsBadMessages, take_all};
+use super::inputs::{CountsBadMessages, receive_frames, shm_frames, take_all};
 use super::{StartError, Wakeup, dds_error, params};
+use crate::config::ImageTransport;
 use crate::detector::DetectorNode;
 use crate::detector::config::{self, DetectorConfig, resolve_detector_dir};
 use crate::frame_input::InputFrame;
 use crate::ros;
+use crate::shm::frames::FrameSubscriber;
 
 pub const DETECTOR_NODE_NAME: &str = "inn3d_detector";
 
@@ -30,7 +33,9 @@ impl CountsBadMessages for DetectorNode {
 pub struct LiveDetector {
     core: DetectorNode,
     _ros_node: Node,
-    images: Subscription<Image>,
+    /// Frames over DDS, or over iceoryx2 (`image_transport`).
+    images: Option<Subscription<Image>>,
+    shm_frames: Option<FrameSubscriber>,
     detections: Publisher<Detection2DArray>,
     diagnostics: Publisher<DiagnosticArray>,
     parameter_changes: Receiver<(String, ParamValue)>,
@@ -53,8 +58,18 @@ impl LiveDetector {
         let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;
         let (options, parameter_changes) = params::declare(&params, config::check_update, wakeup.waker());
         let mut ros_node = context.new_node(ros::node_name(&fqn)?, options).map_err(|e| dds_error("node", e))?;
-        let mut images = ros::subscribe(&mut ros_node, args.remap("image"), ros::input_qos(false, config.input_depth))?;
-        wakeup.watch(&mut images).map_err(StartError::Wakeup)?;
+        let (mut images, shm_frames) = match config.image_transport {
+            ImageTransport::Dds => {
+                let qos = ros::input_qos(false, config.input_depth);
+                (Some(ros::subscribe::<Image>(&mut ros_node, args.remap("image"), qos)?), None)
+            }
+            ImageTransport::Iceoryx2 => {
+                (None, Some(shm_frames(DETECTOR_NODE_NAME, &config.iceoryx2_image_service, args.remap("image"))?))
+            }
+        };
+        if let Some(images) = &mut images {
+            wakeup.watch(images).map_err(StartError::Wakeup)?;
+        }
         // Reliable, as other detectors publish: it matches best-effort readers (inn3d_node's default) too.
         let detections = ros::publisher(&mut ros_node, args.remap("detections"), ros::output_qos(10))?;
         let diagnostics = ros::publisher(&mut ros_node, args.remap("/diagnostics"), ros::output_qos(10))?;
@@ -62,7 +77,16 @@ impl LiveDetector {
         smol::spawn(spinner.spin()).detach();
         tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
         let core = DetectorNode::new(&fqn, params, config, detector);
-        Ok(LiveDetector { core, _ros_node: ros_node, images, detections, diagnostics, parameter_changes, wakeup })
+        Ok(LiveDetector {
+            core,
+            _ros_node: ros_node,
+            images,
+            shm_frames,
+            detections,
+            diagnostics,
+            parameter_changes,
+            wakeup,
+        })
     }
 
     /// Serves until the process ends; between passes with nothing to do it waits for an image
@@ -71,7 +95,11 @@ impl LiveDetector {
         loop {
             let busy = self.pass();
             if !busy {
-                self.wakeup.wait(self.core.until_diagnostics());
+                let until_diagnostics = self.core.until_diagnostics();
+                match self.shm_frames {
+                    None => self.wakeup.wait(until_diagnostics),
+                    Some(_) => std::thread::sleep(super::IDLE_POLL.min(until_diagnostics)),
+                }
             }
         }
     }
@@ -80,10 +108,16 @@ impl LiveDetector {
         for (name, value) in self.parameter_changes.try_iter() {
             self.core.set_parameter(name, value);
         }
-        let busy = take_all(&self.images, &mut self.core, "image_decode", |core, image| {
-            let sequence = core.images_received();
-            core.on_image(InputFrame::Dds(image, sequence))
-        });
+        let mut busy = false;
+        if let Some(images) = &self.images {
+            busy |= take_all(images, &mut self.core, "image_decode", |core, image| {
+                let sequence = core.images_received();
+                core.on_image(InputFrame::Dds(image, sequence))
+            });
+        }
+        if let Some(frames) = &self.shm_frames {
+            busy |= receive_frames(frames, &mut self.core, DetectorNode::on_image);
+        }
         if let Some(frame) = self.core.take_frame()
             && let Some(msg) = self.core.on_frame(frame)
             && let Err(e) = self.detections.publish(msg)

@@ -36,14 +36,7 @@ impl Inputs {
         let (images, shm_frames) = match config.image_transport {
             ImageTransport::Dds => (Some(ros::subscribe::<Image>(node, args.remap("image"), qos.clone())?), None),
             ImageTransport::Iceoryx2 => {
-                let service = match config.iceoryx2_image_service.as_str() {
-                    "" => shm::service_for_topic(args.remap("image")),
-                    name => name.to_string(),
-                };
-                let frames = FrameSubscriber::new(node_name, &service)
-                    .map_err(|source| StartError::Shm { what: "subscribing to frames", source })?;
-                tracing::info!(service, "frames from iceoryx2");
-                (None, Some(frames))
+                (None, Some(shm_frames(node_name, &config.iceoryx2_image_service, args.remap("image"))?))
             }
         };
         // use_sim_time: the node's clock is /clock (rosgraph_msgs/Clock, as `ros2 bag play
@@ -93,7 +86,7 @@ impl Inputs {
             });
         }
         if let Some(frames) = &self.shm_frames {
-            busy |= receive_frames(frames, node);
+            busy |= receive_frames(frames, node, Inn3dNode::on_image);
         }
         if let Some(clock) = &self.clock {
             let mut latest = None;
@@ -140,22 +133,39 @@ pub(crate) fn take_all<M: RosMessage + 'static, N: CountsBadMessages>(
     any
 }
 
-/// Hands every frame waiting in shared memory to `node` (bounded by what a subscriber may
-/// borrow); true when any came.
-fn receive_frames(frames: &FrameSubscriber, node: &mut Inn3dNode) -> bool {
+/// Hands every frame waiting in shared memory to `f` (bounded by what a subscriber may
+/// borrow); a failed receive is counted. True when any came.
+pub(crate) fn receive_frames<N: CountsBadMessages>(
+    frames: &FrameSubscriber,
+    node: &mut N,
+    mut f: impl FnMut(&mut N, InputFrame),
+) -> bool {
     let mut any = false;
     for _ in 0..shm::SUBSCRIBER_BUFFER {
         match frames.receive() {
             Ok(Some(frame)) => {
                 any = true;
-                node.on_image(InputFrame::Shm(frame));
+                f(node, InputFrame::Shm(frame));
             }
             Ok(None) => break,
             Err(e) => {
-                node.on_bad_message("iceoryx2_receive", &e);
+                node.bad_message("iceoryx2_receive", &e);
                 break;
             }
         }
     }
     any
+}
+
+/// The frames' iceoryx2 subscriber of a node named `node_name`: `service`, or "" for the one
+/// of the remapped `image` topic.
+pub(crate) fn shm_frames(node_name: &str, service: &str, image_topic: &str) -> Result<FrameSubscriber, StartError> {
+    let service = match service {
+        "" => shm::service_for_topic(image_topic),
+        name => name.to_string(),
+    };
+    let frames = FrameSubscriber::new(node_name, &service)
+        .map_err(|source| StartError::Shm { what: "subscribing to frames", source })?;
+    tracing::info!(service, "frames from iceoryx2");
+    Ok(frames)
 }
