@@ -201,8 +201,20 @@ pub fn train_head_and_export(
     let input_size = report.spec.network.keypoints.input_size;
     let backbone = model.tuned_backbone(trainer.backbone())?;
     let onnx = backbone_keypoints_onnx(&backbone, &model.head, input_size, trainer.skeleton().num_keypoints())?;
+    let stage = match report.spec.tune_from {
+        None => "keypoint estimator (stage 1: rendered images, heatmap L2): a fully convolutional head on the frozen, ImageNet-pretrained EfficientNet-Lite0".to_string(),
+        Some(from) => format!(
+            "keypoint estimator (stage 1: rendered images, heatmap L2): a fully convolutional head on the ImageNet-pretrained EfficientNet-Lite0, its blocks {from}..16 fine-tuned with the head"
+        ),
+    };
+    // The run the head started from, as its own model directory recorded it.
+    let init_head_training = report.spec.init_head.as_ref().and_then(|run| {
+        let json = ModelJson::read(&run.join("model").join(crate::contract::MODEL_JSON)).ok()?;
+        json.training.get("keypoints").cloned()
+    });
     let record = serde_json::json!({
-        "stage": "keypoint estimator (stage 1: rendered images, heatmap L2): a fully convolutional head on the frozen, ImageNet-pretrained EfficientNet-Lite0",
+        "stage": stage,
+        "init_head_training": init_head_training,
         "command": command,
         "backbone": trainer.backbone().provenance,
         "head": report.spec.head,
