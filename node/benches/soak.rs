@@ -5,7 +5,7 @@
 //! 1. **Soak**: `--cameras` mock cameras (default 4) at 30 Hz, one node per camera as a robot
 //!    would run them (each pair on its own domain), for `--minutes` (default 10). Per node:
 //!    answered / sent, what it dropped and skipped by reason (its `/diagnostics`), p50 / p99
-//!    latency, and its resident memory after the warm-up, at its peak and at the end.
+//!    latency, and its resident memory after the warm-up, half-way, at its peak and at the end.
 //! 2. **Overload**: one camera at three times the rate one node serves (measured first: the
 //!    frames per second it answers when offered 400),
 //!    for `--overload-seconds` (default 20); then frames at 30 Hz again: how long until they are
@@ -159,13 +159,14 @@ impl Camera {
 
     fn row(&mut self, name: &str) -> String {
         self.latencies.sort_by(f64::total_cmp);
+        let middle = self.rss.get(self.rss.len() / 2).copied().unwrap_or(f64::NAN);
         let (first, peak, last) = (
             self.rss.first().copied().unwrap_or(f64::NAN),
             self.rss.iter().copied().fold(f64::NAN, f64::max),
             self.rss.last().copied().unwrap_or(f64::NAN),
         );
         format!(
-            "| {name} | {}/{} | {:.1} | {:.1} | {} | {first:.0} | {peak:.0} | {last:.0} | {:+.1} % |",
+            "| {name} | {}/{} | {:.1} | {:.1} | {} | {first:.0} | {middle:.0} | {peak:.0} | {last:.0} | {:+.1} % |",
             self.latencies.len(),
             self.sent,
             quantile(&self.latencies, 0.5),
