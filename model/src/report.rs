@@ -16,7 +16,9 @@
 //! `rendered` append a row of another evaluation of the same test set
 //! (`+ other.json label => page label`). Kinds:
 //! `rendered` (`inn3d eval rendered --json`), `synthetic` (`inn3d eval synthetic`'s `eval.json`)
-//! and `baseline` (`inn3d eval baseline --json`), each printed as its command prints it.
+//! and `baseline` (`inn3d eval baseline --json`), each printed as its command prints it; and
+//! `models DIR`, the shipped models' summary from what their model.json recorded, one row per
+//! `directory => label` line.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -84,6 +86,9 @@ impl Block {
     /// The table from the JSON file (relative to `dir`), rows renamed and appended; its title
     /// line apart from the table by a blank line.
     fn generate(&self, dir: &Path) -> std::result::Result<String, String> {
+        if self.kind == "models" {
+            return models_table(&dir.join(&self.json), &self.renames);
+        }
         let file = &self.json;
         let value = read_json(dir, file)?;
         let mut table = match self.kind.as_str() {
@@ -113,6 +118,41 @@ impl Block {
         }
         Ok(table.replacen('\n', "\n\n", 1))
     }
+}
+
+/// The shipped models' summary: per `(directory, label)` of `rows`, the held-out rendered test
+/// set its model.json recorded (`inn3d eval rendered --record-metrics`: the estimator's PCK@0.1,
+/// the 3D-INN row's azimuth within 30° and 3D average recall) and the directory's size.
+fn models_table(models: &Path, rows: &[(String, String)]) -> std::result::Result<String, String> {
+    let mut table = String::from(
+        "| category | estimator PCK@0.1 | azimuth within 30° | 3D average recall | size |\n|---|---|---|---|---|\n",
+    );
+    for (name, label) in rows {
+        let dir = models.join(name);
+        let json = read_json(&dir, Path::new(crate::contract::MODEL_JSON))?;
+        let metrics = json.pointer("/metrics/rendered_test_set/evaluation").cloned().ok_or_else(|| {
+            format!("{}: no metrics.rendered_test_set (inn3d eval rendered --record-metrics)", dir.display())
+        })?;
+        let eval: RenderedEval = serde_json::from_value(metrics).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let row = eval
+            .rows
+            .iter()
+            .find(|r| r.method == "3D-INN")
+            .ok_or_else(|| format!("{}: its recorded evaluation has no 3D-INN row", dir.display()))?;
+        let mut bytes = 0;
+        for entry in fs::read_dir(&dir).map_err(|e| format!("{}: {e}", dir.display()))? {
+            let meta = entry.and_then(|e| e.metadata()).map_err(|e| format!("{}: {e}", dir.display()))?;
+            bytes += if meta.is_file() { meta.len() } else { 0 };
+        }
+        table += &format!(
+            "| {label} | {:.1} % | {:.1} % | {:.1} | {:.1} MB |\n",
+            100.0 * eval.estimator_pck,
+            row.azimuth_accuracy_30,
+            row.rmse_3d_average_recall,
+            bytes as f64 / 1e6
+        );
+    }
+    Ok(table)
 }
 
 /// `page` (the text of a Markdown file in `dir`) with every generated block made anew, and the
@@ -151,13 +191,20 @@ pub struct ReportSummary {
     pub stale: Vec<PathBuf>,
 }
 
-/// Regenerates the blocks of every `*.md` under `docs` (recursively); with `write` false only
-/// reports the pages that are not current.
-pub fn report(docs: &Path, write: bool) -> Result<ReportSummary> {
+/// Regenerates the blocks of every `*.md` among `paths` (files, or folders searched
+/// recursively); with `write` false only reports the pages that are not current.
+pub fn report(paths: &[PathBuf], write: bool) -> Result<ReportSummary> {
     let mut summary = ReportSummary::default();
-    for page in markdown_files(docs)? {
+    let mut pages = Vec::new();
+    for path in paths {
+        match path.is_dir() {
+            true => pages.extend(markdown_files(path)?),
+            false => pages.push(path.clone()),
+        }
+    }
+    for page in pages {
         let text = fs::read_to_string(&page).map_err(io_error(&page))?;
-        let dir = page.parent().unwrap_or(docs);
+        let dir = page.parent().unwrap_or(Path::new("."));
         let (fresh, blocks) = regenerate(&text, dir, &page)?;
         if blocks == 0 {
             continue;

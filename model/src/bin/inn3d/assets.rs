@@ -335,9 +335,9 @@ fn print_report(r: &validation::ReconstructionReport) {
 
 #[derive(Args)]
 pub struct ReportCommand {
-    /// The folder of results pages (searched recursively for `*.md`).
-    #[arg(long, default_value = "docs")]
-    docs: PathBuf,
+    /// The pages: Markdown files, or folders searched recursively for `*.md`.
+    #[arg(default_values = ["README.md", "docs"])]
+    pages: Vec<PathBuf>,
     /// Change nothing; fail when a page's generated tables differ from its JSON.
     #[arg(long)]
     check: bool,
@@ -345,18 +345,12 @@ pub struct ReportCommand {
 
 impl ReportCommand {
     pub fn run(self) -> Result<()> {
-        let summary = inn3d_model::report::report(&self.docs, !self.check)?;
+        let summary = inn3d_model::report::report(&self.pages, !self.check)?;
         let verb = if self.check { "not current" } else { "rewritten" };
         for page in &summary.stale {
             println!("{verb}: {}", page.display());
         }
-        println!(
-            "{} generated tables on {} pages under {}; {} {verb}",
-            summary.blocks,
-            summary.pages,
-            self.docs.display(),
-            summary.stale.len()
-        );
+        println!("{} generated tables on {} pages; {} {verb}", summary.blocks, summary.pages, summary.stale.len());
         if self.check && !summary.stale.is_empty() {
             bail!("{} results pages are not current: run `inn3d report`", summary.stale.len());
         }
