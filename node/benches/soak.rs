@@ -266,9 +266,9 @@ fn main() {
         "soak: {count} cameras at {CAMERA_HZ} Hz (640×480 rgb8, one chair each), one inn3d_node per camera, {minutes} min"
     );
     println!(
-        "| node | answered/sent | p50 ms | p99 ms | dropped and skipped (its /diagnostics) | RSS MB after warm-up | peak | end | end vs after warm-up |"
+        "| node | answered/sent | p50 ms | p99 ms | dropped and skipped (its /diagnostics) | RSS MB after warm-up | half-way | peak | end | end vs after warm-up |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     run(&mut cameras, &image, &detections, CAMERA_HZ, minutes * 60.0);
     settle(&mut cameras, Duration::from_secs(3));
     std::thread::sleep(Duration::from_millis(1200)); // one more /diagnostics period
@@ -330,9 +330,9 @@ fn main() {
         during.0, during.1
     );
     println!(
-        "| node | answered/sent | p50 ms | p99 ms | dropped and skipped (its /diagnostics) | RSS MB at the start | peak | end | end vs start |"
+        "| node | answered/sent | p50 ms | p99 ms | dropped and skipped (its /diagnostics) | RSS MB at the start | half-way | peak | end | end vs start |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     println!("{overload_row}");
     let periods = first_answer_ms / (1000.0 / CAMERA_HZ);
     println!(
