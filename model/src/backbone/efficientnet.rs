@@ -52,16 +52,21 @@ impl BlockSpec {
         self.stride == 1 && self.in_channels == self.out_channels
     }
 
-    /// The checkpoint's names of the block's (convolution, batch norm) pairs, in order:
-    /// expansion (when there is one), depthwise, projection.
-    pub fn convs(&self) -> Vec<(String, String)> {
+    /// The block's convolutions in order: expansion (when there is one), depthwise (which
+    /// carries the block's stride), projection.
+    pub fn convs(&self) -> Vec<BlockConv> {
         let p = format!("_blocks.{}.", self.index);
+        let conv = |name: &str, bn: &str, stride: usize| BlockConv {
+            conv: format!("{p}_{name}_conv"),
+            bn: format!("{p}_{bn}"),
+            stride,
+        };
         let mut convs = Vec::new();
         if self.expansion != 1 {
-            convs.push((format!("{p}_expand_conv"), format!("{p}_bn0")));
+            convs.push(conv("expand", "bn0", 1));
         }
-        convs.push((format!("{p}_depthwise_conv"), format!("{p}_bn1")));
-        convs.push((format!("{p}_project_conv"), format!("{p}_bn2")));
+        convs.push(conv("depthwise", "bn1", self.stride));
+        convs.push(conv("project", "bn2", 1));
         convs
     }
 
@@ -69,6 +74,14 @@ impl BlockSpec {
     pub fn ends_level(&self) -> Option<usize> {
         LEVEL_ENDS.iter().find(|(end, _)| *end == self.index).map(|&(_, stride)| stride)
     }
+}
+
+/// One convolution of a block: the checkpoint's names of it and of its batch norm, its stride.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BlockConv {
+    pub conv: String,
+    pub bn: String,
+    pub stride: usize,
 }
 
 /// The trunk's 16 blocks, in order.
@@ -270,10 +283,9 @@ impl EfficientNetLite0 {
             let convs = block.convs();
             let mut y = x.clone();
             let mut out_hw = hw;
-            for (i, (conv, bn)) in convs.iter().enumerate() {
+            for (i, c) in convs.iter().enumerate() {
                 let last = i + 1 == convs.len();
-                let stride = if conv.ends_with("_depthwise_conv") { block.stride } else { 1 };
-                (y, out_hw) = self.conv_bn(g, &y, out_hw, conv, bn, stride)?;
+                (y, out_hw) = self.conv_bn(g, &y, out_hw, &c.conv, &c.bn, c.stride)?;
                 if !last {
                     y = Self::relu6(g, &y);
                 }

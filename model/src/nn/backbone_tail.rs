@@ -70,9 +70,8 @@ impl BackboneTail {
         for block in &all[from..] {
             let mut convs = Vec::new();
             let mut block_hw = hw;
-            for (conv, bn) in block.convs() {
-                let stride = if conv.ends_with("_depthwise_conv") { block.stride } else { 1 };
-                let (layer, out_hw) = conv_from(&backbone.folded(&conv, &bn)?, block_hw, stride, device);
+            for c in block.convs() {
+                let (layer, out_hw) = conv_from(&backbone.folded(&c.conv, &c.bn)?, block_hw, c.stride, device);
                 convs.push(layer);
                 block_hw = out_hw;
             }
@@ -116,12 +115,12 @@ impl BackboneTail {
             .iter()
             .flat_map(|block| {
                 let spec: &BlockSpec = &all[block.index];
-                spec.convs().into_iter().zip(&block.convs).map(|((name, _), conv)| {
+                spec.convs().into_iter().zip(&block.convs).map(|(c, conv)| {
                     let shape = conv.weight.dims().to_vec();
                     let weight = tensor_values(conv.weight.val());
                     let bias =
                         conv.bias.as_ref().map(|b| tensor_values(b.val())).unwrap_or_else(|| vec![0.0; shape[0]]);
-                    (name, FoldedConv { shape, weight, bias })
+                    (c.conv, FoldedConv { shape, weight, bias })
                 })
             })
             .collect()
