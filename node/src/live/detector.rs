@@ -95,11 +95,7 @@ impl LiveDetector {
         loop {
             let busy = self.pass();
             if !busy {
-                let until_diagnostics = self.core.until_diagnostics();
-                match self.shm_frames {
-                    None => self.wakeup.wait(until_diagnostics),
-                    Some(_) => std::thread::sleep(super::IDLE_POLL.min(until_diagnostics)),
-                }
+                self.wakeup.idle(self.core.until_diagnostics(), self.shm_frames.is_some());
             }
         }
     }

@@ -10,7 +10,6 @@ mod wakeup;
 
 use std::path::PathBuf;
 use std::sync::mpsc::Receiver;
-use std::time::Duration;
 
 use inn3d_launch::{LaunchError, ParamValue, RosArgs};
 use ros2_client::dds::Node;
@@ -27,10 +26,6 @@ use crate::ros::{self, RosError};
 use crate::shm::ShmError;
 
 pub const NODE_NAME: &str = "inn3d_node";
-
-/// When nothing arrived in a pass and an input cannot wake the loop (iceoryx2 frames), it
-/// sleeps this long before polling again.
-pub(crate) const IDLE_POLL: Duration = Duration::from_millis(2);
 
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
@@ -98,11 +93,7 @@ impl LiveNode {
         loop {
             let busy = self.pass();
             if !busy {
-                let until_diagnostics = self.core.until_diagnostics();
-                match self.inputs.can_wake() {
-                    true => self.wakeup.wait(until_diagnostics),
-                    false => std::thread::sleep(IDLE_POLL.min(until_diagnostics)),
-                }
+                self.wakeup.idle(self.core.until_diagnostics(), !self.inputs.can_wake());
             }
         }
     }

@@ -12,6 +12,8 @@ use mio::{Events, Interest, Poll, Registry, Token, Waker};
 /// A poll that nothing wakes still returns after this long (a safety net, not a period).
 const LONGEST_WAIT: Duration = Duration::from_secs(1);
 const WAKER: Token = Token(usize::MAX);
+/// How often inputs that cannot signal (iceoryx2 frames) are polled when idle.
+const POLL_PERIOD: Duration = Duration::from_millis(2);
 
 pub struct Wakeup {
     poll: Poll,
@@ -43,9 +45,15 @@ impl Wakeup {
         self.poll.registry()
     }
 
-    /// Blocks until a watched input has data, the waker is woken, or `timeout` (at most a
-    /// second) passes. An interrupted or failed poll just returns: the next pass looks anyway.
-    pub fn wait(&mut self, timeout: Duration) {
-        let _ = self.poll.poll(&mut self.events, Some(timeout.min(LONGEST_WAIT)));
+    /// What a loop does after a pass with nothing to do: block until a watched input has data,
+    /// the waker is woken, or `timeout` (at most a second) passes; when some input cannot signal
+    /// (`polled_inputs`), only sleep until it is worth polling again. An interrupted or failed
+    /// poll just returns: the next pass looks anyway.
+    pub fn idle(&mut self, timeout: Duration, polled_inputs: bool) {
+        if polled_inputs {
+            std::thread::sleep(POLL_PERIOD.min(timeout));
+        } else {
+            let _ = self.poll.poll(&mut self.events, Some(timeout.min(LONGEST_WAIT)));
+        }
     }
 }
