@@ -1,8 +1,8 @@
 //! What a live loop waits on when a pass found nothing to do (issue 23: no fixed-period polling).
 //! The DDS readers signal new samples through mio (rustdds's readers are `mio::event::Source`s:
 //! a socket pair written on each sample, drained by `take`), a parameter change through a
-//! `mio::Waker`; otherwise the loop sleeps until its diagnostics are due. Inputs that cannot
-//! signal (iceoryx2 frames) keep a short poll.
+//! `mio::Waker`; otherwise the loop sleeps until its diagnostics are due. iceoryx2 frames keep
+//! a short poll: their iceoryx2 listener (`shm::ShmSubscriber::wait`) is not joined to this poll.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -12,7 +12,7 @@ use mio::{Events, Interest, Poll, Registry, Token, Waker};
 /// A poll that nothing wakes still returns after this long (a safety net, not a period).
 const LONGEST_WAIT: Duration = Duration::from_secs(1);
 const WAKER: Token = Token(usize::MAX);
-/// How often inputs that cannot signal (iceoryx2 frames) are polled when idle.
+/// How often inputs outside the mio poll (iceoryx2 frames) are polled when idle.
 const POLL_PERIOD: Duration = Duration::from_millis(2);
 
 pub struct Wakeup {
@@ -46,8 +46,8 @@ impl Wakeup {
     }
 
     /// What a loop does after a pass with nothing to do: block until a watched input has data,
-    /// the waker is woken, or `timeout` (at most a second) passes; when some input cannot signal
-    /// (`polled_inputs`), only sleep until it is worth polling again. An interrupted or failed
+    /// the waker is woken, or `timeout` (at most a second) passes; when some input is outside the
+    /// poll (`polled_inputs`), only sleep until it is worth polling again. An interrupted or failed
     /// poll just returns: the next pass looks anyway.
     pub fn idle(&mut self, timeout: Duration, polled_inputs: bool) {
         if polled_inputs {
