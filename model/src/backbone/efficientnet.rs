@@ -330,7 +330,8 @@ impl EfficientNetLite0 {
 
     /// The frozen part of a fine-tuned trunk for RGB `image [B, 3, h, w]`: the pyramid levels
     /// that end before block `tuned_from` (outputs [`LEVEL_NAMES`]'s first ones), and the
-    /// value entering block `tuned_from` (output [`TAIL_INPUT`]), last.
+    /// value entering block `tuned_from` (output [`TAIL_INPUT`]), last; with `tuned_from` the
+    /// number of blocks, the whole pyramid of [`Self::features_onnx`].
     pub fn frozen_features_onnx(&self, hw: [usize; 2], tuned_from: usize) -> Result<(Vec<u8>, Vec<FeatureLevel>)> {
         self.outputs_onnx(hw, tuned_from, "EfficientNet-Lite0, the frozen blocks of a fine-tuned trunk")
     }

@@ -21,6 +21,7 @@ use super::checkpoint::{CheckpointDir, CheckpointState};
 use super::keypoints::write_loss_plot;
 use super::learning_rate;
 use crate::backbone::EfficientNetLite0;
+use crate::backbone::efficientnet::blocks;
 use crate::error::{ModelError, Result};
 use crate::infer::{Graph, OrtGraph, Threads};
 use crate::metrics::pck_of_box;
@@ -228,13 +229,11 @@ impl HeadTrainer {
     /// and the whole pyramid's (channels, stride) that the head reads.
     fn feature_graph(&self) -> Result<(OrtGraph, Vec<Level>, Vec<[usize; 3]>)> {
         let [w, h] = self.spec.network.keypoints.input_size;
-        let (full, pyramid) = self.backbone.features_onnx([h, w])?;
-        let (onnx, outputs) = match self.spec.tune_from {
-            Some(from) => self.backbone.frozen_features_onnx([h, w], from)?,
-            None => (full, pyramid.clone()),
-        };
+        // Without fine-tuned blocks the frozen part is the whole trunk: the full pyramid.
+        let frozen_until = self.spec.tune_from.unwrap_or(blocks().len());
+        let (onnx, outputs) = self.backbone.frozen_features_onnx([h, w], frozen_until)?;
         let graph = OrtGraph::from_bytes(&onnx, Threads::from(0), "backbone features")?;
-        let channels_strides = pyramid.iter().map(|l| (l.channels, l.stride)).collect();
+        let channels_strides = blocks().iter().filter_map(|b| Some((b.out_channels, b.ends_level()?))).collect();
         let shapes = outputs.iter().map(|l| [l.channels, l.height, l.width]).collect();
         Ok((graph, channels_strides, shapes))
     }
