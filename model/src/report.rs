@@ -98,7 +98,7 @@ impl Block {
                 &field::<String>(&value, "category", file)?,
                 &field::<Vec<BaselineRow>>(&value, "rows", file)?,
             ),
-            other => return Err(format!("unknown kind {other:?} (rendered, synthetic, baseline)")),
+            other => return Err(format!("unknown kind {other:?} (rendered, synthetic, baseline, models)")),
         };
         let label_cell = |label: &str| format!("\n| {label} |");
         for (from, to) in &self.renames {

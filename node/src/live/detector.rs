@@ -13,9 +13,8 @@ use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::Detection2DArray;
 use ros2_client::dds::{Node, Publisher, Subscription};
 
-use super::inputs::{CountsBadMessages, receive_frames, shm_frames, take_all};
+use super::inputs::{CountsBadMessages, image_source, receive_frames, take_all};
 use super::{StartError, Wakeup, dds_error, params};
-use crate::config::ImageTransport;
 use crate::detector::DetectorNode;
 use crate::detector::config::{self, DetectorConfig, resolve_detector_dir};
 use crate::frame_input::InputFrame;
@@ -58,15 +57,14 @@ impl LiveDetector {
         let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;
         let (options, parameter_changes) = params::declare(&params, config::check_update, wakeup.waker());
         let mut ros_node = context.new_node(ros::node_name(&fqn)?, options).map_err(|e| dds_error("node", e))?;
-        let (mut images, shm_frames) = match config.image_transport {
-            ImageTransport::Dds => {
-                let qos = ros::input_qos(false, config.input_depth);
-                (Some(ros::subscribe::<Image>(&mut ros_node, args.remap("image"), qos)?), None)
-            }
-            ImageTransport::Iceoryx2 => {
-                (None, Some(shm_frames(DETECTOR_NODE_NAME, &config.iceoryx2_image_service, args.remap("image"))?))
-            }
-        };
+        let (mut images, shm_frames) = image_source(
+            &mut ros_node,
+            args,
+            config.image_transport,
+            &config.iceoryx2_image_service,
+            ros::input_qos(false, config.input_depth),
+            DETECTOR_NODE_NAME,
+        )?;
         if let Some(images) = &mut images {
             wakeup.watch(images).map_err(StartError::Wakeup)?;
         }

@@ -33,12 +33,8 @@ pub struct Inputs {
 impl Inputs {
     pub fn new(node: &mut Node, args: &RosArgs, config: &NodeConfig, node_name: &str) -> Result<Inputs, StartError> {
         let qos = ros::input_qos(config.input_reliability == InputReliability::Reliable, config.input_depth);
-        let (images, shm_frames) = match config.image_transport {
-            ImageTransport::Dds => (Some(ros::subscribe::<Image>(node, args.remap("image"), qos.clone())?), None),
-            ImageTransport::Iceoryx2 => {
-                (None, Some(shm_frames(node_name, &config.iceoryx2_image_service, args.remap("image"))?))
-            }
-        };
+        let (images, shm_frames) =
+            image_source(node, args, config.image_transport, &config.iceoryx2_image_service, qos.clone(), node_name)?;
         // use_sim_time: the node's clock is /clock (rosgraph_msgs/Clock, as `ros2 bag play
         // --clock` and `inn3d_bag play --clock` publish it). ros2-client's own sim time listens
         // for another type.
@@ -157,15 +153,26 @@ pub(crate) fn receive_frames<N: CountsBadMessages>(
     any
 }
 
-/// The frames' iceoryx2 subscriber of a node named `node_name`: `service`, or "" for the one
-/// of the remapped `image` topic.
-pub(crate) fn shm_frames(node_name: &str, service: &str, image_topic: &str) -> Result<FrameSubscriber, StartError> {
+/// Where a node's frames come from: the `image` topic (remapped) with `qos`, or the iceoryx2
+/// service `service` ("": the one of the remapped `image` topic) for a node named `node_name`.
+pub(crate) fn image_source(
+    node: &mut Node,
+    args: &RosArgs,
+    transport: ImageTransport,
+    service: &str,
+    qos: ros2_client::QosProfile,
+    node_name: &str,
+) -> Result<(Option<Subscription<Image>>, Option<FrameSubscriber>), StartError> {
+    let topic = args.remap("image");
+    if transport == ImageTransport::Dds {
+        return Ok((Some(ros::subscribe::<Image>(node, topic, qos)?), None));
+    }
     let service = match service {
-        "" => shm::service_for_topic(image_topic),
+        "" => shm::service_for_topic(topic),
         name => name.to_string(),
     };
     let frames = FrameSubscriber::new(node_name, &service)
         .map_err(|source| StartError::Shm { what: "subscribing to frames", source })?;
     tracing::info!(service, "frames from iceoryx2");
-    Ok(frames)
+    Ok((None, Some(frames)))
 }
