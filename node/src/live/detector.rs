@@ -68,6 +68,9 @@ impl LiveDetector {
         if let Some(images) = &mut images {
             wakeup.watch(images).map_err(StartError::Wakeup)?;
         }
+        if let Some(frames) = &shm_frames {
+            wakeup.watch_fd(frames.wake_fd()).map_err(StartError::Wakeup)?;
+        }
         // Reliable, as other detectors publish: it matches best-effort readers (inn3d_node's default) too.
         let detections = ros::publisher(&mut ros_node, args.remap("detections"), ros::output_qos(10))?;
         let diagnostics = ros::publisher(&mut ros_node, args.remap("/diagnostics"), ros::output_qos(10))?;
@@ -93,7 +96,7 @@ impl LiveDetector {
         loop {
             let busy = self.pass();
             if !busy {
-                self.wakeup.idle(self.core.until_diagnostics(), self.shm_frames.is_some());
+                self.wakeup.idle(self.core.until_diagnostics());
             }
         }
     }

@@ -52,8 +52,12 @@ impl Inputs {
         })
     }
 
-    /// Makes every DDS subscription wake `wakeup` when it has data.
+    /// Makes every input wake `wakeup` when it has data: the DDS subscriptions, and the iceoryx2
+    /// frames' listener.
     pub fn watch(&mut self, wakeup: &mut super::Wakeup) -> std::io::Result<()> {
+        if let Some(frames) = &self.shm_frames {
+            wakeup.watch_fd(frames.wake_fd())?;
+        }
         wakeup.watch(&mut self.detections)?;
         wakeup.watch(&mut self.camera_info)?;
         if let Some(images) = &mut self.images {
@@ -63,11 +67,6 @@ impl Inputs {
             wakeup.watch(clock)?;
         }
         Ok(())
-    }
-
-    /// Whether every input wakes the loop (not so for iceoryx2 frames, which are polled).
-    pub fn can_wake(&self) -> bool {
-        self.shm_frames.is_none()
     }
 
     /// Hands every waiting message to `node`, camera_info and detections before images (a frame
@@ -136,6 +135,9 @@ pub(crate) fn receive_frames<N: CountsBadMessages>(
     node: &mut N,
     mut f: impl FnMut(&mut N, InputFrame),
 ) -> bool {
+    if let Err(e) = frames.clear_wakeups() {
+        node.bad_message("iceoryx2_receive", &e);
+    }
     let mut any = false;
     for _ in 0..shm::SUBSCRIBER_BUFFER {
         match frames.receive() {

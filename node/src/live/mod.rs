@@ -93,7 +93,7 @@ impl LiveNode {
         loop {
             let busy = self.pass();
             if !busy {
-                self.wakeup.idle(self.core.until_diagnostics(), !self.inputs.can_wake());
+                self.wakeup.idle(self.core.until_diagnostics());
             }
         }
     }

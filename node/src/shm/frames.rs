@@ -128,4 +128,14 @@ impl FrameSubscriber {
     pub fn receive(&self) -> Result<Option<ShmFrame>, ShmError> {
         Ok(self.inner.receive()?.map(|sample| ShmFrame { sample }))
     }
+
+    /// Readable when a frame has been announced (see [`ShmSubscriber::wake_fd`]).
+    pub fn wake_fd(&self) -> std::os::fd::RawFd {
+        self.inner.wake_fd()
+    }
+
+    /// Consumes the waiting announcements; call before receiving.
+    pub fn clear_wakeups(&self) -> Result<(), ShmError> {
+        self.inner.clear_wakeups()
+    }
 }

@@ -297,6 +297,25 @@ impl<H: Debug + ZeroCopySend + 'static> ShmSubscriber<H> {
         Ok(woken > 0)
     }
 
+    /// The listener's file descriptor: readable when a publisher has announced a sample, so a
+    /// poll (`live::Wakeup`) can wait on it beside the DDS readers.
+    pub fn wake_fd(&self) -> std::os::fd::RawFd {
+        use iceoryx2::prelude::FileDescriptorBased;
+        // SAFETY: the number is only registered with a poll, never closed; the listener owns the
+        // descriptor for as long as this subscriber lives, and the kernel drops an epoll
+        // registration by itself when the descriptor is closed.
+        unsafe { self.listener.file_descriptor().native_handle() }
+    }
+
+    /// Consumes the announcements waiting on the listener (before the samples are received, so
+    /// that a poll on [`ShmSubscriber::wake_fd`] wakes again only for newer ones).
+    pub fn clear_wakeups(&self) -> Result<(), ShmError> {
+        self.listener
+            .try_wait(|_| {})
+            .map(|_| ())
+            .map_err(|e| iceoryx("clearing the listener of", &self.service_name, e))
+    }
+
     /// The next waiting sample, read in place; None when there is none.
     pub fn receive(&self) -> Result<Option<Sample<ipc::Service, [u8], H>>, ShmError> {
         self.subscriber.receive().map_err(|e| iceoryx("receiving from", &self.service_name, e))
