@@ -1,7 +1,7 @@
 # The inn3d pipeline: a camera (here the mock camera; remap `image`, `detections` and
 # `camera_info` to a real driver and detector instead) and the 3D interpreter node.
-#   inn3d_launch launch_cfg/inn3d.launch.yaml [model_dir:=models/chair] [rate:=5.0] [frames:=0]
-# An empty model_dir means the bundled chair model (models/chair).
+#   inn3d_launch launch_cfg/inn3d.launch.yaml [model_dir:=models/chair_photo] [rate:=5.0] [frames:=0]
+# An empty model_dir means the bundled chair model (models/chair_photo).
 launch:
   - arg: {name: model_dir, default: ""}
   - arg: {name: rate, default: "5.0"}

@@ -3,7 +3,7 @@
 /**:
   ros__parameters:
     # Exported model directory (model.json, keypoints.onnx, interpreter.onnx). Empty: the bundled
-    # chair model (models/chair).
+    # chair model (models/chair_photo: the estimator on the pretrained backbone, for real cameras).
     model_dir: ""
     # Inference backend: auto (ONNX Runtime from the PyPI onnxruntime wheel, else tract), ort, tract.
     backend: auto

@@ -57,7 +57,7 @@ pub enum InputReliability {
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct NodeConfig {
-    /// Exported model directory (model.json, keypoints.onnx, interpreter.onnx); empty: the bundled chair.
+    /// Exported model directory (model.json, keypoints.onnx, interpreter.onnx); empty: the bundled chair (`models/chair_photo`).
     pub model_dir: Option<PathBuf>,
     /// `auto` (ONNX Runtime, else tract), `ort` or `tract`.
     pub backend: String,

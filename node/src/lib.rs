@@ -43,9 +43,12 @@ pub mod sync;
 pub mod track;
 
 /// The exported model directory to use: `model_dir` when given, else the bundled chair model
-/// (`models/chair` under the current directory, or in the source tree this was built from).
+/// (`models/chair_photo` under the current directory, or in the source tree this was built
+/// from): the estimator on the pretrained backbone, the chair model for real cameras
+/// (`docs/results/real_photos.md`; on renders it also lifts better than `models/chair`, and
+/// in the node its estimator is a little faster: `docs/node.md`, "Against a Python node").
 pub fn resolve_model_dir(model_dir: Option<&std::path::Path>) -> std::path::PathBuf {
-    resolve_bundled(model_dir, "models/chair", "model.json")
+    resolve_bundled(model_dir, "models/chair_photo", "model.json")
 }
 
 /// `dir` when given, else `bundled` (a path in the source tree, e.g. `models/detector`) under
