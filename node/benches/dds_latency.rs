@@ -1,11 +1,18 @@
 //! Image → skeleton latency through the real DDS path: this process publishes 640×480 rgb8
 //! images with 1 or 4 detections, `inn3d_node` (a separate process, the bundled chair model)
 //! answers, and this process takes the time from publishing an image to receiving its
-//! Skeleton3DArray (one clock: both ends are here). Frames go at a rate the node keeps up with,
+//! Skeleton3DArray (one clock: both ends are here). The model is the node's bundled chair
+//! (`models/chair_photo`), or `INN3D_BENCH_MODEL=DIR`. Frames go at a rate the node keeps up with,
 //! so the numbers are per-frame latency, not queueing. One node per ONNX Runtime setting
 //! (intra-op threads 2 and 1, spin-waiting off and on: `inference_threads`,
 //! `inference_spinning`), each with its CPU time per frame read from `/proc/<pid>/stat`
 //! (user + system, over the measured frames and the waits between them).
+//!
+//! Beside it, in the same run, the Python comparator `benches/python_node.py` (what a Python
+//! user would write: Cyclone DDS, onnxruntime and numpy from the project's `.venv`, the same
+//! graphs, crops and decoding) with the same two ONNX Runtime settings of 2 threads; its 2D
+//! keypoints are checked against ours. Without `.venv` (the README's second command) its rows
+//! are left out with a line saying so.
 //!
 //! Run inside a loopback-only namespace (DDS multicasts):
 //! `unshare -n bash -c 'ip link set lo up && cargo bench --workspace --bench dds_latency --offline'`
@@ -17,7 +24,7 @@ use std::time::{Duration, Instant};
 use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_msgs::builtin_interfaces::Time;
 use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
-use inn3d_msgs::inn3d_msgs::Skeleton3DArray;
+use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::vision_msgs::Detection2DArray;
@@ -43,15 +50,67 @@ fn cpu_seconds(pid: u32) -> f64 {
     (ticks(11) + ticks(12)) / hz
 }
 
+/// One process under measurement: our node or the Python comparator, with its ONNX Runtime setting.
+struct Subject {
+    implementation: &'static str,
+    threads: usize,
+    spinning: bool,
+}
+
+impl Subject {
+    fn spawn(&self, repo: &std::path::Path, model_dir: &std::path::Path) -> Option<std::process::Child> {
+        let (threads, spinning) = (self.threads, self.spinning);
+        let mut command = if self.implementation == PYTHON {
+            let python = repo.join(".venv/bin/python3");
+            if !python.exists() {
+                return None;
+            }
+            let mut c = Command::new(python);
+            c.arg(repo.join("node/benches/python_node.py"))
+                .args(["--domain", &DOMAIN.to_string(), "--model", &model_dir.display().to_string()])
+                .args(["--threads", &threads.to_string()]);
+            if spinning {
+                c.arg("--spinning");
+            }
+            c
+        } else {
+            let mut c = Command::new(env!("CARGO_BIN_EXE_inn3d_node"));
+            c.args(["--ros-args", "-p", &format!("model_dir:={}", model_dir.display()), "-p", "input_depth:=2"])
+                .args([
+                    "-p",
+                    &format!("inference_threads:={threads}"),
+                    "-p",
+                    &format!("inference_spinning:={spinning}"),
+                ])
+                .args(["-p", "diagnostics_period:=1.0"]);
+            c
+        };
+        let child = command
+            .env("ROS_DOMAIN_ID", DOMAIN.to_string())
+            .env("RUST_LOG", "warn")
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("starting the node under measurement");
+        Some(child)
+    }
+}
+
+const NODE: &str = "inn3d_node";
+const PYTHON: &str = "Python";
+
 fn main() {
     let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let model_dir = repo.join("models/chair");
+    // The bundled chair model (the node's default), or another with INN3D_BENCH_MODEL=DIR.
+    let model_dir = std::env::var_os("INN3D_BENCH_MODEL")
+        .map(|dir| repo.join(dir)) // relative to the repository, not to node/ where benches run
+        .unwrap_or_else(|| inn3d_node::resolve_model_dir(None));
     let context = Context::with_options(ContextOptions::new().domain_id(DOMAIN)).expect("DDS context");
     let mut node = context.new_node(NodeName::new("/", "inn3d_bench").unwrap(), NodeOptions::new()).unwrap();
     let image_pub = ros::publisher::<Image>(&mut node, "/image", ros::sensor_qos(2)).unwrap();
     let det_pub = ros::publisher::<Detection2DArray>(&mut node, "/detections", ros::sensor_qos(2)).unwrap();
     let answers = ros::subscribe::<Skeleton3DArray>(&mut node, "/skeletons", ros::output_qos(50)).unwrap();
     let diagnostics = ros::subscribe::<DiagnosticArray>(&mut node, "/diagnostics", ros::output_qos(50)).unwrap();
+    let keypoints = ros::subscribe::<ObjectKeypointsArray>(&mut node, "/keypoints", ros::output_qos(50)).unwrap();
     smol::spawn(node.spinner().unwrap().spin()).detach();
 
     let model = ModelJson::read(&model_dir.join(MODEL_JSON)).unwrap();
@@ -63,21 +122,26 @@ fn main() {
         "image → skeleton latency over DDS (loopback, 640×480 rgb8, {FRAMES} frames at {RATE_HZ} Hz after {WARMUP} warm-up)"
     );
     println!(
-        "| inference_threads | inference_spinning | objects | answered | p50 ms | p90 ms | p99 ms | max ms | node CPU ms/frame |"
+        "| node | inference_threads | inference_spinning | objects | answered | p50 ms | p90 ms | p99 ms | max ms | CPU ms/frame |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut stage_rows = Vec::new();
-    for (threads, spinning) in [(2, false), (2, true), (1, false), (1, true)] {
-        let mut node_proc = Command::new(env!("CARGO_BIN_EXE_inn3d_node"))
-            .args(["--ros-args", "-p", &format!("model_dir:={}", model_dir.display()), "-p", "input_depth:=2"])
-            .args(["-p", &format!("inference_threads:={threads}"), "-p", &format!("inference_spinning:={spinning}")])
-            .args(["-p", "diagnostics_period:=1.0"])
-            .env("ROS_DOMAIN_ID", DOMAIN.to_string())
-            .env("RUST_LOG", "warn")
-            .stdout(Stdio::null())
-            .spawn()
-            .expect("starting inn3d_node");
-        std::thread::sleep(Duration::from_secs(4)); // discovery and model loading
+    let mut summary: BTreeMap<(&str, bool, usize), (f64, f64)> = BTreeMap::new();
+    // The first answer's 2D keypoints of each implementation, per object count (the frames are alike).
+    let mut first_keypoints: BTreeMap<(&str, usize), Vec<f64>> = BTreeMap::new();
+    let subjects =
+        [(NODE, 2, false), (NODE, 2, true), (NODE, 1, false), (NODE, 1, true), (PYTHON, 2, false), (PYTHON, 2, true)]
+            .map(|(implementation, threads, spinning)| Subject { implementation, threads, spinning });
+    for subject in &subjects {
+        let (threads, spinning) = (subject.threads, subject.spinning);
+        let Some(mut node_proc) = subject.spawn(&repo, &model_dir) else {
+            println!(
+                "| {PYTHON} | {threads} | {spinning} | – | not run: no .venv (pip install -r requirements-dev.txt) | | | | | |"
+            );
+            continue;
+        };
+        // Discovery and model loading (Python's imports take longer).
+        std::thread::sleep(Duration::from_secs(if subject.implementation == PYTHON { 7 } else { 4 }));
         for objects in [1usize, 4] {
             // The scene's box, and copies shifted across the image for more objects.
             let mut detections = scene.detections.clone();
@@ -119,6 +183,10 @@ fn main() {
                             latencies.push(t.elapsed().as_secs_f64() * 1e3);
                         }
                     }
+                    while let Ok(Some((k, _))) = keypoints.take() {
+                        let points = k.objects.iter().flat_map(|o| o.points.iter().flat_map(|p| [p.x, p.y]));
+                        first_keypoints.entry((subject.implementation, objects)).or_insert_with(|| points.collect());
+                    }
                     while let Ok(Some((d, _))) = diagnostics.take() {
                         if i < WARMUP + 5 {
                             continue; // windows that may hold warm-up frames
@@ -139,7 +207,8 @@ fn main() {
             };
             let cpu_ms = (cpu_seconds(node_proc.id()) - cpu_start.unwrap_or(f64::NAN)) * 1e3 / FRAMES as f64;
             println!(
-                "| {threads} | {spinning} | {objects} | {}/{FRAMES} | {:.1} | {:.1} | {:.1} | {:.1} | {cpu_ms:.1} |",
+                "| {} | {threads} | {spinning} | {objects} | {}/{FRAMES} | {:.1} | {:.1} | {:.1} | {:.1} | {cpu_ms:.1} |",
+                subject.implementation,
                 latencies.len(),
                 q(0.5),
                 q(0.9),
@@ -148,7 +217,12 @@ fn main() {
             );
             let mean = |v: &Vec<f64>| v.iter().sum::<f64>() / v.len().max(1) as f64;
             let stage_means: BTreeMap<String, f64> = stages.iter().map(|(k, v)| (k.clone(), mean(v))).collect();
-            stage_rows.push((threads, spinning, objects, stage_means, q(0.5)));
+            if threads == 2 {
+                summary.insert((subject.implementation, spinning, objects), (q(0.5), cpu_ms));
+            }
+            if subject.implementation == NODE {
+                stage_rows.push((threads, spinning, objects, stage_means, q(0.5)));
+            }
         }
         let _ = node_proc.kill();
         let _ = node_proc.wait();
@@ -172,5 +246,27 @@ fn main() {
             cells.join(" | "),
             p50 - sum
         );
+    }
+    // The lead over Python at 2 threads, per spinning setting and object count, and whether the
+    // two computed the same keypoints.
+    println!();
+    println!("inn3d_node against the Python comparator (2 intra-op threads, same run)");
+    println!("| inference_spinning | objects | p50 Python / node | CPU Python / node | max keypoint difference px |");
+    println!("|---|---|---|---|---|");
+    for spinning in [false, true] {
+        for objects in [1usize, 4] {
+            let (Some(n), Some(p)) =
+                (summary.get(&(NODE, spinning, objects)), summary.get(&(PYTHON, spinning, objects)))
+            else {
+                continue;
+            };
+            let difference = match (first_keypoints.get(&(NODE, objects)), first_keypoints.get(&(PYTHON, objects))) {
+                (Some(a), Some(b)) if a.len() == b.len() => {
+                    format!("{:.2e}", a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max))
+                }
+                _ => "–".to_string(),
+            };
+            println!("| {spinning} | {objects} | {:.2}× | {:.2}× | {difference} |", p.0 / n.0, p.1 / n.1);
+        }
     }
 }
