@@ -123,7 +123,7 @@ fn node_lifts_mock_camera_objects_close_to_ground_truth() {
     );
     // Tolerances from what the shipped chair models measured here (models/chair, keypoint stage
     // at 2,000 steps: PCK@0.1 0.43, rotation within 30° 0.48, aligned 3D RMSE 0.105; at 3,250:
-    // 0.48, 0.60, 0.098);
+    // 0.48, 0.60, 0.098; the bundled chair is models/chair_photo since, which passes them too);
     // an untrained (smoke) keypoint estimator gives PCK 0.04. The 3D bound is a sanity check of
     // the geometry (similarity alignment forgives pose and scale).
     assert!(pck >= 0.30, "mean PCK@0.1 {pck:.3} against the rendered ground truth");
