@@ -20,7 +20,6 @@ compile_error!("choose a ROS 2 distribution: feature `jazzy` (default) or `humbl
 /// The ROS 2 distribution this build speaks.
 pub const ROS_DISTRO: &str = if cfg!(feature = "humble") { "humble" } else { "jazzy" };
 
-pub mod allocator;
 pub mod bag;
 pub mod bag_eval;
 pub mod config;

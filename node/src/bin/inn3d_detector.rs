@@ -9,7 +9,6 @@ use inn3d_launch::RosArgs;
 use inn3d_node::live::detector::LiveDetector;
 
 fn main() -> Result<()> {
-    inn3d_node::allocator::keep_frames_on_mmap();
     let args = RosArgs::parse(std::env::args().skip(1))?;
     let level = args.log_level.clone().unwrap_or_else(|| "info".into());
     inn3d_node::logging::init(&format!("{level},rustdds=warn,ros2_client=warn"));
