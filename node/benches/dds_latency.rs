@@ -50,9 +50,25 @@ fn cpu_seconds(pid: u32) -> f64 {
     (ticks(11) + ticks(12)) / hz
 }
 
+/// Which node answers: ours, or the Python comparator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Implementation {
+    Node,
+    Python,
+}
+
+impl std::fmt::Display for Implementation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Implementation::Node => "inn3d_node",
+            Implementation::Python => "Python",
+        })
+    }
+}
+
 /// One process under measurement: our node or the Python comparator, with its ONNX Runtime setting.
 struct Subject {
-    implementation: &'static str,
+    implementation: Implementation,
     threads: usize,
     spinning: bool,
 }
@@ -60,7 +76,7 @@ struct Subject {
 impl Subject {
     fn spawn(&self, repo: &std::path::Path, model_dir: &std::path::Path) -> Option<std::process::Child> {
         let (threads, spinning) = (self.threads, self.spinning);
-        let mut command = if self.implementation == PYTHON {
+        let mut command = if self.implementation == Implementation::Python {
             let python = repo.join(".venv/bin/python3");
             if !python.exists() {
                 return None;
@@ -95,10 +111,8 @@ impl Subject {
     }
 }
 
-const NODE: &str = "inn3d_node";
-const PYTHON: &str = "Python";
-
 fn main() {
+    use Implementation::{Node, Python};
     let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     // The bundled chair model (the node's default), or another with INN3D_BENCH_MODEL=DIR.
     let model_dir = std::env::var_os("INN3D_BENCH_MODEL")
@@ -126,22 +140,23 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut stage_rows = Vec::new();
-    let mut summary: BTreeMap<(&str, bool, usize), (f64, f64)> = BTreeMap::new();
+    let mut summary: BTreeMap<(Implementation, bool, usize), (f64, f64)> = BTreeMap::new();
     // The first answer's 2D keypoints of each implementation, per object count (the frames are alike).
-    let mut first_keypoints: BTreeMap<(&str, usize), Vec<f64>> = BTreeMap::new();
+    let mut first_keypoints: BTreeMap<(Implementation, usize), Vec<f64>> = BTreeMap::new();
     let subjects =
-        [(NODE, 2, false), (NODE, 2, true), (NODE, 1, false), (NODE, 1, true), (PYTHON, 2, false), (PYTHON, 2, true)]
+        [(Node, 2, false), (Node, 2, true), (Node, 1, false), (Node, 1, true), (Python, 2, false), (Python, 2, true)]
             .map(|(implementation, threads, spinning)| Subject { implementation, threads, spinning });
     for subject in &subjects {
         let (threads, spinning) = (subject.threads, subject.spinning);
         let Some(mut node_proc) = subject.spawn(&repo, &model_dir) else {
             println!(
-                "| {PYTHON} | {threads} | {spinning} | – | not run: no .venv (pip install -r requirements-dev.txt) | | | | | |"
+                "| {} | {threads} | {spinning} | – | not run: no .venv (pip install -r requirements-dev.txt) | | | | | |",
+                subject.implementation
             );
             continue;
         };
         // Discovery and model loading (Python's imports take longer).
-        std::thread::sleep(Duration::from_secs(if subject.implementation == PYTHON { 7 } else { 4 }));
+        std::thread::sleep(Duration::from_secs(if subject.implementation == Python { 7 } else { 4 }));
         for objects in [1usize, 4] {
             // The scene's box, and copies shifted across the image for more objects.
             let mut detections = scene.detections.clone();
@@ -220,7 +235,7 @@ fn main() {
             if threads == 2 {
                 summary.insert((subject.implementation, spinning, objects), (q(0.5), cpu_ms));
             }
-            if subject.implementation == NODE {
+            if subject.implementation == Node {
                 stage_rows.push((threads, spinning, objects, stage_means, q(0.5)));
             }
         }
@@ -256,11 +271,11 @@ fn main() {
     for spinning in [false, true] {
         for objects in [1usize, 4] {
             let (Some(n), Some(p)) =
-                (summary.get(&(NODE, spinning, objects)), summary.get(&(PYTHON, spinning, objects)))
+                (summary.get(&(Node, spinning, objects)), summary.get(&(Python, spinning, objects)))
             else {
                 continue;
             };
-            let difference = match (first_keypoints.get(&(NODE, objects)), first_keypoints.get(&(PYTHON, objects))) {
+            let difference = match (first_keypoints.get(&(Node, objects)), first_keypoints.get(&(Python, objects))) {
                 (Some(a), Some(b)) if a.len() == b.len() => {
                     format!("{:.2e}", a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max))
                 }

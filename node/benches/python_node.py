@@ -19,6 +19,7 @@ all, in Python's favour.
     python_node.py --domain 71 --model models/chair [--threads 2] [--spinning]
 """
 import argparse
+import json
 import math
 import pathlib
 import sys
@@ -41,7 +42,6 @@ class Model:
     """A model directory: its contract (model.json) and both graphs in ONNX Runtime sessions."""
 
     def __init__(self, directory, threads, spinning):
-        import json
         self.spec = json.loads((directory / "model.json").read_text())
         options = ort.SessionOptions()
         options.intra_op_num_threads = threads

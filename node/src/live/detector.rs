@@ -13,7 +13,7 @@ use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::Detection2DArray;
 use ros2_client::dds::{Node, Publisher, Subscription};
 
-use super::inputs::{CountsBadMessages, image_source, receive_frames, take_all};
+use super::inputs::{CountsBadMessages, image_source, receive_frames, take_all, watch_image_source};
 use super::{StartError, Wakeup, dds_error, params};
 use crate::detector::DetectorNode;
 use crate::detector::config::{self, DetectorConfig, resolve_detector_dir};
@@ -65,12 +65,7 @@ impl LiveDetector {
             ros::input_qos(false, config.input_depth),
             DETECTOR_NODE_NAME,
         )?;
-        if let Some(images) = &mut images {
-            wakeup.watch(images).map_err(StartError::Wakeup)?;
-        }
-        if let Some(frames) = &shm_frames {
-            wakeup.watch_fd(frames.wake_fd()).map_err(StartError::Wakeup)?;
-        }
+        watch_image_source(&mut wakeup, &mut images, &shm_frames).map_err(StartError::Wakeup)?;
         // Reliable, as other detectors publish: it matches best-effort readers (inn3d_node's default) too.
         let detections = ros::publisher(&mut ros_node, args.remap("detections"), ros::output_qos(10))?;
         let diagnostics = ros::publisher(&mut ros_node, args.remap("/diagnostics"), ros::output_qos(10))?;

@@ -55,14 +55,9 @@ impl Inputs {
     /// Makes every input wake `wakeup` when it has data: the DDS subscriptions, and the iceoryx2
     /// frames' listener.
     pub fn watch(&mut self, wakeup: &mut super::Wakeup) -> std::io::Result<()> {
-        if let Some(frames) = &self.shm_frames {
-            wakeup.watch_fd(frames.wake_fd())?;
-        }
+        watch_image_source(wakeup, &mut self.images, &self.shm_frames)?;
         wakeup.watch(&mut self.detections)?;
         wakeup.watch(&mut self.camera_info)?;
-        if let Some(images) = &mut self.images {
-            wakeup.watch(images)?;
-        }
         if let Some(clock) = &mut self.clock {
             wakeup.watch(clock)?;
         }
@@ -153,6 +148,22 @@ pub(crate) fn receive_frames<N: CountsBadMessages>(
         }
     }
     any
+}
+
+/// Makes the frames of [`image_source`] wake `wakeup`: the image subscription, or the iceoryx2
+/// listener.
+pub(crate) fn watch_image_source(
+    wakeup: &mut super::Wakeup,
+    images: &mut Option<Subscription<Image>>,
+    frames: &Option<FrameSubscriber>,
+) -> std::io::Result<()> {
+    if let Some(images) = images {
+        wakeup.watch(images)?;
+    }
+    if let Some(frames) = frames {
+        wakeup.watch_fd(frames.wake_fd())?;
+    }
+    Ok(())
 }
 
 /// Where a node's frames come from: the `image` topic (remapped) with `qos`, or the iceoryx2

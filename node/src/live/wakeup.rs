@@ -42,9 +42,7 @@ impl Wakeup {
     /// Makes a file descriptor (an iceoryx2 listener's) wake the loop when it is readable. The
     /// descriptor must outlive the poll: it belongs to an input the loop owns beside it.
     pub fn watch_fd(&mut self, fd: std::os::fd::RawFd) -> std::io::Result<()> {
-        let token = Token(self.next_token);
-        self.next_token += 1;
-        self.registry().register(&mut mio::unix::SourceFd(&fd), token, Interest::READABLE)
+        self.watch(&mut mio::unix::SourceFd(&fd))
     }
 
     fn registry(&self) -> &Registry {
