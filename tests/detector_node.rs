@@ -29,9 +29,14 @@ fn coffee(sec: i32) -> Image {
     encode_rgb8(Header { stamp: Time { sec, nanosec: 0 }, frame_id: "camera".into() }, w, h, rgb.into_raw())
 }
 
+/// The 224-pixel fixture's cup scores 0.35 in the 320 input, under the default threshold (0.4);
+/// these tests are about the plumbing, `model/tests/detector_photos.rs` about the answers.
+const CUP_SCORE_THRESHOLD: f64 = 0.3;
+
 fn cup_detector() -> DetectorNode {
     let mut params = DetectorConfig::defaults();
     params.insert("classes".into(), ParamValue::StringArray(vec!["cup".into()]));
+    params.insert("score_threshold".into(), ParamValue::Double(CUP_SCORE_THRESHOLD));
     let config = DetectorConfig::from_params(&params).unwrap();
     let detector = Detector::open(&resolve_detector_dir(None), Backend::Tract, 1).unwrap();
     DetectorNode::new("/inn3d_detector", params, config, detector)
@@ -83,6 +88,7 @@ fn detector_answers_a_camera(domain: u16, transport: &str) {
         domain,
         &[
             ("classes", "[cup]".into()),
+            ("score_threshold", CUP_SCORE_THRESHOLD.to_string()),
             ("backend", "tract".into()),
             ("inference_threads", "1".into()),
             ("image_transport", transport.into()),

@@ -9,7 +9,7 @@
     # a sofa model wants "couch", a table model "dining table", a swivel chair model "chair".
     classes: ["chair", "couch", "bed", "dining table", "car"]
     # (R) Detections scored below this are not published.
-    score_threshold: 0.35
+    score_threshold: 0.4
     # (R) A box overlapping a higher-scoring box of its class by more than this IoU is dropped.
     iou_threshold: 0.6
     # (R) Most detections per frame, best first.

@@ -120,29 +120,36 @@ fn main() {
     detector_table();
 }
 
-/// The COCO detector (`models/detector`) on a 640×480 frame: the whole `detect` (letterbox,
-/// graph, decoding, suppression) per backend and ONNX Runtime thread count.
+/// The COCO detector (`models/detector`, and the directory `INN3D_BENCH_DETECTOR` names for a
+/// comparison in the same run) on a 640×480 frame: the whole `detect` (letterbox, graph, decoding,
+/// suppression) per backend and ONNX Runtime thread count.
 fn detector_table() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/detector");
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut dirs = vec![repo.join("models/detector")];
+    dirs.extend(std::env::var_os("INN3D_BENCH_DETECTOR").map(|d| repo.join(d)));
     let (w, h) = (640, 480);
     let rgb: Vec<u8> = (0..w * h * 3).map(|i| ((i * 7919) % 251) as u8).collect();
     let frame = inn3d_model::crop::Interleaved8::packed_rgb(&rgb, w, h).expect("frame");
     let options = DetectOptions::default();
     println!();
-    println!("| models/detector, 640×480 frame | backend | threads | ms/frame |");
-    println!("|---|---|---|---|");
-    for (backend, threads) in [(Backend::Ort, 1), (Backend::Ort, 2), (Backend::Tract, 1)] {
-        let mut detector = match Detector::open(&dir, backend, threads) {
-            Ok(d) => d,
-            Err(e) => {
-                println!("| | {backend:?} | {threads} | skipped: {e} |");
-                continue;
-            }
-        };
-        let median = median_of(Duration::from_secs(3), || {
-            detector.detect(&frame, &options).expect("detect");
-        });
-        println!("| | {} | {threads} | {:.2} |", detector.backend(), median.as_secs_f64() * 1e3);
+    println!("| detector, 640×480 frame | input | backend | threads | ms/frame |");
+    println!("|---|---|---|---|---|");
+    for dir in &dirs {
+        for (backend, threads) in [(Backend::Ort, 1), (Backend::Ort, 2), (Backend::Tract, 1)] {
+            let mut detector = match Detector::open(dir, backend, threads) {
+                Ok(d) => d,
+                Err(e) => {
+                    println!("| {} | | {backend:?} | {threads} | skipped: {e} |", dir.display());
+                    continue;
+                }
+            };
+            let median = median_of(Duration::from_secs(3), || {
+                detector.detect(&frame, &options).expect("detect");
+            });
+            let [iw, ih] = detector.spec().input.size;
+            let name = dir.strip_prefix(&repo).unwrap_or(dir).display();
+            println!("| {name} | {iw}×{ih} | {} | {threads} | {:.2} |", detector.backend(), median.as_secs_f64() * 1e3);
+        }
     }
 }
 

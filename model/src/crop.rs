@@ -90,58 +90,149 @@ impl CropWindow {
     /// channel order: a received message or a shared-memory frame, read in place) into planar
     /// `[3, out_h, out_w]` floats in [0, 1] (appended to `out`): bilinear, averaging `n × n`
     /// samples per output pixel when shrinking by `n` or more, zeros outside the image.
+    ///
+    /// Separable: each image row a sample needs is interpolated along x once, for every column's
+    /// sub-samples, and kept while the next output rows need it; then the rows are blended along
+    /// y. The arithmetic per sample is the 2×2 bilinear's, in the same order, so the values are
+    /// those of blending four texels per sample (`tests::separable_equals_four_texel_bilinear`),
+    /// reading each pair of texels once per image row instead of once per sample.
     pub fn sample(&self, image: &Interleaved8<'_>, out_size: [usize; 2], out: &mut Vec<f32>) -> Result<()> {
-        let (iw, ih) = (image.width, image.height);
         let [ow, oh] = out_size;
+        let (columns, rows, n) = self.subsamples(out_size);
+        let start = out.len();
+        out.resize(start + 3 * ow * oh, 0.0);
+        let (red, rest) = out[start..].split_at_mut(ow * oh);
+        let (green, blue) = rest.split_at_mut(ow * oh);
+        let norm = 1.0 / (255.0 * (n * n) as f32);
+        let outside = |y: i64| y + 1 < 0 || y >= image.height as i64;
+        let columns: Vec<ColumnTap> =
+            columns.into_iter().map(|c| ColumnTap::new(c, image.width, image.bytes_per_pixel)).collect();
+        let mut cache = RowCache::default();
+        for row in 0..oh {
+            let sub_rows = &rows[row * n..(row + 1) * n];
+            if sub_rows.iter().all(|&(yi, _)| outside(yi)) {
+                continue; // every texel it reads is padding: zeros, as `resize` left them
+            }
+            cache.keep_from(sub_rows[0].0);
+            for &(yi, _) in sub_rows {
+                cache.ensure(image, &columns, yi);
+                cache.ensure(image, &columns, yi + 1);
+            }
+            let blended: Vec<RowPair<'_>> =
+                sub_rows.iter().map(|&(yi, ty)| (cache.get(yi), cache.get(yi + 1), ty)).collect();
+            let at = row * ow..(row + 1) * ow;
+            let pixels = red[at.clone()].iter_mut().zip(&mut green[at.clone()]).zip(&mut blue[at]);
+            for (col, ((r, g), b)) in pixels.enumerate() {
+                let mut acc = [0f32; 3];
+                let samples = col * n..(col + 1) * n;
+                for &(top_row, bottom_row, ty) in &blended {
+                    let above = 1.0 - ty;
+                    for (top, bottom) in top_row[samples.clone()].iter().zip(&bottom_row[samples.clone()]) {
+                        for c in 0..3 {
+                            acc[c] += top[c] * above + bottom[c] * ty;
+                        }
+                    }
+                }
+                (*r, *g, *b) = (acc[0] * norm, acc[1] * norm, acc[2] * norm);
+            }
+        }
+        Ok(())
+    }
+
+    /// The sub-samples' image positions in pixel-centre coordinates, per output column and row
+    /// (`n` each): the integer pixel left of (above) each and the fraction past it; and `n`.
+    fn subsamples(&self, [ow, oh]: [usize; 2]) -> (Vec<Subsample>, Vec<Subsample>, usize) {
         let step = self.region.width / ow as f64;
         let n = step.floor().clamp(1.0, 4.0) as usize;
         let (x0, y0) = self.origin();
-        let start = out.len();
-        out.resize(start + 3 * ow * oh, 0.0);
-        let planes = &mut out[start..];
-        let (data, row_step, bpp, rgb) = (image.data, image.step, image.bytes_per_pixel, image.rgb_offsets);
-        // A pixel's three channels; zeros outside the image.
-        let texel = |x: i64, y: i64| -> [f32; 3] {
-            if x < 0 || y < 0 || x >= iw as i64 || y >= ih as i64 {
-                [0.0; 3]
-            } else {
-                let at = y as usize * row_step + x as usize * bpp;
-                rgb.map(|c| data[at + c] as f32)
-            }
-        };
-        // The sub-samples' image positions in pixel-centre coordinates, per output column and
-        // row: the integer pixel left of (above) each and the fraction past it. Computed once
-        // per crop instead of once per pixel; the arithmetic is unchanged, so are the values.
         let subsample = |origin: f64, i: usize, s: usize| -> (i64, f32) {
             let v = origin + (i as f64 + (s as f64 + 0.5) / n as f64) * step - 0.5;
             let f = v.floor();
             (f as i64, (v - f) as f32)
         };
-        let columns: Vec<(i64, f32)> =
-            (0..ow).flat_map(|col| (0..n).map(move |sx| (col, sx))).map(|(col, sx)| subsample(x0, col, sx)).collect();
-        let rows: Vec<(i64, f32)> =
-            (0..oh).flat_map(|row| (0..n).map(move |sy| (row, sy))).map(|(row, sy)| subsample(y0, row, sy)).collect();
-        let norm = 1.0 / (255.0 * (n * n) as f32);
-        for row in 0..oh {
-            for col in 0..ow {
-                let mut acc = [0f32; 3];
-                for &(yi, ty) in &rows[row * n..(row + 1) * n] {
-                    for &(xi, tx) in &columns[col * n..(col + 1) * n] {
-                        let (t00, t10) = (texel(xi, yi), texel(xi + 1, yi));
-                        let (t01, t11) = (texel(xi, yi + 1), texel(xi + 1, yi + 1));
-                        for (c, a) in acc.iter_mut().enumerate() {
-                            let top = t00[c] * (1.0 - tx) + t10[c] * tx;
-                            let bottom = t01[c] * (1.0 - tx) + t11[c] * tx;
-                            *a += top * (1.0 - ty) + bottom * ty;
-                        }
-                    }
-                }
-                for (c, a) in acc.iter().enumerate() {
-                    planes[c * ow * oh + row * ow + col] = a * norm;
-                }
-            }
+        let along = |origin: f64, count: usize| -> Vec<Subsample> {
+            (0..count).flat_map(|i| (0..n).map(move |s| (i, s))).map(|(i, s)| subsample(origin, i, s)).collect()
+        };
+        (along(x0, ow), along(y0, oh), n)
+    }
+}
+
+/// A sub-sample's position along one axis: the pixel left of (above) it and the fraction past it.
+type Subsample = (i64, f32);
+
+/// The rows above and below a sub-sample row, interpolated along x, and the fraction past the upper.
+type RowPair<'a> = (&'a [[f32; 3]], &'a [[f32; 3]], f32);
+
+/// One row of an [`Interleaved8`].
+#[derive(Clone, Copy)]
+struct PixelRow<'a> {
+    bytes: &'a [u8],
+    rgb_offsets: [usize; 3],
+}
+
+impl PixelRow<'_> {
+    /// The pixel at byte `offset` in the row, as 0..255 floats; zeros for `None` (outside).
+    #[inline]
+    fn at(&self, offset: Option<usize>) -> [f32; 3] {
+        match offset {
+            Some(o) => self.rgb_offsets.map(|c| self.bytes[o + c] as f32),
+            None => [0.0; 3],
         }
-        Ok(())
+    }
+}
+
+/// A column sub-sample: the byte offsets in a row of the pixels left and right of it (`None`
+/// outside the image) and the fraction past the left one.
+#[derive(Debug, Clone, Copy)]
+struct ColumnTap {
+    left: Option<usize>,
+    right: Option<usize>,
+    fraction: f32,
+}
+
+impl ColumnTap {
+    fn new((xi, fraction): Subsample, width: usize, bytes_per_pixel: usize) -> ColumnTap {
+        let offset = |x: i64| (0..width as i64).contains(&x).then(|| x as usize * bytes_per_pixel);
+        ColumnTap { left: offset(xi), right: offset(xi + 1), fraction }
+    }
+}
+
+/// Image rows interpolated along x at every column sub-sample, by row index; rows are asked
+/// for in increasing order, so those above the current output row are dropped (their buffers
+/// reused).
+#[derive(Default)]
+struct RowCache {
+    rows: Vec<(i64, Vec<[f32; 3]>)>,
+    spare: Vec<Vec<[f32; 3]>>,
+}
+
+impl RowCache {
+    fn keep_from(&mut self, first: i64) {
+        while let Some(i) = self.rows.iter().position(|(y, _)| *y < first) {
+            let (_, buffer) = self.rows.swap_remove(i);
+            self.spare.push(buffer);
+        }
+    }
+
+    fn ensure(&mut self, image: &Interleaved8<'_>, columns: &[ColumnTap], y: i64) {
+        if self.rows.iter().any(|(r, _)| *r == y) {
+            return;
+        }
+        let mut buffer = self.spare.pop().unwrap_or_default();
+        buffer.clear();
+        match image.row(y) {
+            None => buffer.resize(columns.len(), [0.0; 3]),
+            Some(pixels) => buffer.extend(columns.iter().map(|tap| {
+                let (left, right) = (pixels.at(tap.left), pixels.at(tap.right));
+                let (before, tx) = (1.0 - tap.fraction, tap.fraction);
+                [left[0] * before + right[0] * tx, left[1] * before + right[1] * tx, left[2] * before + right[2] * tx]
+            })),
+        }
+        self.rows.push((y, buffer));
+    }
+
+    fn get(&self, y: i64) -> &[[f32; 3]] {
+        &self.rows.iter().find(|(r, _)| *r == y).expect("row ensured").1
     }
 }
 
@@ -185,6 +276,21 @@ impl<'a> Interleaved8<'a> {
         Ok(Interleaved8 { data, width, height, step, bytes_per_pixel, rgb_offsets })
     }
 
+    /// A pixel's red, green and blue as 0..255 floats; zeros outside the image.
+    #[cfg(test)]
+    fn texel(&self, x: i64, y: i64) -> [f32; 3] {
+        let offset = (0..self.width as i64).contains(&x).then(|| x as usize * self.bytes_per_pixel);
+        self.row(y).map_or([0.0; 3], |row| row.at(offset))
+    }
+
+    /// Row `y`'s pixels; `None` outside the image.
+    fn row(&self, y: i64) -> Option<PixelRow<'a>> {
+        let y = usize::try_from(y).ok().filter(|&y| y < self.height)?;
+        let start = y * self.step;
+        let bytes = &self.data[start..start + self.width * self.bytes_per_pixel];
+        Some(PixelRow { bytes, rgb_offsets: self.rgb_offsets })
+    }
+
     /// Packed RGB8 without row padding.
     pub fn packed_rgb(rgb: &'a [u8], width: usize, height: usize) -> Result<Interleaved8<'a>> {
         Interleaved8::new(rgb, [width, height], 3 * width, 3, [0, 1, 2])
@@ -200,5 +306,63 @@ impl<'a> Interleaved8<'a> {
             }
         }
         rgb
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sampler as first written: four texels blended per sub-sample.
+    fn four_texel_reference(window: &CropWindow, image: &Interleaved8<'_>, [ow, oh]: [usize; 2]) -> Vec<f32> {
+        let (columns, rows, n) = window.subsamples([ow, oh]);
+        let norm = 1.0 / (255.0 * (n * n) as f32);
+        let mut planes = vec![0.0; 3 * ow * oh];
+        for row in 0..oh {
+            for col in 0..ow {
+                let mut acc = [0f32; 3];
+                for &(yi, ty) in &rows[row * n..(row + 1) * n] {
+                    for &(xi, tx) in &columns[col * n..(col + 1) * n] {
+                        let (t00, t10) = (image.texel(xi, yi), image.texel(xi + 1, yi));
+                        let (t01, t11) = (image.texel(xi, yi + 1), image.texel(xi + 1, yi + 1));
+                        for (c, a) in acc.iter_mut().enumerate() {
+                            let top = t00[c] * (1.0 - tx) + t10[c] * tx;
+                            let bottom = t01[c] * (1.0 - tx) + t11[c] * tx;
+                            *a += top * (1.0 - ty) + bottom * ty;
+                        }
+                    }
+                }
+                for (c, a) in acc.iter().enumerate() {
+                    planes[c * ow * oh + row * ow + col] = a * norm;
+                }
+            }
+        }
+        planes
+    }
+
+    #[test]
+    fn separable_equals_four_texel_bilinear() {
+        // A 4-byte BGRx frame with row padding, so channel offsets and the step are exercised.
+        let (w, h, step) = (97, 61, 97 * 4 + 12);
+        let data: Vec<u8> = (0..step * h).map(|i| ((i * 7919 + i / 13) % 251) as u8).collect();
+        let image = Interleaved8::new(&data, [w, h], step, 4, [2, 1, 0]).unwrap();
+        let boxes = [
+            (48.0, 30.0, 20.0, 25.0, [12, 16]),   // enlarging
+            (48.0, 30.0, 40.0, 50.0, [24, 32]),   // about 2x smaller, fractions off the pixels
+            (48.5, 30.5, 96.0, 60.0, [48, 48]),   // exactly 2x, the detector's case
+            (10.0, 5.0, 60.0, 80.0, [12, 16]),    // 5x: n clamps at 4, and half outside the frame
+            (90.0, 58.0, 30.0, 30.0, [30, 30]),   // at the corner: mostly zeros
+            (48.0, 30.0, 300.0, 200.0, [40, 30]), // the whole frame inside a larger window
+        ];
+        for (cx, cy, width, height, size) in boxes {
+            let window = CropWindow::new(BoxXywh { cx, cy, width, height }, 1.0, size, [w, h]).unwrap();
+            let mut got = vec![7.0];
+            window.sample(&image, size, &mut got).unwrap();
+            assert_eq!(got[0], 7.0, "appends");
+            let want = four_texel_reference(&window, &image, size);
+            assert_eq!(got.len() - 1, want.len());
+            let same = got[1..].iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "box ({cx}, {cy}, {width}, {height}) into {size:?}");
+        }
     }
 }

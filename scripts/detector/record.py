@@ -1,9 +1,9 @@
 """Checks a converted detector against TensorFlow running the TF.js graph itself, records its
 outputs on the test fixture, and writes its model.json.
 
-    python record.py MODEL_JSON ONNX FIXTURE_PNG OUT_MODEL_JSON OUT_FIXTURE_JSON PROVENANCE_JSON
+    python record.py MODEL_JSON ONNX SIZE FIXTURE_PNG OUT_MODEL_JSON OUT_FIXTURE_JSON PROVENANCE_JSON
 
-The fixture input is exact in every language: the PNG at the top-left of a 416x416 canvas of
+The fixture input is exact in every language: the PNG at the top-left of a SIZE x SIZE canvas of
 zeros (no resampling), BGR, (v - mean) / std, NCHW.
 """
 
@@ -20,7 +20,6 @@ from PIL import Image
 sys.path.insert(0, os.path.dirname(__file__))
 from tfjs_to_onnx import graph_def, read_weights  # noqa: E402
 
-SIZE = 416
 MEAN = [103.53, 116.28, 123.675]
 STD = [57.375, 57.12, 58.395]
 STRIDES = [8, 16, 32]
@@ -38,18 +37,19 @@ COCO = [
 ]
 
 
-def fixture_input(png):
+def fixture_input(png, size):
     rgb = np.asarray(Image.open(png).convert("RGB"), np.float32)
-    canvas = np.zeros((SIZE, SIZE, 3), np.float32)
+    canvas = np.zeros((size, size, 3), np.float32)
     canvas[: rgb.shape[0], : rgb.shape[1]] = rgb
     x = (canvas[..., ::-1] - MEAN) / STD
     return x.transpose(2, 0, 1)[None].astype(np.float32)
 
 
 def main():
-    model_path, onnx_path, png, out_model, out_fixture, provenance_path = sys.argv[1:7]
+    model_path, onnx_path, size, png, out_model, out_fixture, provenance_path = sys.argv[1:8]
+    size = int(size)
     model_json = json.load(open(model_path))
-    x = fixture_input(png)
+    x = fixture_input(png, size)
     signature = model_json["signature"]
     input_name = next(iter(signature["inputs"]))
     outputs = sorted(signature["outputs"])
@@ -57,7 +57,7 @@ def main():
     session = ort.InferenceSession(onnx_path)
     got = dict(zip([o.name for o in session.get_outputs()], session.run(None, {input_name: x})))
 
-    gd = graph_def(model_json, read_weights(model_json, os.path.dirname(model_path)))
+    gd = graph_def(model_json, read_weights(model_json, os.path.dirname(model_path)), size)
     with tf.Graph().as_default() as g:
         tf.graph_util.import_graph_def(gd, name="")
         with tf.compat.v1.Session(graph=g) as s:
@@ -69,7 +69,7 @@ def main():
 
     levels = []
     for stride in STRIDES:
-        cells = (SIZE // stride) ** 2
+        cells = (size // stride) ** 2
         scores = next(n for n in outputs if got[n].shape == (1, cells, len(COCO)))
         boxes = next(n for n in outputs if got[n].shape == (1, cells, 4 * BINS))
         levels.append({"stride": stride, "scores": scores, "boxes": boxes})
@@ -89,10 +89,10 @@ def main():
     detector = {
         "format": "inn3d-detector",
         "format_version": 1,
-        "network": "NanoDet-m 416 (RangiLyu/nanodet): ShuffleNetV2 1.0x, PAN, GFL head; COCO 2017, 80 classes",
+        "network": f"NanoDet-m (RangiLyu/nanodet): ShuffleNetV2 1.0x, PAN, GFL head; COCO 2017, 80 classes; trained at 416x416, run at {size}x{size}",
         "file": onnx_path.split("/")[-1],
         "input": {
-            "name": input_name, "size": [SIZE, SIZE], "layout": "NCHW", "channels": "BGR",
+            "name": input_name, "size": [size, size], "layout": "NCHW", "channels": "BGR",
             "mean": MEAN, "std": STD,
             "letterbox": "the image scaled to fit, at the top-left, zero pixels around (before the mean and std)",
         },

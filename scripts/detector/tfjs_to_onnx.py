@@ -10,7 +10,9 @@ Weights stored as float16 in TF.js are stored as float16 in the ONNX file too (F
 initializers, each cast to float32 once in the graph, as `inn3d fp16` writes them): lossless, and
 half the file.
 
-    python tfjs_to_onnx.py MODEL_JSON OUT_ONNX
+The input size is a choice: NanoDet-m was trained at 416, and is fully convolutional.
+
+    python tfjs_to_onnx.py MODEL_JSON OUT_ONNX SIZE
 """
 
 import json
@@ -62,12 +64,27 @@ def read_weights(model_json, directory):
     return weights
 
 
-def graph_def(model_json, weights):
-    """The GraphDef with every Const node given its weight."""
+def graph_def(model_json, weights, size):
+    """The GraphDef with every Const node given its weight, at a size x size input: the NCHW
+    placeholder resized, and the constant output sizes of the upsampling layers scaled with it (the
+    network is otherwise fully convolutional; its reshapes are [1, C, -1])."""
     topology = dict(model_json["modelTopology"])
     topology.pop("versions", None)
     topology.pop("library", None)
     gd = json_format.ParseDict(topology, graph_pb2.GraphDef(), ignore_unknown_fields=True)
+    weights = dict(weights)
+    for node in gd.node:
+        if node.op == "Placeholder":
+            dims = node.attr["shape"].shape.dim
+            trained = dims[2].size
+            dims[2].size = size
+            dims[3].size = size
+    for node in gd.node:
+        if node.op.startswith("Resize"):
+            out_size = weights[node.input[1]]
+            if np.any(out_size * size % trained):
+                raise SystemExit(f"{node.name}: output size {out_size} does not scale to a {size} input")
+            weights[node.input[1]] = out_size * size // trained
     filled = 0
     for node in gd.node:
         if node.op == "Const" and node.name in weights:
@@ -138,14 +155,17 @@ def canonical_names(model):
 
 
 def main():
-    model_path, out_path = sys.argv[1], sys.argv[2]
+    model_path, out_path, size = sys.argv[1], sys.argv[2], int(sys.argv[3])
     model_json = json.load(open(model_path))
     weights = read_weights(model_json, os.path.dirname(model_path))
-    gd = graph_def(model_json, weights)
+    gd = graph_def(model_json, weights, size)
     signature = model_json["signature"]
     inputs = sorted(signature["inputs"])
     outputs = sorted(signature["outputs"])
-    model_proto, _ = tf2onnx.convert.from_graph_def(gd, input_names=inputs, output_names=outputs, opset=OPSET)
+    shapes = {name: [1, 3, size, size] for name in inputs}
+    model_proto, _ = tf2onnx.convert.from_graph_def(
+        gd, input_names=inputs, output_names=outputs, opset=OPSET, shape_override=shapes
+    )
     model_proto = float16_weights(canonical_names(model_proto))
     onnx.checker.check_model(model_proto)
     onnx.save(model_proto, out_path)

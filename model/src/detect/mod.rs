@@ -60,7 +60,7 @@ pub struct DetectOptions {
 
 impl Default for DetectOptions {
     fn default() -> DetectOptions {
-        DetectOptions { score_threshold: 0.35, iou_threshold: 0.6, classes: Vec::new(), max_detections: 32 }
+        DetectOptions { score_threshold: 0.4, iou_threshold: 0.6, classes: Vec::new(), max_detections: 32 }
     }
 }
 

@@ -249,13 +249,14 @@ impl HeadTrainer {
         }
         device.seed(self.spec.seed);
         let k = self.skeleton().num_keypoints();
-        let mut head = HeatmapHead::new(&self.spec.head, levels, [g.height, g.width], k, device);
-        if let Some(run) = &self.spec.init_head {
-            head = load_head(head, run)?;
-        }
+        let head = HeatmapHead::new(&self.spec.head, levels, [g.height, g.width], k, device);
         let tail =
             self.spec.tune_from.map(|from| BackboneTail::new(&self.backbone, from, [h, w], device)).transpose()?;
-        Ok(BackboneHead { tail, head })
+        let model = BackboneHead { tail, head };
+        match &self.spec.init_head {
+            Some(run) => load_init(model, run),
+            None => Ok(model),
+        }
     }
 
     /// Trains to `spec.steps`, resuming from `out_dir/checkpoint` when it exists.
@@ -385,17 +386,27 @@ impl HeadTrainer {
     }
 }
 
-/// `head` with the weights of an earlier run's checkpoint (`run/checkpoint/model.bpk`), written
-/// by a frozen-backbone run (a bare head) or a fine-tuning one (its `head`).
-fn load_head(head: HeatmapHead, run: &Path) -> Result<HeatmapHead> {
+/// `model` started from an earlier run's checkpoint (`run/checkpoint/model.bpk`). A fine-tuning
+/// run that tuned the same blocks gives the blocks and the head (a second fine-tuning on other
+/// renders continues the first); otherwise only the head is taken, from a frozen-backbone run (a
+/// bare head) or a fine-tuning one (its `head`), and the blocks start from the backbone.
+fn load_init(model: BackboneHead, run: &Path) -> Result<BackboneHead> {
     let path = run.join("checkpoint").join("model.bpk");
     let bad = |reason: String| ModelError::Checkpoint { path: path.clone(), reason };
     let load = || burn::store::ModuleRecord::load(&path).map_err(|e| bad(e.to_string()));
-    match head.clone().try_load_record(load()?) {
-        Ok(head) => Ok(head),
+    if model.tail.is_some()
+        && let Ok(whole) = model.clone().try_load_record(load()?)
+    {
+        tracing::info!(run = %run.display(), "fine-tuned blocks and head from an earlier fine-tuning run");
+        return Ok(whole);
+    }
+    let BackboneHead { tail, head } = model;
+    let head = match head.clone().try_load_record(load()?) {
+        Ok(head) => head,
         Err(bare) => {
             let whole = BackboneHead { tail: None, head };
-            whole.try_load_record(load()?).map(|m| m.head).map_err(|e| bad(format!("not a head: {bare}; {e}")))
+            whole.try_load_record(load()?).map(|m| m.head).map_err(|e| bad(format!("not a head: {bare}; {e}")))?
         }
-    }
+    };
+    Ok(BackboneHead { tail, head })
 }

@@ -38,7 +38,7 @@ impl DetectorConfig {
         [
             ("detector_dir", String("".into())),
             ("classes", StringArray(furniture)),
-            ("score_threshold", Double(0.35)),
+            ("score_threshold", Double(0.4)),
             ("iou_threshold", Double(0.6)),
             ("max_detections", Integer(32)),
             ("backend", String("auto".into())),
