@@ -12,6 +12,10 @@
     # ONNX Runtime's idle threads spin-wait between frames when true: a little lower latency for
     # a core kept busy. false suits a robot whose other nodes share the CPU.
     inference_spinning: false
+    # Run the keypoint estimator's int8 graph (keypoints_int8.onnx, scripts/quantize-estimator)
+    # where the model has one and ONNX Runtime runs it: same accuracy, 0.6x its time here
+    # (docs/benchmarks.md). false: the float graph. tract always runs the float graph.
+    int8_estimator: true
     # Pair images with vision_msgs/Detection2DArray on `detections` by header.stamp. false: every
     # image is one centred object (the paper's setting).
     use_detections: true

@@ -115,6 +115,7 @@ fn main() {
         }
     }
     backbone_estimator_table(&skeleton, &config);
+    shipped_estimator_table();
     mirror_averaging_table();
     refinement_table(&skeleton);
     detector_table();
@@ -195,6 +196,33 @@ fn backbone_estimator_table(skeleton: &Skeleton, config: &NetworkConfig) {
     }
 }
 
+/// The shipped estimators' float and int8 graphs (`scripts/quantize-estimator`) through ONNX
+/// Runtime with 2 threads, per batch.
+fn shipped_estimator_table() {
+    use inn3d_model::contract::{MODEL_JSON, ModelJson};
+    let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    println!();
+    println!("| shipped estimator | graph | batch | ms/batch | ms/crop |");
+    println!("|---|---|---|---|---|");
+    for name in ["chair_photo", "sofa"] {
+        let dir = models.join(name);
+        let Some(graph) = ModelJson::read(&dir.join(MODEL_JSON)).ok().and_then(|j| j.graphs.keypoints) else {
+            continue;
+        };
+        let files = std::iter::once(("float", graph.file.clone())).chain(graph.int8.map(|q| ("int8", q.file)));
+        for (precision, file) in files {
+            let Ok(mut graph) = infer::load(&dir.join(&file), Backend::Ort, 2) else {
+                println!("| models/{name} | {precision} | | skipped | |");
+                continue;
+            };
+            for batch in [1, 4] {
+                let t = median_time(graph.as_mut(), batch, Duration::from_secs(3)).as_secs_f64() * 1e3;
+                println!("| models/{name} | {precision} | {batch} | {t:.2} | {:.2} |", t / batch as f64);
+            }
+        }
+    }
+}
+
 /// The refinement after the interpreter per object: LM from a perturbed answer to exact and to
 /// noisy keypoints (scores as weights), median over 200 synthetic chairs, one thread.
 fn refinement_table(skeleton: &Skeleton) {
@@ -238,9 +266,13 @@ fn mirror_averaging_table() {
     println!("|---|---|---|---|---|---|");
     for (backend, threads) in [(Backend::Ort, 0), (Backend::Tract, 1)] {
         let timed = |mirror_averaging: bool, batch: usize| -> Option<(String, Duration)> {
-            let mut p = Predictor::open(&dir, Inference { backend, mirror_averaging, refinement: None }, threads)
-                .map_err(|e| println!("| | {backend:?} | | skipped: {e} | | |"))
-                .ok()?;
+            let mut p = Predictor::open(
+                &dir,
+                Inference { backend, int8_estimator: true, mirror_averaging, refinement: None },
+                threads,
+            )
+            .map_err(|e| println!("| | {backend:?} | | skipped: {e} | | |"))
+            .ok()?;
             let crops: Vec<f32> = (0..batch * p.crop_values()).map(|i| (i % 89) as f32 / 89.0).collect();
             let median = median_of(Duration::from_secs(3), || {
                 p.predict(&crops, batch).expect("predict");

@@ -6,8 +6,10 @@
 use std::path::Path;
 
 use nalgebra::{Matrix2xX, Matrix3xX};
+use sha2::Digest;
 
 use crate::camera::{self, SkeletonParams};
+use crate::contract::model_json::GraphIo;
 use crate::contract::{MODEL_JSON, ModelJson};
 use crate::error::{ModelError, Result};
 use crate::flip;
@@ -210,6 +212,9 @@ impl Interpreter {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inference {
     pub backend: Backend,
+    /// Run the keypoint estimator's int8 graph where the model directory has one and ONNX Runtime
+    /// runs it ([`Predictor::load_with`]).
+    pub int8_estimator: bool,
     /// Test-time mirror averaging of the estimator's heatmaps ([`flip`]).
     pub mirror_averaging: bool,
     /// The refinement after the interpreter ([`Refinement`]; `None`: off).
@@ -220,6 +225,8 @@ pub struct Inference {
 pub struct Predictor {
     pub interpreter: Interpreter,
     keypoints: Box<dyn Graph>,
+    /// Whether `keypoints` is the estimator's int8 graph.
+    estimator_int8: bool,
     keypoint_outputs: Vec<Vec<f32>>,
     /// Mirror partners of the keypoints while test-time mirror averaging is on ([`flip`]).
     mirror_partners: Option<Vec<Option<usize>>>,
@@ -251,9 +258,17 @@ pub struct EstimatorMaps<'a> {
 }
 
 impl Predictor {
-    /// Loads `dir/model.json` and both graphs. A directory without a keypoint estimator is an
-    /// error here: it can lift heatmaps ([`Interpreter`]) but not read images.
+    /// Loads `dir/model.json` and both graphs, the estimator's int8 graph where there is one
+    /// ([`Predictor::load_with`]). A directory without a keypoint estimator is an error here: it
+    /// can lift heatmaps ([`Interpreter`]) but not read images.
     pub fn load(dir: &Path, backend: Backend, threads: impl Into<Threads>) -> Result<Predictor> {
+        Predictor::load_with(dir, backend, threads, true)
+    }
+
+    /// [`Predictor::load`], running the estimator's int8 graph when `int8` is true, the model
+    /// directory has one (`scripts/quantize-estimator`), made from its float graph as it is now,
+    /// and ONNX Runtime runs it (tract plans no int8 graphs); otherwise the float graph.
+    pub fn load_with(dir: &Path, backend: Backend, threads: impl Into<Threads>, int8: bool) -> Result<Predictor> {
         let threads = threads.into();
         let interpreter = Interpreter::load(dir, backend, threads)?;
         let model = &interpreter.model;
@@ -261,7 +276,13 @@ impl Predictor {
             asset: dir.join(MODEL_JSON).display().to_string(),
             reason: "no keypoint estimator (graphs.keypoints): train one with `inn3d train --stage keypoints`".into(),
         })?;
-        let keypoints = infer::load(&dir.join(&keypoints_io.file), backend, threads)?;
+        let int8_file = match int8 {
+            true => usable_int8(dir, keypoints_io, backend)?,
+            false => None,
+        };
+        let estimator_int8 = int8_file.is_some();
+        let file = int8_file.unwrap_or(&keypoints_io.file);
+        let keypoints = infer::load(&dir.join(file), backend, threads)?;
         let expected_input = 3 * model.input.width * model.input.height;
         if keypoints.input_values() != expected_input {
             return Err(ModelError::ShapeMismatch {
@@ -280,6 +301,7 @@ impl Predictor {
         Ok(Predictor {
             interpreter,
             keypoints,
+            estimator_int8,
             keypoint_outputs: Vec::new(),
             mirror_partners: None,
             mirror_batch: Vec::new(),
@@ -288,9 +310,9 @@ impl Predictor {
         })
     }
 
-    /// [`Predictor::load`] run as `inference` says.
+    /// [`Predictor::load_with`] run as `inference` says.
     pub fn open(dir: &Path, inference: Inference, threads: impl Into<Threads>) -> Result<Predictor> {
-        let mut predictor = Predictor::load(dir, inference.backend, threads)?;
+        let mut predictor = Predictor::load_with(dir, inference.backend, threads, inference.int8_estimator)?;
         predictor.set_mirror_averaging(inference.mirror_averaging);
         predictor.interpreter.set_refinement(inference.refinement);
         Ok(predictor)
@@ -303,6 +325,11 @@ impl Predictor {
     /// so the 3D answer does not change.
     pub fn set_mirror_averaging(&mut self, on: bool) {
         self.mirror_partners = on.then(|| flip::mirror_partners(&self.skeleton().keypoint_names));
+    }
+
+    /// Whether the keypoint estimator runs its int8 graph.
+    pub fn estimator_int8(&self) -> bool {
+        self.estimator_int8
     }
 
     /// Whether test-time mirror averaging is on.
@@ -408,4 +435,30 @@ impl Predictor {
         }
         Ok(())
     }
+}
+
+/// The estimator's int8 graph file when `backend` will be ONNX Runtime and the graph was made
+/// from the float graph as it is now; a stale one is skipped with a warning.
+fn usable_int8<'a>(dir: &Path, io: &'a GraphIo, backend: Backend) -> Result<Option<&'a String>> {
+    let Some(int8) = &io.int8 else { return Ok(None) };
+    let on_ort = match backend {
+        Backend::Ort => true,
+        Backend::Tract => false,
+        Backend::Auto => infer::ort_backend::unavailable_reason().is_none(),
+    };
+    if !on_ort {
+        return Ok(None);
+    }
+    let float = dir.join(&io.file);
+    let bytes = std::fs::read(&float).map_err(crate::error::io_error(&float))?;
+    let sha256 = format!("{:x}", sha2::Sha256::digest(&bytes));
+    if sha256 != int8.source_sha256 {
+        tracing::warn!(
+            graph = %float.display(),
+            int8 = %int8.file,
+            "the int8 estimator was made from another float graph (model.json's source_sha256); running the float one"
+        );
+        return Ok(None);
+    }
+    Ok(Some(&int8.file))
 }

@@ -82,9 +82,12 @@ fn mirroring_reverses_each_row_and_twice_is_the_identity() {
 #[test]
 fn the_chair_model_answers_a_mirrored_crop_with_the_mirrored_keypoints() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair");
-    let mut predictor =
-        Predictor::open(&dir, Inference { backend: Backend::Tract, mirror_averaging: true, refinement: None }, 1)
-            .unwrap();
+    let mut predictor = Predictor::open(
+        &dir,
+        Inference { backend: Backend::Tract, int8_estimator: false, mirror_averaging: true, refinement: None },
+        1,
+    )
+    .unwrap();
     let skeleton = predictor.skeleton().clone();
     let partners = mirror_partners(&skeleton.keypoint_names);
     let renderer = Renderer::new(skeleton, SynthConfig::default(), RenderConfig::default(), 4242).unwrap();

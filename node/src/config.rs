@@ -64,6 +64,8 @@ pub struct NodeConfig {
     pub inference_threads: usize,
     /// Whether ONNX Runtime's idle threads spin-wait between frames (lower latency, a busy core).
     pub inference_spinning: bool,
+    /// Run the keypoint estimator's int8 graph where the model has one and ONNX Runtime runs it.
+    pub int8_estimator: bool,
     /// Pair images with `detections`; false: the whole image is one centred object (the paper's setting).
     pub use_detections: bool,
     /// Detection class ids this node lifts (empty, or only empty strings: all; a YAML file cannot
@@ -118,6 +120,7 @@ impl NodeConfig {
             ("backend", String("auto".into())),
             ("inference_threads", Integer(2)),
             ("inference_spinning", Bool(false)),
+            ("int8_estimator", Bool(true)),
             ("use_detections", Bool(true)),
             ("class_ids", StringArray(vec![])),
             ("min_detection_score", Double(0.0)),
@@ -164,6 +167,7 @@ impl NodeConfig {
             backend: r.string("backend")?,
             inference_threads: r.positive("inference_threads")?,
             inference_spinning: r.bool("inference_spinning")?,
+            int8_estimator: r.bool("int8_estimator")?,
             use_detections: r.bool("use_detections")?,
             class_ids: r.strings("class_ids")?.into_iter().filter(|c| !c.is_empty()).collect(),
             min_detection_score: r.double("min_detection_score")?,

@@ -30,6 +30,8 @@ pub struct Stats {
     pub errors: BTreeMap<String, u64>,
     pub backend: String,
     pub model: String,
+    /// Which keypoint-estimator graph runs: `int8` or `float` (none for the detector).
+    pub estimator_graph: Option<&'static str>,
     pub camera_info: bool,
     last_log: BTreeMap<String, (Instant, u64)>,
 }
@@ -37,6 +39,12 @@ pub struct Stats {
 const LOG_INTERVAL: Duration = Duration::from_secs(5);
 
 impl Stats {
+    /// Reports which keypoint-estimator graph runs (`estimator_graph` in `/diagnostics`).
+    pub fn with_estimator_graph(mut self, graph: &'static str) -> Stats {
+        self.estimator_graph = Some(graph);
+        self
+    }
+
     pub fn new(backend: &str, model: &str) -> Stats {
         Stats {
             window_start: Instant::now(),
@@ -54,6 +62,7 @@ impl Stats {
             errors: BTreeMap::new(),
             backend: backend.into(),
             model: model.into(),
+            estimator_graph: None,
             camera_info: false,
             last_log: BTreeMap::new(),
         }
@@ -151,6 +160,7 @@ impl Stats {
             kv("model", self.model.clone()),
             kv("camera_info", self.camera_info.to_string()),
         ];
+        values.extend(self.estimator_graph.map(|g| kv("estimator_graph", g.into())));
         for (stage, ms) in &self.stage_ms {
             values.push(kv(&format!("stage_{stage}_ms_mean"), format!("{:.2}", mean(ms))));
             values.push(kv(&format!("stage_{stage}_ms_max"), format!("{:.2}", max(ms))));

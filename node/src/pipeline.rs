@@ -120,6 +120,7 @@ impl Pipeline {
     pub fn new(model_dir: &Path, config: NodeConfig) -> inn3d_model::Result<Pipeline> {
         let inference = Inference {
             backend: config.backend.parse()?,
+            int8_estimator: config.int8_estimator,
             mirror_averaging: config.mirror_averaging,
             refinement: config.refine.then(Refinement::default),
         };
@@ -130,6 +131,11 @@ impl Pipeline {
 
     pub fn category(&self) -> &str {
         &self.predictor.model().category
+    }
+
+    /// Which keypoint-estimator graph runs: `int8` or `float`.
+    pub fn estimator_graph(&self) -> &'static str {
+        if self.predictor.estimator_int8() { "int8" } else { "float" }
     }
 
     /// A received image (with its detections; none: the whole image is the object) through the

@@ -169,6 +169,33 @@ pub struct GraphIo {
     pub file: String,
     pub inputs: Vec<String>,
     pub outputs: Vec<String>,
+    /// The same graph with int8 weights and activations (`scripts/quantize-estimator`): what
+    /// ONNX Runtime runs unless told otherwise; tract runs `file`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub int8: Option<QuantizedGraph>,
+}
+
+impl GraphIo {
+    /// Copies the graph's file, and its int8 graph's where there is one, from the model
+    /// directory `from` into `to`.
+    pub fn copy(&self, from: &Path, to: &Path) -> Result<()> {
+        for file in std::iter::once(&self.file).chain(self.int8.as_ref().map(|q| &q.file)) {
+            let source = from.join(file);
+            std::fs::copy(&source, to.join(file)).map_err(io_error(&source))?;
+        }
+        Ok(())
+    }
+}
+
+/// An int8 graph made from a float one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QuantizedGraph {
+    pub file: String,
+    /// SHA-256 of the float graph it was made from: a float graph changed since (retrained,
+    /// `inn3d fp16`) leaves it stale, and it is not used.
+    pub source_sha256: String,
+    /// How it was made (tool, scheme, calibration data).
+    pub method: String,
 }
 
 impl ModelJson {

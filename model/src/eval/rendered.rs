@@ -74,6 +74,9 @@ pub struct RenderedEval {
     /// (`crate::flip`; the interpreters and Zhou-perp lift the single pass's either way).
     #[serde(default)]
     pub mirror_averaging: bool,
+    /// Whether the main model's estimator ran its int8 graph (`Predictor::load_with`).
+    #[serde(default)]
+    pub estimator_int8: bool,
     pub rows: Vec<RenderedRow>,
 }
 
@@ -103,6 +106,7 @@ pub fn evaluate(
     let refinement = inference.refinement.unwrap_or_default();
     let inference = Inference { refinement: None, ..inference };
     let mut predictor = Predictor::open(model_dir, inference, 0)?;
+    let estimator_int8 = predictor.estimator_int8();
     let skeleton = predictor.skeleton().clone();
     let renderer = Renderer::new(skeleton.clone(), SynthConfig::default(), render.clone(), seed)?;
     let [iw, _] = predictor.input_size();
@@ -166,6 +170,7 @@ pub fn evaluate(
         estimator_pcp,
         estimator_average_error,
         mirror_averaging: inference.mirror_averaging,
+        estimator_int8,
         rows,
     })
 }
@@ -277,13 +282,14 @@ fn row(method: &str, samples: &[RenderedSample], answers: &[Option<Lifted>]) -> 
 /// The table as Markdown (what the CLI prints and the README shows).
 pub fn format_table(e: &RenderedEval) -> String {
     let mut s = format!(
-        "Held-out rendered test set, category {} ({} renders, seed {}{}; keypoint estimator PCK@0.1 {:.1} %, PCP {:.1} %, AE {:.2})\n\
+        "Held-out rendered test set, category {} ({} renders, seed {}{}{}; keypoint estimator PCK@0.1 {:.1} %, PCP {:.1} %, AE {:.2})\n\
          | method | answered | reprojected PCK@0.1 % | PCP % | AE | 3D RMSE median | aligned median | 3D avg recall % | azimuth acc@30° % | azimuth median ° |\n\
          |---|---|---|---|---|---|---|---|---|---|\n",
         e.category,
         e.samples,
         e.test_seed,
         if e.mirror_averaging { ", mirror averaging" } else { "" },
+        if e.estimator_int8 { ", int8 estimator" } else { "" },
         100.0 * e.estimator_pck,
         100.0 * e.estimator_pcp,
         e.estimator_average_error,

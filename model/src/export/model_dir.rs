@@ -42,6 +42,7 @@ impl ModelExport<'_> {
                 file: INTERPRETER_FILE.into(),
                 inputs: vec![interpreter::INPUT.into()],
                 outputs: vec![interpreter::OUTPUT.into(), interpreter::OUTPUT_NORMALIZED.into()],
+                int8: None,
             },
         };
         let mut json = ModelJson::new(self.skeleton, self.network, self.heatmap_sigma, graphs);
@@ -65,5 +66,6 @@ pub fn keypoints_graph_io() -> GraphIo {
         file: KEYPOINTS_FILE.into(),
         inputs: vec![keypoint_net::INPUT.into()],
         outputs: vec![keypoint_net::OUTPUT.into(), keypoint_net::OUTPUT_INITIAL.into()],
+        int8: None,
     }
 }

@@ -307,8 +307,7 @@ pub fn finetune_and_export(
     let mut json = trainer.model_json.clone();
     super::write_interpreter(&model, &json, trainer.skeleton.num_keypoints(), &out.join(INTERPRETER_FILE))?;
     if let Some(keypoints) = &json.graphs.keypoints {
-        let from = report.spec.from.join(&keypoints.file);
-        fs::copy(&from, out.join(&keypoints.file)).map_err(io_error(&from))?;
+        keypoints.copy(&report.spec.from, &out)?;
     }
     json.graphs.interpreter.file = INTERPRETER_FILE.into();
     // A source exported before model.json named keypoints for COCO files gains the names.

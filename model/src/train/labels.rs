@@ -409,7 +409,7 @@ pub fn train_labels_and_export(
     let mut json = trainer.model_json.clone();
     let from = &report.spec.from;
     for graph in std::iter::once(&json.graphs.interpreter).chain(&json.graphs.keypoints) {
-        fs::copy(from.join(&graph.file), out.join(&graph.file)).map_err(io_error(&from.join(&graph.file)))?;
+        graph.copy(from, &out)?;
     }
     super::write_interpreter(&model, &json, trainer.skeleton.num_keypoints(), &out.join(LABELS_INTERPRETER_FILE))?;
     json.graphs.labels_interpreter =

@@ -39,6 +39,10 @@ pub struct PredictCommand {
     /// Average the estimator's heatmaps with those of the mirrored crop (twice its time).
     #[arg(long)]
     mirror_averaging: bool,
+    /// Run the keypoint estimator's float graph even where the model has an int8 one
+    /// (`scripts/quantize-estimator`; ONNX Runtime runs the int8 graph by default).
+    #[arg(long)]
+    float_estimator: bool,
     /// Refine each object's parameters after the interpreter: a few Levenberg–Marquardt steps
     /// fitting its projection to the decoded keypoints, weighted by their scores.
     #[arg(long)]
@@ -65,6 +69,7 @@ impl PredictCommand {
             out,
             backend,
             mirror_averaging,
+            float_estimator,
             refine,
             detect,
             detector,
@@ -75,7 +80,8 @@ impl PredictCommand {
             true => Boxes::Detected { detector, score_threshold: detect_score },
             false => Boxes::Given(bbox),
         };
-        predict_image(&model, &image, boxes, margin, &out, Inference { backend, mirror_averaging, refinement })
+        let inference = Inference { backend, int8_estimator: !float_estimator, mirror_averaging, refinement };
+        predict_image(&model, &image, boxes, margin, &out, inference)
     }
 }
 

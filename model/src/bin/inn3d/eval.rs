@@ -111,6 +111,10 @@ pub struct RenderedCommand {
     /// Every estimator's heatmaps averaged with those of the mirrored crop (twice its time).
     #[arg(long)]
     mirror_averaging: bool,
+    /// Run every keypoint estimator's float graph even where a model has an int8 one
+    /// (`scripts/quantize-estimator`; ONNX Runtime runs the int8 graph by default).
+    #[arg(long)]
+    float_estimator: bool,
     /// Settings of the main model's "3D-INN + refinement" row.
     #[command(flatten)]
     refinement: RefineArgs,
@@ -135,6 +139,7 @@ impl RenderedCommand {
             seed,
             backend,
             mirror_averaging,
+            float_estimator,
             refinement,
             json,
             record_metrics,
@@ -143,7 +148,12 @@ impl RenderedCommand {
         let others: Vec<(String, PathBuf)> = also.into_iter().map(|(n, d)| (n, PathBuf::from(d))).collect();
         let bar = progress(count as u64, "rendered test set");
         let render = render.config()?;
-        let inference = Inference { backend, mirror_averaging, refinement: Some(refinement.refinement()) };
+        let inference = Inference {
+            backend,
+            int8_estimator: !float_estimator,
+            mirror_averaging,
+            refinement: Some(refinement.refinement()),
+        };
         let evaluation = eval::rendered::evaluate(&model, &others, count, seed, &render, inference, &|n| bar.inc(n))?;
         bar.finish_and_clear();
         print!("{}", eval::rendered::format_table(&evaluation));
