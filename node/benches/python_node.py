@@ -6,8 +6,8 @@ Eclipse Cyclone DDS (PyPI `cyclonedds`), onnxruntime and numpy, one WaitSet loop
 `rt/image` (sensor_msgs/Image, rgb8) and `rt/detections` (vision_msgs/Detection2DArray), pairs
 them by stamp, crops every box the way `model::crop` does (grown to the input plane's aspect,
 bilinear with n×n averaging when shrinking, zeros outside), runs the model directory's
-`keypoints.onnx` on all crops of a frame in one batch, decodes the heatmaps as
-`synth::heatmap::decode` does (Gaussian matched filter, sub-cell parabola peaks), runs
+estimator (`keypoints.onnx`, or its int8 graph as the node runs it) on all crops of a frame in
+one batch, decodes the heatmaps as `synth::heatmap::decode` does (Gaussian matched filter, sub-cell parabola peaks), runs
 `interpreter.onnx`, builds the skeletons (Y = Σ alpha_k B_k, q = R·Y + T, paper Eq. 1 and 3)
 and publishes `rt/keypoints`, `rt/skeletons` and `rt/markers` with the image's header. Without
 CameraInfo, as in the bench, the pose is in crop units, like the node's.
@@ -48,7 +48,10 @@ class Model:
         options.inter_op_num_threads = 1
         options.add_session_config_entry("session.intra_op.allow_spinning", "1" if spinning else "0")
         graphs = self.spec["graphs"]
-        self.keypoints = ort.InferenceSession(str(directory / graphs["keypoints"]["file"]), options,
+        # The estimator graph the node runs on ONNX Runtime: the int8 one where model.json names
+        # one (`int8_estimator: true`, the node's default), else the float one.
+        estimator = (graphs["keypoints"].get("int8") or graphs["keypoints"])["file"]
+        self.keypoints = ort.InferenceSession(str(directory / estimator), options,
                                               providers=["CPUExecutionProvider"])
         self.interpreter = ort.InferenceSession(str(directory / graphs["interpreter"]["file"]), options,
                                                 providers=["CPUExecutionProvider"])
@@ -88,8 +91,14 @@ def crop(image, box, model):
 
     top = texels(yi, xi) * (1 - tx) + texels(yi, xi + 1) * tx
     bottom = texels(yi + 1, xi) * (1 - tx) + texels(yi + 1, xi + 1) * tx
-    samples = top * (1 - ty) + bottom * ty  # [oh·n, ow·n, 3]
-    pixels = samples.reshape(oh, n, ow, n, 3).mean(axis=(1, 3)) / 255.0
+    samples = (top * (1 - ty) + bottom * ty).reshape(oh, n, ow, n, 3)  # [oh·n, ow·n, 3]
+    # Summed in the crate's order and scaled by its float32 1 / (255 n²): the same floats, which
+    # an int8 estimator needs (its input quantization rounds values that lie half-way).
+    total = np.zeros((oh, ow, 3), np.float32)
+    for sy in range(n):
+        for sx in range(n):
+            total += samples[:, sy, :, sx]
+    pixels = total * (np.float32(1.0) / np.float32(255.0 * n * n))
     return pixels.transpose(2, 0, 1), (x0, y0, w / model.plane[0])
 
 
