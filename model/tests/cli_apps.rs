@@ -394,7 +394,9 @@ fn detect_writes_the_boxes_and_predict_detect_says_when_there_is_no_object_of_it
     let detector = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/detector");
     let json = dir.path().join("detections.json");
     let (photo_s, detector_s, json_s) = (photo.to_str().unwrap(), detector.to_str().unwrap(), json.to_str().unwrap());
-    let out = inn3d(&["detect", photo_s, "--detector", detector_s, "--class", "cup", "--json", json_s]);
+    // The 224-pixel fixture's cup scores 0.35 in the detector's 320 input, under the default 0.4.
+    let out =
+        inn3d(&["detect", photo_s, "--detector", detector_s, "--class", "cup", "--score", "0.3", "--json", json_s]);
     assert!(out.status.success());
     let report = read_json(&json);
     let found = report["images"][0]["detections"].as_array().unwrap();
