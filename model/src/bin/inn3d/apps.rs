@@ -402,7 +402,8 @@ fn predict_image(
     let json = out.join(format!("{stem}.json"));
     let report = serde_json::json!({
         "command": command_line(), "image": image, "width": picture.width, "height": picture.height,
-        "model": model, "category": skeleton.category, "backend": predictor.backend(), "margin": margin,
+        "model": model, "category": skeleton.category, "backend": predictor.backend(),
+        "estimator_graph": if predictor.estimator_int8() { "int8" } else { "float" }, "margin": margin,
         "units": "2D: image pixels; 3D: object frame (y up, z front, x the object's left), model units; T and 1/f: input-plane pixels",
         "edges": skeleton.edges, "objects": reports,
         "detections": detections.map(|found| found.iter().map(detection_json).collect::<Vec<_>>()),
