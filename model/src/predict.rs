@@ -332,6 +332,12 @@ impl Predictor {
         self.estimator_int8
     }
 
+    /// Which keypoint-estimator graph runs, as the node's `/diagnostics` and `inn3d predict`'s
+    /// JSON say it: `int8` or `float`.
+    pub fn estimator_graph(&self) -> &'static str {
+        if self.estimator_int8 { "int8" } else { "float" }
+    }
+
     /// Whether test-time mirror averaging is on.
     pub fn mirror_averaging(&self) -> bool {
         self.mirror_partners.is_some()

@@ -133,11 +133,6 @@ impl Pipeline {
         &self.predictor.model().category
     }
 
-    /// Which keypoint-estimator graph runs: `int8` or `float`.
-    pub fn estimator_graph(&self) -> &'static str {
-        if self.predictor.estimator_int8() { "int8" } else { "float" }
-    }
-
     /// A received image (with its detections; none: the whole image is the object) through the
     /// pipeline, as the live node and bag evaluation both run it.
     pub fn process_message(

@@ -393,19 +393,19 @@ impl HeadTrainer {
 fn load_init(model: BackboneHead, run: &Path) -> Result<BackboneHead> {
     let path = run.join("checkpoint").join("model.bpk");
     let bad = |reason: String| ModelError::Checkpoint { path: path.clone(), reason };
-    let load = || burn::store::ModuleRecord::load(&path).map_err(|e| bad(e.to_string()));
+    let record = burn::store::ModuleRecord::load(&path).map_err(|e| bad(e.to_string()))?;
     if model.tail.is_some()
-        && let Ok(whole) = model.clone().try_load_record(load()?)
+        && let Ok(whole) = model.clone().try_load_record(record.clone())
     {
         tracing::info!(run = %run.display(), "fine-tuned blocks and head from an earlier fine-tuning run");
         return Ok(whole);
     }
     let BackboneHead { tail, head } = model;
-    let head = match head.clone().try_load_record(load()?) {
+    let head = match head.clone().try_load_record(record.clone()) {
         Ok(head) => head,
         Err(bare) => {
             let whole = BackboneHead { tail: None, head };
-            whole.try_load_record(load()?).map(|m| m.head).map_err(|e| bad(format!("not a head: {bare}; {e}")))?
+            whole.try_load_record(record).map(|m| m.head).map_err(|e| bad(format!("not a head: {bare}; {e}")))?
         }
     };
     Ok(BackboneHead { tail, head })

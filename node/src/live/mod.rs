@@ -70,7 +70,7 @@ impl LiveNode {
         let dir = resolve_model_dir(config.model_dir.as_deref());
         let pipeline =
             Pipeline::new(&dir, config.clone()).map_err(|source| StartError::Model { dir: dir.clone(), source })?;
-        tracing::info!(model = %dir.display(), category = pipeline.category(), backend = pipeline.predictor.backend(), estimator = pipeline.estimator_graph(), "model loaded");
+        tracing::info!(model = %dir.display(), category = pipeline.category(), backend = pipeline.predictor.backend(), estimator = pipeline.predictor.estimator_graph(), "model loaded");
 
         let context = ros::context_from_env()?;
         let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;

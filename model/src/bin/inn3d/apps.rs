@@ -403,7 +403,7 @@ fn predict_image(
     let report = serde_json::json!({
         "command": command_line(), "image": image, "width": picture.width, "height": picture.height,
         "model": model, "category": skeleton.category, "backend": predictor.backend(),
-        "estimator_graph": if predictor.estimator_int8() { "int8" } else { "float" }, "margin": margin,
+        "estimator_graph": predictor.estimator_graph(), "margin": margin,
         "units": "2D: image pixels; 3D: object frame (y up, z front, x the object's left), model units; T and 1/f: input-plane pixels",
         "edges": skeleton.edges, "objects": reports,
         "detections": detections.map(|found| found.iter().map(detection_json).collect::<Vec<_>>()),
