@@ -15,6 +15,9 @@
 //! numbers themselves are printed, not asserted. Run inside a loopback-only namespace (DDS
 //! multicasts); `.ci/run` runs a short version:
 //! `unshare -n bash -c 'ip link set lo up && cargo bench --workspace --bench soak --offline -- --minutes 10'`
+//!
+//! `INN3D_SOAK_NODE=PATH` runs another build of the node (an A/B of allocators, say) in the same
+//! bench.
 
 use std::collections::BTreeMap;
 use std::process::{Child, Command, Stdio};
@@ -75,7 +78,7 @@ impl Camera {
         let answers = ros::subscribe::<Skeleton3DArray>(&mut node, "/skeletons", ros::output_qos(200)).unwrap();
         let diagnostics = ros::subscribe::<DiagnosticArray>(&mut node, "/diagnostics", ros::output_qos(50)).unwrap();
         smol::spawn(node.spinner().unwrap().spin()).detach();
-        let process = Command::new(env!("CARGO_BIN_EXE_inn3d_node"))
+        let process = Command::new(node_binary())
             .args(["--ros-args", "-p", &format!("model_dir:={}", model_dir.display())])
             .args(["-p", "diagnostics_period:=1.0"])
             .env("ROS_DOMAIN_ID", domain.to_string())
@@ -224,6 +227,11 @@ fn settle(cameras: &mut [Camera], timeout: Duration) {
     }
 }
 
+/// The node under test: this build's, or `INN3D_SOAK_NODE`.
+fn node_binary() -> std::path::PathBuf {
+    std::env::var_os("INN3D_SOAK_NODE").map_or_else(|| env!("CARGO_BIN_EXE_inn3d_node").into(), Into::into)
+}
+
 fn main() {
     let minutes = arg("--minutes", 10.0);
     let overload_seconds = arg("--overload-seconds", 20.0);
@@ -263,7 +271,8 @@ fn main() {
     cameras.iter_mut().for_each(Camera::reset);
 
     println!(
-        "soak: {count} cameras at {CAMERA_HZ} Hz (640×480 rgb8, one chair each), one inn3d_node per camera, {minutes} min"
+        "soak: {count} cameras at {CAMERA_HZ} Hz (640×480 rgb8, one chair each), one inn3d_node per camera, {minutes} min ({})",
+        node_binary().display()
     );
     println!(
         "| node | answered/sent | p50 ms | p99 ms | dropped and skipped (its /diagnostics) | RSS MB after warm-up | half-way | peak | end | end vs after warm-up |"

@@ -7,6 +7,12 @@ use anyhow::Result;
 use inn3d_launch::RosArgs;
 use inn3d_node::live::LiveNode;
 
+/// mimalloc instead of glibc's malloc: the 900 KB frame buffers freed on other threads fragment
+/// glibc's arenas (RSS +11-14 % over a 10-minute soak; with mimalloc -0.3..+3.2 %,
+/// docs/benchmarks.md "Soak and overload").
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> Result<()> {
     let args = RosArgs::parse(std::env::args().skip(1))?;
     let level = args.log_level.clone().unwrap_or_else(|| "info".into());
