@@ -71,16 +71,20 @@ def main():
     sheet.save(args.out, quality=85) if args.out.endswith((".jpg", ".jpeg")) else sheet.save(args.out)
     print(f"{len(rows)} objects x {len(models)} models -> {args.out}")
     print()
-    print("| chair | judged view | " + " | ".join(name for name, _ in models) + " |")
+    print(f"| {spec.get('category', 'object')} | judged view | " + " | ".join(name for name, _ in models) + " |")
     print("|---|---|" + "---|" * len(models))
     right = [0] * len(models)
     judged = 0
+    folded = spec.get("symmetry") == 180
     for file, _, photo_spec, answers in rows:
         view = photo_spec.get("view")
         cells = []
         for c, (_, result, j) in enumerate(answers):
             az = result["objects"][j]["pose"]["azimuth_deg"]
-            ok = view is not None and BANDS[view][0] <= abs(az) <= BANDS[view][1]
+            # A shape that looks the same from the front and the back (a table) is judged on the
+            # azimuth folded into 0-90 degrees.
+            judged_az = min(abs(az), 180 - abs(az)) if folded else abs(az)
+            ok = view is not None and BANDS[view][0] <= judged_az <= BANDS[view][1]
             right[c] += ok
             cells.append(f"{az:.0f}° {'right' if ok else ('–' if view is None else 'wrong')}")
         judged += view is not None
