@@ -8,8 +8,8 @@ use inn3d_launch::RosArgs;
 use inn3d_node::live::LiveNode;
 
 /// mimalloc instead of glibc's malloc: the 900 KB frame buffers freed on other threads fragment
-/// glibc's arenas (RSS +11-14 % over a 10-minute soak; with mimalloc -0.3..+3.2 %,
-/// docs/benchmarks.md "Soak and overload").
+/// glibc's arenas (RSS +11-14 % over a 10-minute soak; with mimalloc within -3.9..+3.2 % in two
+/// such soaks, docs/benchmarks.md "Soak and overload").
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
