@@ -95,19 +95,23 @@ impl CropWindow {
     /// sub-samples, and kept while the next output rows need it; then the rows are blended along
     /// y. The arithmetic per sample is the 2×2 bilinear's, in the same order, so the values are
     /// those of blending four texels per sample (`tests::separable_equals_four_texel_bilinear`),
-    /// reading each pair of texels once per image row instead of once per sample.
+    /// reading each pair of texels once per image row instead of once per sample. The kept rows
+    /// are planar and sub-sample-major (channel, then sub-sample, then output column), so the
+    /// blend runs along whole output rows, which the compiler vectorizes; each pixel still sums
+    /// its sub-samples in the same order, so the floats do not change.
     pub fn sample(&self, image: &Interleaved8<'_>, out_size: [usize; 2], out: &mut Vec<f32>) -> Result<()> {
         let [ow, oh] = out_size;
         let (columns, rows, n) = self.subsamples(out_size);
         let start = out.len();
         out.resize(start + 3 * ow * oh, 0.0);
-        let (red, rest) = out[start..].split_at_mut(ow * oh);
-        let (green, blue) = rest.split_at_mut(ow * oh);
+        let planes = &mut out[start..];
         let norm = 1.0 / (255.0 * (n * n) as f32);
         let outside = |y: i64| y + 1 < 0 || y >= image.height as i64;
-        let columns: Vec<ColumnTap> =
-            columns.into_iter().map(|c| ColumnTap::new(c, image.width, image.bytes_per_pixel)).collect();
+        // In the kept rows' order: sub-sample `s` of column `col` at `s * ow + col`.
+        let columns = &columns;
+        let taps = ColumnTaps::new((0..n).flat_map(|s| (0..ow).map(move |col| columns[col * n + s])), image.width);
         let mut cache = RowCache::default();
+        let mut acc = vec![0f32; ow];
         for row in 0..oh {
             let sub_rows = &rows[row * n..(row + 1) * n];
             if sub_rows.iter().all(|&(yi, _)| outside(yi)) {
@@ -115,25 +119,22 @@ impl CropWindow {
             }
             cache.keep_from(sub_rows[0].0);
             for &(yi, _) in sub_rows {
-                cache.ensure(image, &columns, yi);
-                cache.ensure(image, &columns, yi + 1);
+                cache.ensure(image, &taps, yi);
+                cache.ensure(image, &taps, yi + 1);
             }
-            let blended: Vec<RowPair<'_>> =
-                sub_rows.iter().map(|&(yi, ty)| (cache.get(yi), cache.get(yi + 1), ty)).collect();
-            let at = row * ow..(row + 1) * ow;
-            let pixels = red[at.clone()].iter_mut().zip(&mut green[at.clone()]).zip(&mut blue[at]);
-            for (col, ((r, g), b)) in pixels.enumerate() {
-                let mut acc = [0f32; 3];
-                let samples = col * n..(col + 1) * n;
-                for &(top_row, bottom_row, ty) in &blended {
+            for c in 0..3 {
+                acc.fill(0.0);
+                for &(yi, ty) in sub_rows {
                     let above = 1.0 - ty;
-                    for (top, bottom) in top_row[samples.clone()].iter().zip(&bottom_row[samples.clone()]) {
-                        for c in 0..3 {
-                            acc[c] += top[c] * above + bottom[c] * ty;
+                    let (top, bottom) = (cache.channel(yi, c), cache.channel(yi + 1, c));
+                    for (top, bottom) in top.chunks_exact(ow).zip(bottom.chunks_exact(ow)) {
+                        for ((a, &t), &b) in acc.iter_mut().zip(top).zip(bottom) {
+                            *a += t * above + b * ty;
                         }
                     }
                 }
-                (*r, *g, *b) = (acc[0] * norm, acc[1] * norm, acc[2] * norm);
+                let plane = &mut planes[c * ow * oh + row * ow..][..ow];
+                plane.iter_mut().zip(&acc).for_each(|(p, a)| *p = a * norm);
             }
         }
         Ok(())
@@ -160,50 +161,50 @@ impl CropWindow {
 /// A sub-sample's position along one axis: the pixel left of (above) it and the fraction past it.
 type Subsample = (i64, f32);
 
-/// The rows above and below a sub-sample row, interpolated along x, and the fraction past the upper.
-type RowPair<'a> = (&'a [[f32; 3]], &'a [[f32; 3]], f32);
-
-/// One row of an [`Interleaved8`].
-#[derive(Clone, Copy)]
-struct PixelRow<'a> {
-    bytes: &'a [u8],
-    rgb_offsets: [usize; 3],
+/// The column sub-samples of a crop, in the kept rows' order: the image columns they read
+/// (`first..first + width`, clipped to the image), and per tap the indices of the pixels left and
+/// right of it in that span (`width`, one past it, for a pixel outside the image, which reads
+/// zero) and the weights of the two.
+struct ColumnTaps {
+    first: usize,
+    width: usize,
+    left: Vec<usize>,
+    right: Vec<usize>,
+    before: Vec<f32>,
+    fraction: Vec<f32>,
 }
 
-impl PixelRow<'_> {
-    /// The pixel at byte `offset` in the row, as 0..255 floats; zeros for `None` (outside).
-    #[inline]
-    fn at(&self, offset: Option<usize>) -> [f32; 3] {
-        match offset {
-            Some(o) => self.rgb_offsets.map(|c| self.bytes[o + c] as f32),
-            None => [0.0; 3],
+impl ColumnTaps {
+    fn new(taps: impl Iterator<Item = Subsample> + Clone, image_width: usize) -> ColumnTaps {
+        let inside = |x: i64| (0..image_width as i64).contains(&x).then_some(x as usize);
+        let used = || taps.clone().flat_map(|(xi, _)| [inside(xi), inside(xi + 1)]).flatten();
+        let first = used().min().unwrap_or(0);
+        let width = used().max().map_or(0, |last| last + 1 - first);
+        let index = |x: i64| inside(x).map_or(width, |x| x - first);
+        let (mut left, mut right, mut before, mut fraction) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (xi, f) in taps {
+            left.push(index(xi));
+            right.push(index(xi + 1));
+            before.push(1.0 - f);
+            fraction.push(f);
         }
+        ColumnTaps { first, width, left, right, before, fraction }
+    }
+
+    fn len(&self) -> usize {
+        self.left.len()
     }
 }
 
-/// A column sub-sample: the byte offsets in a row of the pixels left and right of it (`None`
-/// outside the image) and the fraction past the left one.
-#[derive(Debug, Clone, Copy)]
-struct ColumnTap {
-    left: Option<usize>,
-    right: Option<usize>,
-    fraction: f32,
-}
-
-impl ColumnTap {
-    fn new((xi, fraction): Subsample, width: usize, bytes_per_pixel: usize) -> ColumnTap {
-        let offset = |x: i64| (0..width as i64).contains(&x).then(|| x as usize * bytes_per_pixel);
-        ColumnTap { left: offset(xi), right: offset(xi + 1), fraction }
-    }
-}
-
-/// Image rows interpolated along x at every column sub-sample, by row index; rows are asked
-/// for in increasing order, so those above the current output row are dropped (their buffers
-/// reused).
+/// Image rows interpolated along x at every column sub-sample, by row index, each planar (red,
+/// green, blue planes of one value per tap); rows are asked for in increasing order, so those
+/// above the current output row are dropped (their buffers reused).
 #[derive(Default)]
 struct RowCache {
-    rows: Vec<(i64, Vec<[f32; 3]>)>,
-    spare: Vec<Vec<[f32; 3]>>,
+    rows: Vec<(i64, Vec<f32>)>,
+    spare: Vec<Vec<f32>>,
+    /// Scratch: the current image row's pixels as floats (`ensure`).
+    pixels: Vec<f32>,
 }
 
 impl RowCache {
@@ -214,25 +215,41 @@ impl RowCache {
         }
     }
 
-    fn ensure(&mut self, image: &Interleaved8<'_>, columns: &[ColumnTap], y: i64) {
+    fn ensure(&mut self, image: &Interleaved8<'_>, taps: &ColumnTaps, y: i64) {
         if self.rows.iter().any(|(r, _)| *r == y) {
             return;
         }
         let mut buffer = self.spare.pop().unwrap_or_default();
         buffer.clear();
-        match image.row(y) {
-            None => buffer.resize(columns.len(), [0.0; 3]),
-            Some(pixels) => buffer.extend(columns.iter().map(|tap| {
-                let (left, right) = (pixels.at(tap.left), pixels.at(tap.right));
-                let (before, tx) = (1.0 - tap.fraction, tap.fraction);
-                [left[0] * before + right[0] * tx, left[1] * before + right[1] * tx, left[2] * before + right[2] * tx]
-            })),
+        buffer.resize(3 * taps.len(), 0.0);
+        if let Some(bytes) = image.row_bytes(y) {
+            // The row's pixels the taps read, as floats per channel, a zero after each channel's.
+            let span = taps.width + 1;
+            self.pixels.clear();
+            self.pixels.resize(3 * span, 0.0);
+            let pixels = bytes.chunks_exact(image.bytes_per_pixel).skip(taps.first).take(taps.width);
+            for (k, pixel) in pixels.enumerate() {
+                for (c, &offset) in image.rgb_offsets.iter().enumerate() {
+                    self.pixels[c * span + k] = pixel[offset] as f32;
+                }
+            }
+            for (channel, values) in buffer.chunks_exact_mut(taps.len()).zip(self.pixels.chunks_exact(span)) {
+                let weights = taps.before.iter().zip(&taps.fraction);
+                for (((out, &l), &r), (&before, &tx)) in
+                    channel.iter_mut().zip(&taps.left).zip(&taps.right).zip(weights)
+                {
+                    *out = values[l] * before + values[r] * tx;
+                }
+            }
         }
         self.rows.push((y, buffer));
     }
 
-    fn get(&self, y: i64) -> &[[f32; 3]] {
-        &self.rows.iter().find(|(r, _)| *r == y).expect("row ensured").1
+    /// Channel `c` of row `y` (ensured before): one value per tap.
+    fn channel(&self, y: i64, c: usize) -> &[f32] {
+        let row = &self.rows.iter().find(|(r, _)| *r == y).expect("row ensured").1;
+        let taps = row.len() / 3;
+        &row[c * taps..(c + 1) * taps]
     }
 }
 
@@ -279,16 +296,18 @@ impl<'a> Interleaved8<'a> {
     /// A pixel's red, green and blue as 0..255 floats; zeros outside the image.
     #[cfg(test)]
     fn texel(&self, x: i64, y: i64) -> [f32; 3] {
-        let offset = (0..self.width as i64).contains(&x).then(|| x as usize * self.bytes_per_pixel);
-        self.row(y).map_or([0.0; 3], |row| row.at(offset))
+        let x = usize::try_from(x).ok().filter(|&x| x < self.width);
+        match (self.row_bytes(y), x) {
+            (Some(row), Some(x)) => self.rgb_offsets.map(|c| row[x * self.bytes_per_pixel + c] as f32),
+            _ => [0.0; 3],
+        }
     }
 
-    /// Row `y`'s pixels; `None` outside the image.
-    fn row(&self, y: i64) -> Option<PixelRow<'a>> {
+    /// Row `y`'s pixels' bytes (without the row padding); `None` outside the image.
+    fn row_bytes(&self, y: i64) -> Option<&'a [u8]> {
         let y = usize::try_from(y).ok().filter(|&y| y < self.height)?;
         let start = y * self.step;
-        let bytes = &self.data[start..start + self.width * self.bytes_per_pixel];
-        Some(PixelRow { bytes, rgb_offsets: self.rgb_offsets })
+        Some(&self.data[start..start + self.width * self.bytes_per_pixel])
     }
 
     /// Packed RGB8 without row padding.

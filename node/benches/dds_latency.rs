@@ -8,6 +8,12 @@
 //! `inference_spinning`), each with its CPU time per frame read from `/proc/<pid>/stat`
 //! (user + system, over the measured frames and the waits between them).
 //!
+//! One more node at the default setting takes its frames over iceoryx2 shared memory instead
+//! (`image_transport:=iceoryx2`; the detections and the answers stay on DDS): the same node
+//! without the 900 KB frame's DDS serialization, fragmentation and reassembly. Each node's CPU is
+//! also split by thread (its main loop, the ONNX Runtime pool, RustDDS's threads, the async
+//! runtime) from `/proc/<pid>/task/*/stat`.
+//!
 //! Beside it, in the same run, the Python comparator `benches/python_node.py` (what a Python
 //! user would write: Cyclone DDS, onnxruntime and numpy from the project's `.venv`, the same
 //! graphs, crops and decoding) with the same two ONNX Runtime settings of 2 threads; its 2D
@@ -30,6 +36,7 @@ use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::vision_msgs::Detection2DArray;
 use inn3d_node::ros;
 use inn3d_node::scene::SceneMaker;
+use inn3d_node::shm::frames::FramePublisher;
 use ros2_client::dds::{Context, ContextOptions};
 use ros2_client::{NodeName, NodeOptions};
 
@@ -37,10 +44,17 @@ const DOMAIN: u16 = 71;
 const FRAMES: usize = 100;
 const WARMUP: usize = 10;
 const RATE_HZ: f64 = 5.0;
+/// The iceoryx2 service of the frames for the node that takes them from shared memory.
+const SHM_SERVICE: &str = "inn3d_bench/dds_latency/image";
 
 /// CPU seconds (user + system) the process `pid` has used, from `/proc/<pid>/stat`.
 fn cpu_seconds(pid: u32) -> f64 {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    stat_cpu_seconds(&format!("/proc/{pid}/stat"))
+}
+
+/// CPU seconds (user + system) from a `stat` file of `/proc` (a process's or a thread's).
+fn stat_cpu_seconds(path: &str) -> f64 {
+    let stat = std::fs::read_to_string(path).unwrap_or_default();
     // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
     let after = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
     let fields: Vec<&str> = after.split_whitespace().collect();
@@ -48,6 +62,49 @@ fn cpu_seconds(pid: u32) -> f64 {
     // SAFETY: sysconf has no preconditions.
     let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
     (ticks(11) + ticks(12)) / hz
+}
+
+/// The node's threads by what they do, from their names: the main thread (the loop: sync, crops,
+/// decoding, messages, and its share of ONNX Runtime's work), RustDDS's participant and discovery
+/// threads (receiving, reassembling and sending datagrams), the async runtime, and the unnamed
+/// rest (ONNX Runtime's intra-op pools; they inherit the process's name).
+const THREAD_GROUPS: [&str; 4] = ["main loop", "ONNX Runtime pool", "RustDDS", "async runtime"];
+
+/// CPU seconds per [`THREAD_GROUPS`] entry of process `pid`, from `/proc/<pid>/task/*/stat`.
+fn thread_cpu_seconds(pid: u32) -> [f64; 4] {
+    let mut groups = [0.0; 4];
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else { return [f64::NAN; 4] };
+    for task in tasks.flatten() {
+        let path = task.path();
+        let name = std::fs::read_to_string(path.join("comm")).unwrap_or_default();
+        let group = if task.file_name().to_str() == Some(&pid.to_string()) {
+            0
+        } else if name.starts_with("RustDDS") {
+            2
+        } else if name.starts_with("smol") || name.starts_with("async-io") {
+            3
+        } else {
+            1
+        };
+        groups[group] += stat_cpu_seconds(&path.join("stat").display().to_string());
+    }
+    groups
+}
+
+/// How the frames reach the node: the `image` topic over DDS, or an iceoryx2 service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Transport {
+    Dds,
+    Iceoryx2,
+}
+
+impl std::fmt::Display for Transport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Transport::Dds => "DDS",
+            Transport::Iceoryx2 => "iceoryx2",
+        })
+    }
 }
 
 /// Which node answers: ours, or the Python comparator.
@@ -71,6 +128,7 @@ struct Subject {
     implementation: Implementation,
     threads: usize,
     spinning: bool,
+    transport: Transport,
 }
 
 impl Subject {
@@ -99,6 +157,9 @@ impl Subject {
                     &format!("inference_spinning:={spinning}"),
                 ])
                 .args(["-p", "diagnostics_period:=1.0"]);
+            if self.transport == Transport::Iceoryx2 {
+                c.args(["-p", "image_transport:=iceoryx2", "-p", &format!("iceoryx2_image_service:={SHM_SERVICE}")]);
+            }
             c
         };
         let child = command
@@ -121,6 +182,7 @@ fn main() {
     let context = Context::with_options(ContextOptions::new().domain_id(DOMAIN)).expect("DDS context");
     let mut node = context.new_node(NodeName::new("/", "inn3d_bench").unwrap(), NodeOptions::new()).unwrap();
     let image_pub = ros::publisher::<Image>(&mut node, "/image", ros::sensor_qos(2)).unwrap();
+    let mut shm_pub = FramePublisher::new("inn3d_bench", SHM_SERVICE).expect("iceoryx2 frame publisher");
     let det_pub = ros::publisher::<Detection2DArray>(&mut node, "/detections", ros::sensor_qos(2)).unwrap();
     let answers = ros::subscribe::<Skeleton3DArray>(&mut node, "/skeletons", ros::output_qos(50)).unwrap();
     let diagnostics = ros::subscribe::<DiagnosticArray>(&mut node, "/diagnostics", ros::output_qos(50)).unwrap();
@@ -131,26 +193,36 @@ fn main() {
     let mut maker = SceneMaker::new(model, 640, 480, 1, 7000).unwrap();
     let header = Header { stamp: Time::default(), frame_id: "camera_optical_frame".into() };
     let scene = maker.next(&header).unwrap();
+    shm_pub.reserve(scene.image.data.len()).expect("iceoryx2 samples for the frames");
 
     println!(
         "image → skeleton latency over DDS (loopback, 640×480 rgb8, {FRAMES} frames at {RATE_HZ} Hz after {WARMUP} warm-up)"
     );
     println!(
-        "| node | inference_threads | inference_spinning | objects | answered | p50 ms | p90 ms | p99 ms | max ms | CPU ms/frame |"
+        "| node | frames over | inference_threads | inference_spinning | objects | answered | p50 ms | p90 ms | p99 ms | max ms | CPU ms/frame |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     let mut stage_rows = Vec::new();
+    let mut thread_rows = Vec::new();
     let mut summary: BTreeMap<(Implementation, bool, usize), (f64, f64)> = BTreeMap::new();
     // The first answer's 2D keypoints of each implementation, per object count (the frames are alike).
     let mut first_keypoints: BTreeMap<(Implementation, usize), Vec<f64>> = BTreeMap::new();
-    let subjects =
-        [(Node, 2, false), (Node, 2, true), (Node, 1, false), (Node, 1, true), (Python, 2, false), (Python, 2, true)]
-            .map(|(implementation, threads, spinning)| Subject { implementation, threads, spinning });
+    use Transport::{Dds, Iceoryx2};
+    let subjects = [
+        (Node, 2, false, Dds),
+        (Node, 2, true, Dds),
+        (Node, 1, false, Dds),
+        (Node, 1, true, Dds),
+        (Node, 2, false, Iceoryx2),
+        (Python, 2, false, Dds),
+        (Python, 2, true, Dds),
+    ]
+    .map(|(implementation, threads, spinning, transport)| Subject { implementation, threads, spinning, transport });
     for subject in &subjects {
-        let (threads, spinning) = (subject.threads, subject.spinning);
+        let (threads, spinning, transport) = (subject.threads, subject.spinning, subject.transport);
         let Some(mut node_proc) = subject.spawn(&repo, &model_dir) else {
             println!(
-                "| {} | {threads} | {spinning} | – | not run: no .venv (pip install -r requirements-dev.txt) | | | | | |",
+                "| {} | {transport} | {threads} | {spinning} | – | not run: no .venv (pip install -r requirements-dev.txt) | | | | | |",
                 subject.implementation
             );
             continue;
@@ -171,6 +243,7 @@ fn main() {
                 .collect();
             let mut sent: BTreeMap<i64, Instant> = BTreeMap::new();
             let mut cpu_start = None;
+            let mut threads_start = [f64::NAN; 4];
             let mut latencies = Vec::new();
             // Per stage, the node's per-second means over the measured frames.
             let mut stages: BTreeMap<String, Vec<f64>> = BTreeMap::new();
@@ -183,12 +256,16 @@ fn main() {
                 detections.detections.iter_mut().for_each(|d| d.header.stamp = stamp);
                 let published = Instant::now();
                 det_pub.publish(detections.clone()).unwrap();
-                image_pub.publish(image).unwrap();
+                match transport {
+                    Dds => image_pub.publish(image).unwrap(),
+                    Iceoryx2 => _ = shm_pub.publish(&image).expect("publishing a frame over iceoryx2"),
+                }
                 if i >= WARMUP {
                     sent.insert(stamp.as_nanos(), published);
                 }
                 if i + 1 == WARMUP {
                     cpu_start = Some(cpu_seconds(node_proc.id()));
+                    threads_start = thread_cpu_seconds(node_proc.id());
                 }
                 let next = start + Duration::from_secs_f64((i + 1) as f64 / RATE_HZ);
                 while Instant::now() < next {
@@ -221,8 +298,11 @@ fn main() {
                 latencies.get(((latencies.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN)
             };
             let cpu_ms = (cpu_seconds(node_proc.id()) - cpu_start.unwrap_or(f64::NAN)) * 1e3 / FRAMES as f64;
+            let threads_end = thread_cpu_seconds(node_proc.id());
+            let per_thread =
+                std::array::from_fn::<f64, 4, _>(|g| (threads_end[g] - threads_start[g]) * 1e3 / FRAMES as f64);
             println!(
-                "| {} | {threads} | {spinning} | {objects} | {}/{FRAMES} | {:.1} | {:.1} | {:.1} | {:.1} | {cpu_ms:.1} |",
+                "| {} | {transport} | {threads} | {spinning} | {objects} | {}/{FRAMES} | {:.1} | {:.1} | {:.1} | {:.1} | {cpu_ms:.1} |",
                 subject.implementation,
                 latencies.len(),
                 q(0.5),
@@ -232,11 +312,14 @@ fn main() {
             );
             let mean = |v: &Vec<f64>| v.iter().sum::<f64>() / v.len().max(1) as f64;
             let stage_means: BTreeMap<String, f64> = stages.iter().map(|(k, v)| (k.clone(), mean(v))).collect();
-            if threads == 2 {
+            if threads == 2 && transport == Dds {
                 summary.insert((subject.implementation, spinning, objects), (q(0.5), cpu_ms));
             }
             if subject.implementation == Node {
-                stage_rows.push((threads, spinning, objects, stage_means, q(0.5)));
+                let graphs: f64 =
+                    ["estimator", "lift"].iter().map(|s| stage_means.get(*s).copied().unwrap_or(f64::NAN)).sum();
+                thread_rows.push((transport, threads, spinning, objects, per_thread, cpu_ms, graphs));
+                stage_rows.push((transport, threads, spinning, objects, stage_means, q(0.5)));
             }
         }
         let _ = node_proc.kill();
@@ -248,18 +331,38 @@ fn main() {
     println!();
     println!("per-stage means inside the node, ms (from its /diagnostics), and the rest of the p50 latency");
     println!(
-        "| inference_threads | inference_spinning | objects | {} | sum | p50 latency | outside the node |",
+        "| frames over | inference_threads | inference_spinning | objects | {} | sum | p50 latency | outside the node | outside the graphs |",
         STAGES.join(" | ")
     );
-    println!("|---|---|---|{}---|---|---|", "---|".repeat(STAGES.len()));
-    for (threads, spinning, objects, means, p50) in stage_rows {
+    println!("|---|---|---|---|{}---|---|---|---|", "---|".repeat(STAGES.len()));
+    for (transport, threads, spinning, objects, means, p50) in stage_rows {
         let values: Vec<f64> = STAGES.iter().map(|s| means.get(*s).copied().unwrap_or(f64::NAN)).collect();
         let sum: f64 = values.iter().sum();
         let cells: Vec<String> = values.iter().map(|v| format!("{v:.2}")).collect();
+        // The graphs: the estimator, and `lift` (decoding, the interpreter, the projection) as an
+        // upper bound on the interpreter graph.
+        let graphs = values[2] + values[3];
         println!(
-            "| {threads} | {spinning} | {objects} | {} | {sum:.2} | {p50:.1} | {:.1} |",
+            "| {transport} | {threads} | {spinning} | {objects} | {} | {sum:.2} | {p50:.1} | {:.1} | {:.1} |",
             cells.join(" | "),
-            p50 - sum
+            p50 - sum,
+            p50 - graphs
+        );
+    }
+    // Where the node's CPU goes, by thread, against the graphs' wall time in the node.
+    println!();
+    println!("inn3d_node's CPU per frame by thread, ms (from /proc/<pid>/task), against its graphs' time");
+    println!(
+        "| frames over | inference_threads | inference_spinning | objects | {} | CPU ms/frame | graphs ms (estimator + lift) | CPU / graphs |",
+        THREAD_GROUPS.join(" | ")
+    );
+    println!("|---|---|---|---|{}---|---|---|", "---|".repeat(THREAD_GROUPS.len()));
+    for (transport, threads, spinning, objects, per_thread, cpu_ms, graphs) in thread_rows {
+        let cells: Vec<String> = per_thread.iter().map(|v| format!("{v:.2}")).collect();
+        println!(
+            "| {transport} | {threads} | {spinning} | {objects} | {} | {cpu_ms:.1} | {graphs:.2} | {:.2}× |",
+            cells.join(" | "),
+            cpu_ms / graphs
         );
     }
     // The lead over Python at 2 threads, per spinning setting and object count, and whether the
