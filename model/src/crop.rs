@@ -104,6 +104,9 @@ impl CropWindow {
         let (columns, rows, n) = self.subsamples(out_size);
         let start = out.len();
         out.resize(start + 3 * ow * oh, 0.0);
+        if ow == 0 || oh == 0 {
+            return Ok(()); // nothing to sample (and `chunks_exact` below needs a width)
+        }
         let planes = &mut out[start..];
         let norm = 1.0 / (255.0 * (n * n) as f32);
         let outside = |y: i64| y + 1 < 0 || y >= image.height as i64;
