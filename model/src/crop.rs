@@ -100,14 +100,22 @@ impl CropWindow {
     /// blend runs along whole output rows, which the compiler vectorizes; each pixel still sums
     /// its sub-samples in the same order, so the floats do not change.
     pub fn sample(&self, image: &Interleaved8<'_>, out_size: [usize; 2], out: &mut Vec<f32>) -> Result<()> {
-        let [ow, oh] = out_size;
-        let (columns, rows, n) = self.subsamples(out_size);
         let start = out.len();
-        out.resize(start + 3 * ow * oh, 0.0);
+        out.resize(start + 3 * out_size[0] * out_size[1], 0.0);
+        self.sample_into(image, out_size, &mut out[start..])
+    }
+
+    /// [`CropWindow::sample`] into `planes`, which holds exactly the `[3, out_h, out_w]` values
+    /// (all overwritten): one crop's slot of a batch, so crops can be sampled side by side.
+    pub fn sample_into(&self, image: &Interleaved8<'_>, out_size: [usize; 2], planes: &mut [f32]) -> Result<()> {
+        let [ow, oh] = out_size;
+        if planes.len() != 3 * ow * oh {
+            return Err(ModelError::InvalidInput(format!("{} values for a 3x{oh}x{ow} crop", planes.len())));
+        }
         if ow == 0 || oh == 0 {
             return Ok(()); // nothing to sample (and `chunks_exact` below needs a width)
         }
-        let planes = &mut out[start..];
+        let (columns, rows, n) = self.subsamples(out_size);
         let norm = 1.0 / (255.0 * (n * n) as f32);
         let outside = |y: i64| y + 1 < 0 || y >= image.height as i64;
         // In the kept rows' order: sub-sample `s` of column `col` at `s * ow + col`.
@@ -118,7 +126,9 @@ impl CropWindow {
         for row in 0..oh {
             let sub_rows = &rows[row * n..(row + 1) * n];
             if sub_rows.iter().all(|&(yi, _)| outside(yi)) {
-                continue; // every texel it reads is padding: zeros, as `resize` left them
+                // Every texel it reads is padding: zeros.
+                (0..3).for_each(|c| planes[c * ow * oh + row * ow..][..ow].fill(0.0));
+                continue;
             }
             cache.keep_from(sub_rows[0].0);
             for &(yi, _) in sub_rows {

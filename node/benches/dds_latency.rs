@@ -67,7 +67,9 @@ fn stat_cpu_seconds(path: &str) -> f64 {
 /// The node's threads by what they do, from their names: the main thread (the loop: sync, crops,
 /// decoding, messages, and its share of ONNX Runtime's work), RustDDS's participant and discovery
 /// threads (receiving, reassembling and sending datagrams), the async runtime, and the unnamed
-/// rest (ONNX Runtime's intra-op pools; they inherit the process's name).
+/// rest (ONNX Runtime's intra-op pools; they inherit the process's name). What threads that ended
+/// used (the pipeline's per-frame crop thread) is in the process's total only: the table shows it
+/// as the total less these.
 const THREAD_GROUPS: [&str; 4] = ["main loop", "ONNX Runtime pool", "RustDDS", "async runtime"];
 
 /// CPU seconds per [`THREAD_GROUPS`] entry of process `pid`, from `/proc/<pid>/task/*/stat`.
@@ -353,15 +355,16 @@ fn main() {
     println!();
     println!("inn3d_node's CPU per frame by thread, ms (from /proc/<pid>/task), against its graphs' time");
     println!(
-        "| frames over | inference_threads | inference_spinning | objects | {} | CPU ms/frame | graphs ms (estimator + lift) | CPU / graphs |",
+        "| frames over | inference_threads | inference_spinning | objects | {} | ended threads | CPU ms/frame | graphs ms (estimator + lift) | CPU / graphs |",
         THREAD_GROUPS.join(" | ")
     );
-    println!("|---|---|---|---|{}---|---|---|", "---|".repeat(THREAD_GROUPS.len()));
+    println!("|---|---|---|---|{}---|---|---|---|", "---|".repeat(THREAD_GROUPS.len()));
     for (transport, threads, spinning, objects, per_thread, cpu_ms, graphs) in thread_rows {
         let cells: Vec<String> = per_thread.iter().map(|v| format!("{v:.2}")).collect();
         println!(
-            "| {transport} | {threads} | {spinning} | {objects} | {} | {cpu_ms:.1} | {graphs:.2} | {:.2}× |",
+            "| {transport} | {threads} | {spinning} | {objects} | {} | {:.2} | {cpu_ms:.1} | {graphs:.2} | {:.2}× |",
             cells.join(" | "),
+            cpu_ms - per_thread.iter().sum::<f64>(),
             cpu_ms / graphs
         );
     }

@@ -201,15 +201,14 @@ impl Pipeline {
                     continue;
                 }
             };
-            if window.sample(frame, input, &mut self.crops).is_err() {
-                result.skip(SkipReason::BadImage, 1);
-                continue;
-            }
             accepted.push((d, window));
         }
         if accepted.is_empty() {
             return result;
         }
+        let windows: Vec<CropWindow> = accepted.iter().map(|(_, w)| *w).collect();
+        self.crops.resize(windows.len() * 3 * input[0] * input[1], 0.0);
+        sample_crops(frame, input, &windows, &mut self.crops);
         // A runtime parameter: `ros2 param set` may have changed it since the last frame.
         if self.predictor.mirror_averaging() != self.config.mirror_averaging {
             self.predictor.set_mirror_averaging(self.config.mirror_averaging);
@@ -257,6 +256,35 @@ impl Pipeline {
         }
         result.stages.push(("pose", posed.elapsed().as_secs_f64() * 1e3));
         result
+    }
+}
+
+/// Samples each window's crop into its slot of `crops` (one batch): with two or more, the second
+/// half on a scoped thread beside this one, since the crops are independent and the inference
+/// threads are idle meanwhile (`benches/dds_latency.rs`: the crop was most of a four-object
+/// frame's time outside the graphs). If no thread can be had, all of them here.
+fn sample_crops(frame: &Interleaved8<'_>, input: [usize; 2], windows: &[CropWindow], crops: &mut [f32]) {
+    let len = 3 * input[0] * input[1];
+    let sample_all = |windows: &[CropWindow], slots: &mut [f32]| {
+        for (window, slot) in windows.iter().zip(slots.chunks_exact_mut(len)) {
+            // The slot is exactly one crop's size, the only thing `sample_into` checks.
+            let _ = window.sample_into(frame, input, slot);
+        }
+    };
+    if windows.len() < 2 {
+        return sample_all(windows, crops);
+    }
+    let half = windows.len() / 2;
+    let beside = std::thread::scope(|scope| {
+        let (here, there) = crops.split_at_mut(half * len);
+        let beside = std::thread::Builder::new()
+            .name("inn3d-crop".into())
+            .spawn_scoped(scope, move || sample_all(&windows[half..], there));
+        sample_all(&windows[..half], here);
+        beside.is_ok()
+    });
+    if !beside {
+        sample_all(&windows[half..], &mut crops[half * len..]);
     }
 }
 
