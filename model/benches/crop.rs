@@ -6,22 +6,12 @@
 //! `cargo bench --workspace --bench crop`
 
 use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use inn3d_model::crop::{BoxXywh, CropWindow, Interleaved8};
 
-fn median_us(budget: Duration, mut run: impl FnMut()) -> f64 {
-    run();
-    let mut times = Vec::new();
-    let start = Instant::now();
-    while times.len() < 20 || (start.elapsed() < budget && times.len() < 2000) {
-        let t = Instant::now();
-        run();
-        times.push(t.elapsed());
-    }
-    times.sort();
-    times[times.len() / 2].as_secs_f64() * 1e6
-}
+mod common;
+use common::median_of;
 
 fn main() {
     let (w, h) = (640, 480);
@@ -48,11 +38,12 @@ fn main() {
     for (name, bbox, size) in cases {
         let window = CropWindow::new(bbox, 1.0, size, [w, h]).expect("window");
         let n = (window.scale().floor().clamp(1.0, 4.0)) as usize;
-        let us = median_us(Duration::from_secs(2), || {
+        let median = median_of(Duration::from_secs(2), || {
             out.clear();
             window.sample(black_box(&frame), size, &mut out).expect("sample");
             black_box(&out);
         });
+        let us = median.as_secs_f64() * 1e6;
         println!("| {name} | {}×{} | {} | {us:.0} |", size[0], size[1], n * n);
     }
 }

@@ -22,20 +22,8 @@ use inn3d_model::predict::{Inference, Predictor};
 use inn3d_model::skeleton::Skeleton;
 use inn3d_model::synth::{Generator, SynthConfig};
 
-/// The median time of `run` over at least 5 and at most 200 calls within `budget`, after one
-/// warm-up call.
-fn median_of(budget: Duration, mut run: impl FnMut()) -> Duration {
-    run();
-    let mut times = Vec::new();
-    let start = Instant::now();
-    while times.len() < 5 || (start.elapsed() < budget && times.len() < 200) {
-        let t = Instant::now();
-        run();
-        times.push(t.elapsed());
-    }
-    times.sort();
-    times[times.len() / 2]
-}
+mod common;
+use common::median_of;
 
 fn median_time(graph: &mut dyn Graph, batch: usize, budget: Duration) -> Duration {
     let input: Vec<f32> = (0..batch * graph.input_values()).map(|i| (i % 97) as f32 / 97.0).collect();

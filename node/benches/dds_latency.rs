@@ -318,10 +318,12 @@ fn main() {
                 summary.insert((subject.implementation, spinning, objects), (q(0.5), cpu_ms));
             }
             if subject.implementation == Node {
+                // The graphs: the estimator, and `lift` (decoding, the interpreter, the projection)
+                // as an upper bound on the interpreter graph.
                 let graphs: f64 =
                     ["estimator", "lift"].iter().map(|s| stage_means.get(*s).copied().unwrap_or(f64::NAN)).sum();
                 thread_rows.push((transport, threads, spinning, objects, per_thread, cpu_ms, graphs));
-                stage_rows.push((transport, threads, spinning, objects, stage_means, q(0.5)));
+                stage_rows.push((transport, threads, spinning, objects, stage_means, q(0.5), graphs));
             }
         }
         let _ = node_proc.kill();
@@ -337,13 +339,10 @@ fn main() {
         STAGES.join(" | ")
     );
     println!("|---|---|---|---|{}---|---|---|---|", "---|".repeat(STAGES.len()));
-    for (transport, threads, spinning, objects, means, p50) in stage_rows {
+    for (transport, threads, spinning, objects, means, p50, graphs) in stage_rows {
         let values: Vec<f64> = STAGES.iter().map(|s| means.get(*s).copied().unwrap_or(f64::NAN)).collect();
         let sum: f64 = values.iter().sum();
         let cells: Vec<String> = values.iter().map(|v| format!("{v:.2}")).collect();
-        // The graphs: the estimator, and `lift` (decoding, the interpreter, the projection) as an
-        // upper bound on the interpreter graph.
-        let graphs = values[2] + values[3];
         println!(
             "| {transport} | {threads} | {spinning} | {objects} | {} | {sum:.2} | {p50:.1} | {:.1} | {:.1} |",
             cells.join(" | "),

@@ -170,7 +170,8 @@ impl Pipeline {
         let plane = self.predictor.plane_size();
         let input = self.predictor.input_size();
         self.crops.clear();
-        let mut accepted: Vec<(&DetectionInput, CropWindow)> = Vec::new();
+        // The detections lifted, and their crop windows (one each, in the same order).
+        let (mut accepted, mut windows): (Vec<&DetectionInput>, Vec<CropWindow>) = (Vec::new(), Vec::new());
         for d in detections {
             if !self.config.class_ids.is_empty() && !self.config.class_ids.contains(&d.class_id) {
                 result.skip(SkipReason::UnknownClass, 1);
@@ -201,12 +202,12 @@ impl Pipeline {
                     continue;
                 }
             };
-            accepted.push((d, window));
+            accepted.push(d);
+            windows.push(window);
         }
         if accepted.is_empty() {
             return result;
         }
-        let windows: Vec<CropWindow> = accepted.iter().map(|(_, w)| *w).collect();
         self.crops.resize(windows.len() * 3 * input[0] * input[1], 0.0);
         sample_crops(frame, input, &windows, &mut self.crops);
         // A runtime parameter: `ros2 param set` may have changed it since the last frame.
@@ -230,7 +231,7 @@ impl Pipeline {
         let times = self.predictor.last_stage_times();
         result.stages.extend([("estimator", times.estimator_ms), ("lift", times.lift_ms)]);
         let posed = Instant::now();
-        for ((d, window), prediction) in accepted.into_iter().zip(predictions) {
+        for ((d, window), prediction) in accepted.into_iter().zip(windows).zip(predictions) {
             let prediction = match prediction {
                 Ok(p) => p,
                 Err(e) => {
