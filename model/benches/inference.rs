@@ -144,7 +144,9 @@ fn detector_table() {
 
 /// The keypoint estimator on the pretrained backbone (EfficientNet-Lite0 + the heatmap head,
 /// random head weights) beside the paper's multi-scale CNN above, per batch, ONNX Runtime with 2
-/// intra-op threads and tract on one. Needs the converted weights (`scripts/fetch-backbone`).
+/// intra-op threads and tract on one, at the crop sizes of the crop-size study
+/// (`scripts/crop-size-study`; tract only at the config's). Needs the converted weights
+/// (`scripts/fetch-backbone`).
 fn backbone_estimator_table(skeleton: &Skeleton, config: &NetworkConfig) {
     use inn3d_model::backbone::{DEFAULT_WEIGHTS, EfficientNetLite0};
     use inn3d_model::export::heatmap_head::backbone_keypoints_onnx;
@@ -157,32 +159,41 @@ fn backbone_estimator_table(skeleton: &Skeleton, config: &NetworkConfig) {
             return;
         }
     };
-    let [w, h] = config.keypoints.input_size;
     let levels = [(24, 4), (40, 8), (112, 16), (320, 32)];
     let head_config = config.keypoints.head.unwrap_or_default();
-    let head = HeatmapHead::new(&head_config, &levels, [h / 4, w / 4], skeleton.num_keypoints(), &cpu_device());
-    let onnx = backbone_keypoints_onnx(&backbone, &head, [w, h], skeleton.num_keypoints()).expect("export");
     let dir = tempfile::tempdir().expect("temp dir");
-    let file = dir.path().join("keypoints.onnx");
-    std::fs::write(&file, onnx).expect("write");
     println!();
-    println!(
-        "Keypoint estimator on the pretrained backbone (EfficientNet-Lite0, head {head_config:?}), input {w}x{h}:"
-    );
+    println!("Keypoint estimator on the pretrained backbone (EfficientNet-Lite0, head {head_config:?}), float graph:");
     println!();
-    println!("| backend | threads | batch | ms/batch | ms/crop |");
-    println!("|---|---|---|---|---|");
-    for (backend, threads) in [(Backend::Ort, 2), (Backend::Tract, 1)] {
-        let Ok(mut graph) = infer::load(&file, backend, threads) else {
-            println!("| {backend:?} | | | skipped | |");
-            continue;
+    println!("| input | backend | threads | batch | ms/batch | ms/crop |");
+    println!("|---|---|---|---|---|---|");
+    for [w, h] in CROP_SIZES {
+        let k = skeleton.num_keypoints();
+        let head = HeatmapHead::new(&head_config, &levels, [h / 4, w / 4], k, &cpu_device());
+        let onnx = backbone_keypoints_onnx(&backbone, &head, [w, h], k).expect("export");
+        let file = dir.path().join(format!("keypoints_{w}x{h}.onnx"));
+        std::fs::write(&file, onnx).expect("write");
+        let backends: &[_] = if [w, h] == config.keypoints.input_size {
+            &[(Backend::Ort, 2), (Backend::Tract, 1)]
+        } else {
+            &[(Backend::Ort, 2)]
         };
-        for batch in [1, 4] {
-            let t = median_time(graph.as_mut(), batch, Duration::from_secs(3)).as_secs_f64() * 1e3;
-            println!("| {} | {threads} | {batch} | {t:.2} | {:.2} |", graph.backend(), t / batch as f64);
+        for &(backend, threads) in backends {
+            let Ok(mut graph) = infer::load(&file, backend, threads) else {
+                println!("| {w}x{h} | {backend:?} | | | skipped | |");
+                continue;
+            };
+            for batch in [1, 4] {
+                let t = median_time(graph.as_mut(), batch, Duration::from_secs(3)).as_secs_f64() * 1e3;
+                println!("| {w}x{h} | {} | {threads} | {batch} | {t:.2} | {:.2} |", graph.backend(), t / batch as f64);
+            }
         }
     }
 }
+
+/// The crops (width, height) of the crop-size study (`scripts/crop-size-study`), 3:4 like the
+/// input plane, each a multiple of 4 (the heatmaps are the stride-4 grid).
+const CROP_SIZES: [[usize; 2]; 4] = [[96, 128], [120, 160], [144, 192], [192, 256]];
 
 /// The shipped estimators' float and int8 graphs (`scripts/quantize-estimator`) through ONNX
 /// Runtime with 2 threads, per batch.

@@ -78,6 +78,16 @@ fn the_crop_of_a_pasted_render_is_what_training_saw() {
     assert!((image[(0, 0)] - (s.sample.keypoints_2d[(0, 0)] + ox as f64)).abs() < 1e-9);
     let back = window.image_to_plane(&image);
     assert!((back - &s.sample.keypoints_2d).abs().max() < 1e-9);
+    // At the crop-size study's other sizes (not a whole factor of the plane) training resamples
+    // the render with the same sampler, so the camera's crop is again what training saw.
+    for size in [[96, 128], [144, 192], [192, 256]] {
+        let mut crop = Vec::new();
+        window.sample_rgb8(&frame, [fw, fh], size, &mut crop).unwrap();
+        let expected = s.network_input(size[0]);
+        assert_eq!(expected.len(), 3 * size[0] * size[1]);
+        let worst = crop.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(worst < 1e-5, "{size:?}: crop differs from the training input by {worst}");
+    }
 }
 
 #[test]

@@ -264,3 +264,19 @@ fn a_full_preset_draws_its_training_renders_as_the_category_config_says() {
     let err = NetworkConfig::from_toml(&text).unwrap_err();
     assert!(err.to_string().contains("mesh_probability 2: a probability in [0, 1]"), "{err}");
 }
+
+#[test]
+fn the_crop_size_of_a_head_on_the_backbone_sets_its_heatmap_grid() {
+    use inn3d_model::train::head_spec;
+    let weights = Path::new("unused.safetensors");
+    let at = |input_size| Overrides { input_size, validation_samples: Some(40), ..Overrides::default() };
+    let default = head_spec("chair", Preset::Full, &at(None), weights).unwrap();
+    assert_eq!(default.network.keypoints.input_size, [120, 160]);
+    assert_eq!(default.synth.heatmap_size, Some([30, 40]), "the grid the shipped interpreters read");
+    assert_eq!(default.validation_samples, 40);
+    let larger = head_spec("chair", Preset::Full, &at(Some([144, 192])), weights).unwrap();
+    assert_eq!(larger.network.keypoints.input_size, [144, 192]);
+    assert_eq!(larger.synth.heatmap_size, Some([36, 48]));
+    let err = head_spec("chair", Preset::Full, &at(Some([98, 128])), weights).unwrap_err();
+    assert!(err.to_string().contains("multiple of 4"), "{err}");
+}

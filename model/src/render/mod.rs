@@ -31,6 +31,7 @@ pub use changes::RenderChanges;
 use raster::{Canvas, Material, Projected};
 
 use crate::camera::{self, SkeletonParams};
+use crate::crop::{BoxXywh, CropWindow};
 use crate::error::Result;
 use crate::meshes::{MeshLibrary, MeshSplit, library::PlacedMesh};
 use crate::skeleton::{Range, Skeleton};
@@ -133,10 +134,23 @@ impl RenderedSample {
         shrink_planar(&self.planar_f32(), self.width, self.height, factor)
     }
 
-    /// The keypoint estimator's input `input_width` pixels wide: the render shrunk by the
-    /// integer factor between its width and that (the input plane is an integer multiple).
+    /// The keypoint estimator's input `input_width` pixels wide (the render's aspect): the
+    /// render shrunk by block means when its width is an integer multiple of that, otherwise
+    /// resampled by the crop sampler the node uses on camera images (a crop-size study's
+    /// 96x128 or 144x192 from the 240x320 plane).
     pub fn network_input(&self, input_width: usize) -> Vec<f32> {
-        self.planar_f32_shrunk(self.width / input_width.max(1))
+        let input_width = input_width.max(1);
+        if self.width.is_multiple_of(input_width) {
+            return self.planar_f32_shrunk(self.width / input_width);
+        }
+        let size = [input_width, input_width * self.height / self.width];
+        let (w, h) = (self.width as f64, self.height as f64);
+        let whole = BoxXywh { cx: w / 2.0, cy: h / 2.0, width: w, height: h };
+        let mut out = Vec::new();
+        CropWindow::new(whole, 1.0, size, [self.width, self.height])
+            .and_then(|window| window.sample_rgb8(&self.rgb, [self.width, self.height], size, &mut out))
+            .expect("a render is a whole, packed RGB8 image");
+        out
     }
 }
 

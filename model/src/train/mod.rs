@@ -18,8 +18,8 @@ pub use interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer, le
 pub use keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
 pub use labels::{LabelsReport, LabelsSpec, LabelsTrainer, train_labels_and_export};
 pub use presets::{
-    Overrides, Preset, finetune_spec, head_spec, interpreter_spec, keypoint_spec, labels_spec, train_head_and_export,
-    train_interpreter_and_export, train_keypoints_and_export,
+    Overrides, Preset, finetune_spec, head_spec, interpreter_spec, keypoint_spec, labels_spec, train_head,
+    train_head_and_export, train_interpreter_and_export, train_keypoints_and_export,
 };
 
 /// The data lines of an existing `metrics.csv` whose step (first column) is at most `up_to`

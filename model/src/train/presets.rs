@@ -61,6 +61,10 @@ pub struct Overrides {
     /// from this earlier run.
     pub tune_from: Option<usize>,
     pub init_head: Option<std::path::PathBuf>,
+    /// Stage 1 on the backbone: the crop (width, height) the backbone sees instead of the
+    /// config's `keypoints.input_size` (a crop-size study), and the held-out renders validated on.
+    pub input_size: Option<[usize; 2]>,
+    pub validation_samples: Option<usize>,
 }
 
 /// Stage-2 spec of a preset for a category (network from `model/configs/<category>.toml`).
@@ -158,27 +162,50 @@ pub fn keypoint_spec(category: &str, preset: Preset, o: &Overrides) -> Result<Ke
 /// Stage-1 spec on the pretrained backbone (`train --stage keypoints --backbone PATH`): the
 /// heatmap head trained on the frozen backbone's cached features of `train_set` renders.
 pub fn head_spec(category: &str, preset: Preset, o: &Overrides, backbone: &Path) -> Result<HeadSpec> {
-    let network = network_config(category, o)?;
+    let mut network = network_config(category, o)?;
+    if let Some(size) = o.input_size {
+        network.keypoints.input_size = size;
+    }
+    let [w, h] = network.keypoints.input_size;
+    if w == 0 || h == 0 || !w.is_multiple_of(4) || !h.is_multiple_of(4) {
+        return Err(ModelError::InvalidConfig(format!(
+            "the backbone's input {w}x{h} must be a positive multiple of 4 on both sides (the heatmaps are its stride-4 grid)"
+        )));
+    }
     let (steps, batch_size, train_set, checkpoint_every, validation_samples) = match preset {
         Preset::Smoke => (6, 8, 24, 3, 16),
         Preset::Full => (3_000, 32, 16_000, 250, 256),
     };
+    // The head writes the backbone's stride-4 grid, and the labels' heatmaps are drawn on it
+    // (at 120x160 the 30x40 grid that the interpreters read).
+    let grid = [w / 4, h / 4];
     Ok(HeadSpec {
         head: network.keypoints.head.unwrap_or_default(),
         learning_rate: o.learning_rate.unwrap_or(network.training.learning_rate),
         render: training_renders(&network, preset, o)?,
         network,
         backbone: backbone.to_path_buf(),
-        synth: SynthConfig::default(),
+        synth: SynthConfig { heatmap_size: Some(grid), ..SynthConfig::default() },
         steps: o.steps.unwrap_or(steps),
         batch_size,
         train_set: o.train_set.unwrap_or(train_set),
         seed: o.seed.unwrap_or(11),
         checkpoint_every: o.checkpoint_every.unwrap_or(checkpoint_every),
-        validation_samples,
+        validation_samples: o.validation_samples.unwrap_or(validation_samples),
         tune_from: o.tune_from,
         init_head: o.init_head.clone(),
     })
+}
+
+/// Trains the heatmap head on the backbone (or resumes) into `run_dir` and joins it to no
+/// interpreter: `run_dir` gets the checkpoint, metrics and `training.json` with the validation
+/// PCK (a crop-size study, whose other grids no interpreter reads).
+pub fn train_head(spec: HeadSpec, run_dir: &Path, show_progress: bool) -> Result<HeadReport> {
+    let skeleton = Skeleton::builtin(&spec.network.category)?;
+    let mut trainer = HeadTrainer::new(spec, skeleton, run_dir)?;
+    trainer.show_progress = show_progress;
+    let (_, report) = trainer.run(&cpu_training_device())?;
+    Ok(report)
 }
 
 /// Trains the heatmap head on the backbone (or resumes) into `run_dir`, then writes

@@ -63,6 +63,18 @@ pub struct TrainArgs {
     /// (its run directory).
     #[arg(long, requires = "backbone")]
     init_head: Option<PathBuf>,
+    /// Stage 1 on the backbone: the crop WxH the backbone sees (default: the config's
+    /// `keypoints.input_size`); the heatmaps are its quarter.
+    #[arg(long, requires = "backbone", value_parser = super::args::parse_size, value_name = "WxH")]
+    input_size: Option<[usize; 2]>,
+    /// Stage 1 on the backbone: train and validate the head without joining an interpreter (no
+    /// `OUT/model`; the validation PCK is in `OUT/training.json`). For crop sizes whose heatmap
+    /// grid no interpreter reads.
+    #[arg(long, requires = "backbone")]
+    head_only: bool,
+    /// Stage 1 on the backbone: held-out renders validated on (default: the preset's).
+    #[arg(long, requires = "backbone")]
+    validation: Option<usize>,
     /// Adam's peak learning rate (default: the config's `training.learning_rate`, for stage 3
     /// its `training.finetune_learning_rate` when set).
     #[arg(long)]
@@ -103,6 +115,8 @@ impl TrainArgs {
             label_jitter: self.label_jitter,
             tune_from: self.tune_from,
             init_head: self.init_head.clone(),
+            input_size: self.input_size,
+            validation_samples: self.validation,
         })
     }
 }
@@ -144,6 +158,21 @@ impl TrainCommand {
                     report.final_train_loss,
                     report.final_validation_loss,
                     out.join("model").display()
+                );
+            }
+            Stage::Keypoints if overrides.head_only => {
+                let backbone = overrides.backbone.as_deref().expect("--head-only requires --backbone");
+                let spec = train::head_spec(&category, preset, &overrides.overrides()?, backbone)?;
+                let [w, h] = spec.network.keypoints.input_size;
+                let report = train::train_head(spec, &out, true)?;
+                println!(
+                    "trained {category} heatmap head on the backbone at {w}x{h} (not joined to an interpreter): {} steps in {:.0} s ({:.0} s of features), validation loss {:.5}, validation PCK@0.1 {:.1} %; report in {}",
+                    report.steps_done,
+                    report.wall_time_s,
+                    report.feature_time_s,
+                    report.final_validation_loss,
+                    100.0 * report.final_validation_pck,
+                    out.join("training.json").display()
                 );
             }
             Stage::Keypoints if overrides.backbone.is_some() => {
