@@ -161,6 +161,7 @@ fn backbone_estimator_table(skeleton: &Skeleton, config: &NetworkConfig) {
     };
     let levels = [(24, 4), (40, 8), (112, 16), (320, 32)];
     let head_config = config.keypoints.head.unwrap_or_default();
+    let k = skeleton.num_keypoints();
     let dir = tempfile::tempdir().expect("temp dir");
     println!();
     println!("Keypoint estimator on the pretrained backbone (EfficientNet-Lite0, head {head_config:?}), float graph:");
@@ -168,7 +169,6 @@ fn backbone_estimator_table(skeleton: &Skeleton, config: &NetworkConfig) {
     println!("| input | backend | threads | batch | ms/batch | ms/crop |");
     println!("|---|---|---|---|---|---|");
     for [w, h] in CROP_SIZES {
-        let k = skeleton.num_keypoints();
         let head = HeatmapHead::new(&head_config, &levels, [h / 4, w / 4], k, &cpu_device());
         let onnx = backbone_keypoints_onnx(&backbone, &head, [w, h], k).expect("export");
         let file = dir.path().join(format!("keypoints_{w}x{h}.onnx"));

@@ -160,35 +160,27 @@ impl TrainCommand {
                     out.join("model").display()
                 );
             }
-            Stage::Keypoints if overrides.head_only => {
-                let backbone = overrides.backbone.as_deref().expect("--head-only requires --backbone");
-                let spec = train::head_spec(&category, preset, &overrides.overrides()?, backbone)?;
-                let [w, h] = spec.network.keypoints.input_size;
-                let report = train::train_head(spec, &out, true)?;
-                println!(
-                    "trained {category} heatmap head on the backbone at {w}x{h} (not joined to an interpreter): {} steps in {:.0} s ({:.0} s of features), validation loss {:.5}, validation PCK@0.1 {:.1} %; report in {}",
-                    report.steps_done,
-                    report.wall_time_s,
-                    report.feature_time_s,
-                    report.final_validation_loss,
-                    100.0 * report.final_validation_pck,
-                    out.join("training.json").display()
-                );
-            }
             Stage::Keypoints if overrides.backbone.is_some() => {
                 let backbone = overrides.backbone.as_deref().expect("checked");
                 let spec = train::head_spec(&category, preset, &overrides.overrides()?, backbone)?;
-                let interpreter = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
-                let (report, _) = train::train_head_and_export(spec, &out, &interpreter, &command_line(), true)?;
+                let [w, h] = spec.network.keypoints.input_size;
+                // `--head-only`: a crop whose grid no interpreter reads; only the run's report.
+                let (report, written) = if overrides.head_only {
+                    let report = train::train_head(spec, &out, true)?;
+                    (report, format!("not joined to an interpreter, report in {}", out.join("training.json").display()))
+                } else {
+                    let interpreter = interpreter.unwrap_or_else(|| PathBuf::from(format!("models/{category}")));
+                    let (report, _) = train::train_head_and_export(spec, &out, &interpreter, &command_line(), true)?;
+                    (report, format!("model in {}", out.join("model").display()))
+                };
                 println!(
-                    "trained {category} heatmap head on the backbone: {} steps in {:.0} s ({:.0} s of features), train loss {:.5}, validation loss {:.5}, validation PCK@0.1 {:.1} %; model in {}",
+                    "trained {category} heatmap head on the backbone at {w}x{h}: {} steps in {:.0} s ({:.0} s of features), train loss {:.5}, validation loss {:.5}, validation PCK@0.1 {:.1} %; {written}",
                     report.steps_done,
                     report.wall_time_s,
                     report.feature_time_s,
                     report.final_train_loss,
                     report.final_validation_loss,
                     100.0 * report.final_validation_pck,
-                    out.join("model").display()
                 );
             }
             Stage::Keypoints => {
