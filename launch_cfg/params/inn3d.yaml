@@ -12,10 +12,13 @@
     # ONNX Runtime's idle threads spin-wait between frames when true: a little lower latency for
     # a core kept busy. false suits a robot whose other nodes share the CPU.
     inference_spinning: false
-    # Run the keypoint estimator's int8 graph (keypoints_int8.onnx, scripts/quantize-estimator)
-    # where the model has one and ONNX Runtime runs it: same accuracy, 0.6x its time here
-    # (docs/benchmarks.md). false: the float graph. tract always runs the float graph.
-    int8_estimator: true
+    # When the keypoint estimator runs its int8 graph (keypoints_int8.onnx,
+    # scripts/quantize-estimator). auto: only where it is safe on this CPU (VNNI, or weights
+    # quantized so that x86 without VNNI cannot saturate them), where the model card measured it
+    # no less accurate than float on this kind of CPU, and where a timing at load shows it
+    # faster; the choice, its reason and the CPU are logged once and in /diagnostics.
+    # true: whenever the model has one; false: the float graph. tract always runs the float graph.
+    int8_estimator: auto
     # Pair images with vision_msgs/Detection2DArray on `detections` by header.stamp. false: every
     # image is one centred object (the paper's setting).
     use_detections: true

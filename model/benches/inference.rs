@@ -15,6 +15,7 @@ use inn3d_model::baseline::{self, BaselineConfig};
 use inn3d_model::contract::{INTERPRETER_FILE, KEYPOINTS_FILE};
 use inn3d_model::detect::{DetectOptions, Detector};
 use inn3d_model::export::ModelExport;
+use inn3d_model::infer::int8::Int8Mode;
 use inn3d_model::infer::{self, Backend, Graph};
 use inn3d_model::nn::flops::{interpreter_flops, keypoint_net_flops};
 use inn3d_model::nn::{Interpreter, KeypointNet, NetworkConfig, ParamCodec, cpu_device};
@@ -201,6 +202,7 @@ fn shipped_estimator_table() {
     use inn3d_model::contract::{MODEL_JSON, ModelJson};
     let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
     println!();
+    println!("CPU: {}", inn3d_model::infer::cpu::CpuInt8::detect().summary());
     println!("| shipped estimator | graph | batch | ms/batch | ms/crop |");
     println!("|---|---|---|---|---|");
     for name in ["chair_photo", "sofa"] {
@@ -208,7 +210,8 @@ fn shipped_estimator_table() {
         let Some(graph) = ModelJson::read(&dir.join(MODEL_JSON)).ok().and_then(|j| j.graphs.keypoints) else {
             continue;
         };
-        let files = std::iter::once(("float", graph.file.clone())).chain(graph.int8.map(|q| ("int8", q.file)));
+        let int8 = graph.int8.map(|q| (format!("int8 {:?}", q.scheme), q.file));
+        let files = std::iter::once(("float".to_string(), graph.file.clone())).chain(int8);
         for (precision, file) in files {
             let Ok(mut graph) = infer::load(&dir.join(&file), Backend::Ort, 2) else {
                 println!("| models/{name} | {precision} | | skipped | |");
@@ -267,7 +270,7 @@ fn mirror_averaging_table() {
         let timed = |mirror_averaging: bool, batch: usize| -> Option<(String, Duration)> {
             let mut p = Predictor::open(
                 &dir,
-                Inference { backend, int8_estimator: true, mirror_averaging, refinement: None },
+                Inference { backend, int8_estimator: Int8Mode::On, mirror_averaging, refinement: None },
                 threads,
             )
             .map_err(|e| println!("| | {backend:?} | | skipped: {e} | | |"))

@@ -25,6 +25,7 @@ pub mod crop;
 pub mod detect;
 pub mod draw;
 pub mod error;
+pub mod estimator_graph;
 pub mod eval;
 pub mod export;
 pub mod flip;

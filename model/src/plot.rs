@@ -11,6 +11,14 @@ use crate::error::{ModelError, Result};
 static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
+/// Registers the embedded font as plotters' `sans-serif` (once).
+pub(crate) fn register_font() {
+    REGISTER.call_once(|| {
+        // The bytes are a valid TTF shipped with the crate; a failure would show as missing text.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
 /// One named line of `(x, y)` points.
 #[derive(Debug, Clone)]
 pub struct Series {
@@ -45,10 +53,7 @@ impl LinePlot<'_> {
 
     /// Writes the figure as an 800×500 PNG.
     pub fn write_png(&self, path: &Path) -> Result<()> {
-        REGISTER.call_once(|| {
-            // The bytes are a valid TTF shipped with the crate; a failure would show as missing text.
-            let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
-        });
+        register_font();
         let points: Vec<(f64, f64)> = self.series.iter().flat_map(|s| self.drawable(s)).collect();
         if points.is_empty() {
             return Err(ModelError::Plot {

@@ -6,13 +6,13 @@
 use std::path::Path;
 
 use nalgebra::{Matrix2xX, Matrix3xX};
-use sha2::Digest;
 
 use crate::camera::{self, SkeletonParams};
-use crate::contract::model_json::GraphIo;
 use crate::contract::{MODEL_JSON, ModelJson};
 use crate::error::{ModelError, Result};
+use crate::estimator_graph;
 use crate::flip;
+use crate::infer::int8::{EstimatorChoice, Int8Mode};
 use crate::infer::{self, Backend, Graph, Threads};
 use crate::refine::Refinement;
 use crate::skeleton::Skeleton;
@@ -212,9 +212,8 @@ impl Interpreter {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inference {
     pub backend: Backend,
-    /// Run the keypoint estimator's int8 graph where the model directory has one and ONNX Runtime
-    /// runs it ([`Predictor::load_with`]).
-    pub int8_estimator: bool,
+    /// When the keypoint estimator runs its int8 graph ([`Predictor::load_with`]).
+    pub int8_estimator: Int8Mode,
     /// Test-time mirror averaging of the estimator's heatmaps ([`flip`]).
     pub mirror_averaging: bool,
     /// The refinement after the interpreter ([`Refinement`]; `None`: off).
@@ -225,8 +224,8 @@ pub struct Inference {
 pub struct Predictor {
     pub interpreter: Interpreter,
     keypoints: Box<dyn Graph>,
-    /// Whether `keypoints` is the estimator's int8 graph.
-    estimator_int8: bool,
+    /// Whether `keypoints` is the estimator's int8 graph, and why.
+    estimator_choice: EstimatorChoice,
     keypoint_outputs: Vec<Vec<f32>>,
     /// Mirror partners of the keypoints while test-time mirror averaging is on ([`flip`]).
     mirror_partners: Option<Vec<Option<usize>>>,
@@ -258,17 +257,18 @@ pub struct EstimatorMaps<'a> {
 }
 
 impl Predictor {
-    /// Loads `dir/model.json` and both graphs, the estimator's int8 graph where there is one
+    /// Loads `dir/model.json` and both graphs, the estimator's int8 graph where `auto` chooses it
     /// ([`Predictor::load_with`]). A directory without a keypoint estimator is an error here: it
     /// can lift heatmaps ([`Interpreter`]) but not read images.
     pub fn load(dir: &Path, backend: Backend, threads: impl Into<Threads>) -> Result<Predictor> {
-        Predictor::load_with(dir, backend, threads, true)
+        Predictor::load_with(dir, backend, threads, Int8Mode::Auto)
     }
 
-    /// [`Predictor::load`], running the estimator's int8 graph when `int8` is true, the model
-    /// directory has one (`scripts/quantize-estimator`), made from its float graph as it is now,
-    /// and ONNX Runtime runs it (tract plans no int8 graphs); otherwise the float graph.
-    pub fn load_with(dir: &Path, backend: Backend, threads: impl Into<Threads>, int8: bool) -> Result<Predictor> {
+    /// [`Predictor::load`], with the estimator's graph chosen by `int8` ([`estimator_graph`]):
+    /// the int8 graph needs a model directory that has one made from its float graph as it is now
+    /// (`scripts/quantize-estimator`) and ONNX Runtime (tract plans no int8 graphs); `auto` also
+    /// needs it safe, as accurate and faster on this CPU.
+    pub fn load_with(dir: &Path, backend: Backend, threads: impl Into<Threads>, int8: Int8Mode) -> Result<Predictor> {
         let threads = threads.into();
         let interpreter = Interpreter::load(dir, backend, threads)?;
         let model = &interpreter.model;
@@ -276,13 +276,7 @@ impl Predictor {
             asset: dir.join(MODEL_JSON).display().to_string(),
             reason: "no keypoint estimator (graphs.keypoints): train one with `inn3d train --stage keypoints`".into(),
         })?;
-        let int8_file = match int8 {
-            true => usable_int8(dir, keypoints_io, backend)?,
-            false => None,
-        };
-        let estimator_int8 = int8_file.is_some();
-        let file = int8_file.unwrap_or(&keypoints_io.file);
-        let keypoints = infer::load(&dir.join(file), backend, threads)?;
+        let (keypoints, estimator_choice) = estimator_graph::load(dir, keypoints_io, backend, threads, int8)?;
         let expected_input = 3 * model.input.width * model.input.height;
         if keypoints.input_values() != expected_input {
             return Err(ModelError::ShapeMismatch {
@@ -301,7 +295,7 @@ impl Predictor {
         Ok(Predictor {
             interpreter,
             keypoints,
-            estimator_int8,
+            estimator_choice,
             keypoint_outputs: Vec::new(),
             mirror_partners: None,
             mirror_batch: Vec::new(),
@@ -329,13 +323,18 @@ impl Predictor {
 
     /// Whether the keypoint estimator runs its int8 graph.
     pub fn estimator_int8(&self) -> bool {
-        self.estimator_int8
+        self.estimator_choice.int8
+    }
+
+    /// Which keypoint-estimator graph runs and why (logged once at load).
+    pub fn estimator_choice(&self) -> EstimatorChoice {
+        self.estimator_choice
     }
 
     /// Which keypoint-estimator graph runs, as the node's `/diagnostics` and `inn3d predict`'s
     /// JSON say it: `int8` or `float`.
     pub fn estimator_graph(&self) -> &'static str {
-        if self.estimator_int8 { "int8" } else { "float" }
+        self.estimator_choice.graph_name()
     }
 
     /// Whether test-time mirror averaging is on.
@@ -441,30 +440,4 @@ impl Predictor {
         }
         Ok(())
     }
-}
-
-/// The estimator's int8 graph file when `backend` will be ONNX Runtime and the graph was made
-/// from the float graph as it is now; a stale one is skipped with a warning.
-fn usable_int8<'a>(dir: &Path, io: &'a GraphIo, backend: Backend) -> Result<Option<&'a String>> {
-    let Some(int8) = &io.int8 else { return Ok(None) };
-    let on_ort = match backend {
-        Backend::Ort => true,
-        Backend::Tract => false,
-        Backend::Auto => infer::ort_backend::unavailable_reason().is_none(),
-    };
-    if !on_ort {
-        return Ok(None);
-    }
-    let float = dir.join(&io.file);
-    let bytes = std::fs::read(&float).map_err(crate::error::io_error(&float))?;
-    let sha256 = format!("{:x}", sha2::Sha256::digest(&bytes));
-    if sha256 != int8.source_sha256 {
-        tracing::warn!(
-            graph = %float.display(),
-            int8 = %int8.file,
-            "the int8 estimator was made from another float graph (model.json's source_sha256); running the float one"
-        );
-        return Ok(None);
-    }
-    Ok(Some(&int8.file))
 }

@@ -15,7 +15,7 @@
 //! lines after it may rename the JSON's row labels for the page (`label => page label`), and for
 //! `rendered` append a row of another evaluation of the same test set
 //! (`+ other.json label => page label`). Kinds:
-//! `rendered` (`inn3d eval rendered --json`), `synthetic` (`inn3d eval synthetic`'s `eval.json`)
+//! `rendered` (`inn3d eval rendered --json`), `confusion` (its azimuth confusion of the 3D-INN row), `synthetic` (`inn3d eval synthetic`'s `eval.json`)
 //! and `baseline` (`inn3d eval baseline --json`), each printed as its command prints it; and
 //! `models DIR`, the shipped models' summary from what their model.json recorded, one row per
 //! `directory => label` line.
@@ -93,12 +93,19 @@ impl Block {
         let value = read_json(dir, file)?;
         let mut table = match self.kind.as_str() {
             "rendered" => format_table(&field(&value, "evaluation", file)?),
+            "confusion" => {
+                let eval: RenderedEval = field(&value, "evaluation", file)?;
+                let first = eval.azimuth_confusion.first().ok_or_else(|| {
+                    format!("{}: no azimuth_confusion (inn3d eval rendered writes it)", file.display())
+                })?;
+                first.format_table()
+            }
             "synthetic" => format_comparison(&field::<Comparison>(&value, "comparison", file)?),
             "baseline" => format_baseline_table(
                 &field::<String>(&value, "category", file)?,
                 &field::<Vec<BaselineRow>>(&value, "rows", file)?,
             ),
-            other => return Err(format!("unknown kind {other:?} (rendered, synthetic, baseline, models)")),
+            other => return Err(format!("unknown kind {other:?} (rendered, confusion, synthetic, baseline, models)")),
         };
         let label_cell = |label: &str| format!("\n| {label} |");
         for (from, to) in &self.renames {
@@ -259,5 +266,34 @@ mod tests {
         assert!(regenerate(page, &dir, Path::new("p.md")).is_err(), "no end marker");
         let page = "<!-- generated: rendered no-such-file.json -->\n<!-- end generated -->";
         assert!(regenerate(page, &dir, Path::new("p.md")).is_err(), "no JSON file");
+    }
+
+    #[test]
+    fn a_confusion_block_reads_the_azimuth_confusion_back_from_an_evaluation() {
+        use crate::eval::azimuth_confusion::AzimuthConfusion;
+        let r = f64::to_radians;
+        let confusion = AzimuthConfusion::new("3D-INN", &[r(90.0), r(0.0)], &[Some(r(180.0)), Some(r(0.0))]);
+        let eval = RenderedEval {
+            category: "chair".into(),
+            model: "m".into(),
+            test_seed: 1,
+            samples: 2,
+            render: crate::render::RenderConfig::default(),
+            estimator_pck: 0.5,
+            estimator_pcp: 0.5,
+            estimator_average_error: 1.0,
+            mirror_averaging: false,
+            estimator_int8: false,
+            rows: vec![],
+            azimuth_confusion: vec![confusion.clone()],
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let json = serde_json::json!({ "evaluation": eval });
+        fs::write(dir.path().join("r.json"), serde_json::to_string(&json).unwrap()).unwrap();
+        let page = "<!-- generated: confusion r.json -->\nold\n<!-- end generated -->\n";
+        let (out, blocks) = regenerate(page, dir.path(), Path::new("p.md")).unwrap();
+        assert_eq!(blocks, 1);
+        assert!(out.contains(&confusion.format_table().replacen('\n', "\n\n", 1)), "{out}");
+        assert!(out.contains("1 of 1 (100.0 %)") && !out.contains("old"));
     }
 }

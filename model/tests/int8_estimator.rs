@@ -1,11 +1,15 @@
-//! The keypoint estimator's int8 graph (`scripts/quantize-estimator`): ONNX Runtime runs it in
-//! place of the float graph and finds the same keypoints; tract, a stale int8 graph or
-//! `int8 = false` run the float graph.
+//! The keypoint estimator's int8 graph (`scripts/quantize-estimator`): where this CPU's int8 path
+//! is exact (VNNI, or weights that cannot saturate) ONNX Runtime runs it and finds the same
+//! keypoints as the float graph; where `int8_estimator: auto` chooses float it runs exactly the
+//! float graph. Each test says which path it tested. `int8_without_vnni.rs` runs the same choice
+//! as on an AVX2-only CPU.
 
 use std::path::{Path, PathBuf};
 
 use inn3d_model::contract::{MODEL_JSON, ModelJson};
 use inn3d_model::infer::Backend;
+use inn3d_model::infer::cpu::{CpuInt8, Int8Dot};
+use inn3d_model::infer::int8::{Int8Mode, Int8Reason};
 use inn3d_model::predict::Predictor;
 use inn3d_model::render::{RenderConfig, Renderer};
 use inn3d_model::synth::{SynthConfig, heatmap};
@@ -15,13 +19,16 @@ fn chair_photo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair_photo")
 }
 
+/// Renders the agreement is measured on (80 keypoints of the chair).
+const RENDERS: usize = 8;
+
 /// Decoded keypoints (input pixels) of the estimator on some renders, and the heatmaps.
 fn keypoints_on_renders(predictor: &mut Predictor) -> (Vec<[f64; 2]>, Vec<f32>) {
     let skeleton = predictor.skeleton().clone();
     let renderer = Renderer::new(skeleton, SynthConfig::default(), RenderConfig::default(), 77).unwrap();
     let [width, _] = predictor.input_size();
-    let crops: Vec<f32> = (0..4).flat_map(|i| renderer.render(i).unwrap().network_input(width)).collect();
-    let maps = predictor.estimate(&crops, 4).unwrap().heatmaps.to_vec();
+    let crops: Vec<f32> = (0..RENDERS as u64).flat_map(|i| renderer.render(i).unwrap().network_input(width)).collect();
+    let maps = predictor.estimate(&crops, RENDERS).unwrap().heatmaps.to_vec();
     let geometry = predictor.interpreter.geometry();
     let k = predictor.skeleton().num_keypoints();
     let sigma = predictor.model().heatmap.sigma;
@@ -35,23 +42,63 @@ fn keypoints_on_renders(predictor: &mut Predictor) -> (Vec<[f64; 2]>, Vec<f32>) 
     (points, maps)
 }
 
+fn within_4px(a: &[[f64; 2]], b: &[[f64; 2]]) -> usize {
+    a.iter().zip(b).filter(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]) <= 4.0).count()
+}
+
 #[test]
-fn onnx_runtime_runs_the_int8_graph_and_finds_the_same_keypoints() {
+fn the_int8_graph_finds_the_float_graphs_keypoints_where_this_cpu_keeps_it_exact() {
     let json = ModelJson::read(&chair_photo().join(MODEL_JSON)).unwrap();
-    assert!(json.graphs.keypoints.as_ref().unwrap().int8.is_some(), "models/chair_photo ships an int8 estimator");
-    let mut int8 = Predictor::load_with(&chair_photo(), Backend::Ort, 1, true).unwrap();
-    let mut float = Predictor::load_with(&chair_photo(), Backend::Ort, 1, false).unwrap();
+    let quantized =
+        json.graphs.keypoints.as_ref().unwrap().int8.clone().expect("models/chair_photo ships an int8 estimator");
+    let cpu = CpuInt8::detect();
+    let exact_here = cpu.dot != Int8Dot::Saturating || quantized.scheme.survives_saturation();
+    let mut int8 = Predictor::load_with(&chair_photo(), Backend::Ort, 1, Int8Mode::On).unwrap();
+    let mut float = Predictor::load_with(&chair_photo(), Backend::Ort, 1, Int8Mode::Off).unwrap();
     assert!(int8.estimator_int8() && !float.estimator_int8());
     let ((a, maps_a), (b, maps_b)) = (keypoints_on_renders(&mut int8), keypoints_on_renders(&mut float));
     assert_ne!(maps_a, maps_b, "two different graphs ran");
-    // PCK@0.1 of the chair's 160-pixel input is 16 px; the two agree far closer on most points.
-    let close = a.iter().zip(&b).filter(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]) <= 4.0).count();
-    assert!(close * 10 >= a.len() * 9, "{close} of {} keypoints within 4 px", a.len());
+    let close = within_4px(&a, &b);
+    if exact_here {
+        // PCK@0.1 of the chair's 160-pixel input is 16 px; an int8 path without saturation agrees
+        // far closer on most points.
+        println!(
+            "tested: the int8 path ({:?} weights on {}): {close} of {} keypoints within 4 px",
+            quantized.scheme,
+            cpu.dot,
+            a.len()
+        );
+        assert!(close * 10 >= a.len() * 9, "{close} of {} keypoints within 4 px on {}", a.len(), cpu.summary());
+    } else {
+        // 8-bit weights on x86 without VNNI saturate: `auto` must not run them.
+        println!("tested: the float fallback ({:?} weights saturate on {})", quantized.scheme, cpu.summary());
+        let auto = Predictor::load_with(&chair_photo(), Backend::Ort, 1, Int8Mode::Auto).unwrap();
+        assert_eq!(auto.estimator_choice().reason, Int8Reason::Saturates);
+    }
+}
+
+#[test]
+fn auto_runs_int8_only_where_it_is_safe_and_faster_and_else_exactly_the_float_graph() {
+    let mut auto = Predictor::load_with(&chair_photo(), Backend::Ort, 1, Int8Mode::Auto).unwrap();
+    let choice = auto.estimator_choice();
+    println!("tested: auto chose {} on {}: {}", choice.graph_name(), CpuInt8::detect().summary(), choice.reason);
+    if choice.int8 {
+        assert!(matches!(choice.reason, Int8Reason::Faster { int8_ms, float_ms } if int8_ms < float_ms));
+    } else {
+        let mut float = Predictor::load_with(&chair_photo(), Backend::Ort, 1, Int8Mode::Off).unwrap();
+        assert_eq!(
+            keypoints_on_renders(&mut auto).1,
+            keypoints_on_renders(&mut float).1,
+            "auto's fallback is the float graph"
+        );
+    }
 }
 
 #[test]
 fn tract_and_a_stale_int8_graph_run_the_float_graph() {
-    assert!(!Predictor::load_with(&chair_photo(), Backend::Tract, 1, true).unwrap().estimator_int8());
+    let on_tract = Predictor::load_with(&chair_photo(), Backend::Tract, 1, Int8Mode::On).unwrap();
+    assert!(!on_tract.estimator_int8());
+    assert_eq!(on_tract.estimator_choice().reason, Int8Reason::NotOnOnnxRuntime);
     // A model whose float graph changed after quantization (here: model.json says another).
     let dir = tempfile::tempdir().unwrap();
     for entry in std::fs::read_dir(chair_photo()).unwrap() {
@@ -61,5 +108,7 @@ fn tract_and_a_stale_int8_graph_run_the_float_graph() {
     let mut json = ModelJson::read(&dir.path().join(MODEL_JSON)).unwrap();
     json.graphs.keypoints.as_mut().unwrap().int8.as_mut().unwrap().source_sha256 = "0".repeat(64);
     json.write(&dir.path().join(MODEL_JSON)).unwrap();
-    assert!(!Predictor::load_with(dir.path(), Backend::Ort, 1, true).unwrap().estimator_int8());
+    let stale = Predictor::load_with(dir.path(), Backend::Ort, 1, Int8Mode::On).unwrap();
+    assert!(!stale.estimator_int8());
+    assert_eq!(stale.estimator_choice().reason, Int8Reason::Stale);
 }

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use inn3d_model::flip::{average_mirrored, mirror_images, mirror_partners};
 use inn3d_model::infer::Backend;
+use inn3d_model::infer::int8::Int8Mode;
 use inn3d_model::predict::{Inference, Predictor};
 use inn3d_model::render::{RenderConfig, Renderer};
 use inn3d_model::skeleton::Skeleton;
@@ -84,7 +85,7 @@ fn the_chair_model_answers_a_mirrored_crop_with_the_mirrored_keypoints() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair");
     let mut predictor = Predictor::open(
         &dir,
-        Inference { backend: Backend::Tract, int8_estimator: false, mirror_averaging: true, refinement: None },
+        Inference { backend: Backend::Tract, int8_estimator: Int8Mode::Off, mirror_averaging: true, refinement: None },
         1,
     )
     .unwrap();

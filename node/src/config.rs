@@ -5,6 +5,8 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use inn3d_launch::ParamValue;
+use inn3d_model::infer::Backend;
+use inn3d_model::infer::int8::Int8Mode;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -60,12 +62,13 @@ pub struct NodeConfig {
     /// Exported model directory (model.json, keypoints.onnx, interpreter.onnx); empty: the bundled chair (`models/chair_photo`).
     pub model_dir: Option<PathBuf>,
     /// `auto` (ONNX Runtime, else tract), `ort` or `tract`.
-    pub backend: String,
+    pub backend: Backend,
     pub inference_threads: usize,
     /// Whether ONNX Runtime's idle threads spin-wait between frames (lower latency, a busy core).
     pub inference_spinning: bool,
-    /// Run the keypoint estimator's int8 graph where the model has one and ONNX Runtime runs it.
-    pub int8_estimator: bool,
+    /// When the keypoint estimator runs its int8 graph: `auto` (where it is safe, no less
+    /// accurate and faster on this CPU), `true` or `false` (`inn3d_model::infer::int8`).
+    pub int8_estimator: Int8Mode,
     /// Pair images with `detections`; false: the whole image is one centred object (the paper's setting).
     pub use_detections: bool,
     /// Detection class ids this node lifts (empty, or only empty strings: all; a YAML file cannot
@@ -120,7 +123,7 @@ impl NodeConfig {
             ("backend", String("auto".into())),
             ("inference_threads", Integer(2)),
             ("inference_spinning", Bool(false)),
-            ("int8_estimator", Bool(true)),
+            ("int8_estimator", String("auto".into())),
             ("use_detections", Bool(true)),
             ("class_ids", StringArray(vec![])),
             ("min_detection_score", Double(0.0)),
@@ -164,10 +167,11 @@ impl NodeConfig {
         let model_dir = r.string("model_dir")?;
         let config = NodeConfig {
             model_dir: (!model_dir.is_empty()).then(|| PathBuf::from(model_dir)),
-            backend: r.string("backend")?,
+            backend: r
+                .choice("backend", &[("auto", Backend::Auto), ("ort", Backend::Ort), ("tract", Backend::Tract)])?,
             inference_threads: r.positive("inference_threads")?,
             inference_spinning: r.bool("inference_spinning")?,
-            int8_estimator: r.bool("int8_estimator")?,
+            int8_estimator: r.int8_mode("int8_estimator")?,
             use_detections: r.bool("use_detections")?,
             class_ids: r.strings("class_ids")?.into_iter().filter(|c| !c.is_empty()).collect(),
             min_detection_score: r.double("min_detection_score")?,
@@ -206,12 +210,6 @@ impl NodeConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ConfigError::Value { name: name.into(), reason: format!("{v} must be positive") });
             }
-        }
-        if !["auto", "ort", "tract"].contains(&config.backend.as_str()) {
-            return Err(ConfigError::Value {
-                name: "backend".into(),
-                reason: format!("{:?}: expected auto, ort or tract", config.backend),
-            });
         }
         Ok(config)
     }
@@ -284,6 +282,18 @@ impl Reader<'_> {
 
     pub(crate) fn string(&self, name: &str) -> Result<String, ConfigError> {
         self.get(name).as_str().map(str::to_string).ok_or_else(|| self.wrong(name, "string"))
+    }
+
+    /// `auto`, or a bool (also written as the string `true` or `false`).
+    pub(crate) fn int8_mode(&self, name: &str) -> Result<Int8Mode, ConfigError> {
+        match self.get(name) {
+            ParamValue::Bool(true) => Ok(Int8Mode::On),
+            ParamValue::Bool(false) => Ok(Int8Mode::Off),
+            ParamValue::String(text) => text
+                .parse()
+                .map_err(|e: inn3d_model::ModelError| ConfigError::Value { name: name.into(), reason: e.to_string() }),
+            _ => Err(self.wrong(name, "auto, true or false")),
+        }
     }
 
     /// A string parameter that names one of `choices`.

@@ -4,6 +4,8 @@
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
+use inn3d_model::infer::cpu::CpuInt8;
+use inn3d_model::infer::int8::EstimatorChoice;
 use inn3d_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use inn3d_msgs::std_msgs::Header;
 
@@ -30,8 +32,10 @@ pub struct Stats {
     pub errors: BTreeMap<String, u64>,
     pub backend: String,
     pub model: String,
-    /// Which keypoint-estimator graph runs: `int8` or `float` (none for the detector).
-    pub estimator_graph: Option<&'static str>,
+    /// Which keypoint-estimator graph runs (`int8` or `float`) and why (none for the detector).
+    pub estimator_graph: Option<(&'static str, String)>,
+    /// This CPU's model name and int8 flags, and how it computes int8 dot products.
+    cpu: (String, String),
     pub camera_info: bool,
     last_log: BTreeMap<String, (Instant, u64)>,
 }
@@ -39,9 +43,10 @@ pub struct Stats {
 const LOG_INTERVAL: Duration = Duration::from_secs(5);
 
 impl Stats {
-    /// Reports which keypoint-estimator graph runs (`estimator_graph` in `/diagnostics`).
-    pub fn with_estimator_graph(mut self, graph: &'static str) -> Stats {
-        self.estimator_graph = Some(graph);
+    /// Reports which keypoint-estimator graph runs and why (`estimator_graph`,
+    /// `estimator_graph_reason` in `/diagnostics`).
+    pub fn with_estimator(mut self, choice: EstimatorChoice) -> Stats {
+        self.estimator_graph = Some((choice.graph_name(), choice.reason.to_string()));
         self
     }
 
@@ -63,6 +68,10 @@ impl Stats {
             backend: backend.into(),
             model: model.into(),
             estimator_graph: None,
+            cpu: {
+                let cpu = CpuInt8::detect();
+                (cpu.summary(), cpu.dot.to_string())
+            },
             camera_info: false,
             last_log: BTreeMap::new(),
         }
@@ -160,7 +169,12 @@ impl Stats {
             kv("model", self.model.clone()),
             kv("camera_info", self.camera_info.to_string()),
         ];
-        values.extend(self.estimator_graph.map(|g| kv("estimator_graph", g.into())));
+        values.push(kv("cpu", self.cpu.0.clone()));
+        values.push(kv("cpu_int8_dot_products", self.cpu.1.clone()));
+        if let Some((graph, reason)) = &self.estimator_graph {
+            values.push(kv("estimator_graph", graph.to_string()));
+            values.push(kv("estimator_graph_reason", reason.clone()));
+        }
         for (stage, ms) in &self.stage_ms {
             values.push(kv(&format!("stage_{stage}_ms_mean"), format!("{:.2}", mean(ms))));
             values.push(kv(&format!("stage_{stage}_ms_max"), format!("{:.2}", max(ms))));

@@ -110,7 +110,7 @@ impl Inn3dNode {
             name: name.into(),
             tracker: Tracker::new(config.track_min_iou, config.track_timeout),
             stats: Stats::new(pipeline.predictor.backend(), pipeline.category())
-                .with_estimator_graph(pipeline.predictor.estimator_graph()),
+                .with_estimator(pipeline.predictor.estimator_choice()),
             diagnostics_period: Duration::from_secs_f64(config.diagnostics_period),
             last_diagnostics: Instant::now(),
             sync,

@@ -119,7 +119,7 @@ impl Pipeline {
     /// Loads the model; a missing or broken model directory is an error here, at start-up.
     pub fn new(model_dir: &Path, config: NodeConfig) -> inn3d_model::Result<Pipeline> {
         let inference = Inference {
-            backend: config.backend.parse()?,
+            backend: config.backend,
             int8_estimator: config.int8_estimator,
             mirror_averaging: config.mirror_averaging,
             refinement: config.refine.then(Refinement::default),

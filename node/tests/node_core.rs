@@ -141,10 +141,10 @@ fn runtime_parameters_apply_and_start_up_ones_are_refused() {
     feed(&mut node, scene_at(&mut scenes, 1, "cam"));
     assert!(serve(&mut node, &mut sink));
     assert!(sink.sent[0].skeletons.skeletons.is_empty(), "a chair is not among the class_ids");
-    let backend = node.config().backend.clone();
+    let (backend, param) = (node.config().backend, node.params().get("backend").cloned());
     node.set_parameter("backend".into(), ParamValue::String("ort".into()));
     assert_eq!(node.config().backend, backend, "backend is read at start-up only");
-    assert_eq!(node.params().get("backend"), Some(&ParamValue::String(backend)));
+    assert_eq!(node.params().get("backend").cloned(), param);
 }
 
 #[test]

@@ -9,7 +9,7 @@ pub mod model_json;
 pub mod network;
 
 pub use codec::ParamCodec;
-pub use model_json::ModelJson;
+pub use model_json::{Int8Measurement, ModelJson, QuantScheme, QuantizedGraph};
 pub use network::{InterpreterConfig, KeypointNetConfig, NetworkConfig, TrainingConfig};
 
 pub const INTERPRETER_FILE: &str = "interpreter.onnx";

@@ -196,6 +196,49 @@ pub struct QuantizedGraph {
     pub source_sha256: String,
     /// How it was made (tool, scheme, calibration data).
     pub method: String,
+    /// The weight and activation types: whether its dot products can saturate on x86 without VNNI
+    /// ([`crate::infer::cpu`]). Absent in model.json: full 8-bit weights.
+    #[serde(default)]
+    pub scheme: QuantScheme,
+    /// Float against int8, measured by `scripts/quantize-estimator` on the CPU kinds it ran on:
+    /// what `int8_estimator: auto` consults ([`crate::infer::int8::refusal`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub measured: Vec<Int8Measurement>,
+}
+
+/// The quantization scheme of an int8 graph (ONNX Runtime's `quantize_static` arguments).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum QuantScheme {
+    /// uint8 activations, int8 weights: saturates on x86 without VNNI.
+    #[default]
+    #[serde(rename = "u8s8")]
+    U8S8,
+    /// uint8 activations, 7-bit int8 weights (`reduce_range=True`): cannot saturate.
+    #[serde(rename = "u8s8_reduce_range")]
+    U8S8ReduceRange,
+    /// uint8 activations and weights: ONNX Runtime's u8×u8 kernels widen to 16 bits first.
+    #[serde(rename = "u8u8")]
+    U8U8,
+}
+
+impl QuantScheme {
+    /// Whether its dot products stay exact on x86 without VNNI.
+    pub fn survives_saturation(self) -> bool {
+        self != QuantScheme::U8S8
+    }
+}
+
+/// One metric of the float and the int8 estimator, measured on one kind of CPU.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Int8Measurement {
+    /// How that CPU computes int8 dot products.
+    pub dot: crate::infer::cpu::Int8Dot,
+    /// `lscpu`'s model name and int8 flags of the machine it ran on.
+    pub cpu: String,
+    /// What was measured (e.g. `rendered PCK@0.1` on the held-out renders), as a fraction.
+    pub set: String,
+    pub float: f64,
+    pub int8: f64,
 }
 
 impl ModelJson {

@@ -11,6 +11,7 @@ use crate::metrics;
 use crate::skeleton::Skeleton;
 use crate::synth::{Generator, HeatmapGeometry, Sample, SynthConfig};
 
+pub mod azimuth_confusion;
 pub mod rendered;
 pub mod synthetic;
 

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::baseline::{self, BaselineConfig};
 use crate::contract::{MODEL_JSON, ModelJson};
 use crate::error::Result;
+use crate::eval::azimuth_confusion::AzimuthConfusion;
 use crate::metrics;
 use crate::metrics::pck_of_box;
 use crate::plot::{LinePlot, Series};
@@ -78,6 +79,9 @@ pub struct RenderedEval {
     #[serde(default)]
     pub estimator_int8: bool,
     pub rows: Vec<RenderedRow>,
+    /// True against predicted azimuth of the model's own rows (3D-INN, with refinement).
+    #[serde(default)]
+    pub azimuth_confusion: Vec<AzimuthConfusion>,
 }
 
 /// What one lifting method made of one sample: 3D shape, azimuth, reprojection (plane pixels).
@@ -142,6 +146,13 @@ pub fn evaluate(
     let per_sample: Vec<&[f32]> = heatmaps.chunks(cells).collect();
     let (estimator_pck, estimator_pcp, estimator_average_error) = two_d(&samples, &estimated);
 
+    let truth: Vec<f64> = samples.iter().map(|s| s.sample.params.angles.azimuth).collect();
+    let azimuths =
+        |answers: &[Option<Lifted>]| answers.iter().map(|a| a.as_ref().map(|a| a.azimuth)).collect::<Vec<_>>();
+    let azimuth_confusion = vec![
+        AzimuthConfusion::new("3D-INN", &truth, &azimuths(&inn)),
+        AzimuthConfusion::new("3D-INN + refinement", &truth, &azimuths(&refined)),
+    ];
     let mut rows = vec![row("3D-INN", &samples, &inn), row("3D-INN + refinement", &samples, &refined)];
     for (name, dir) in others {
         rows.push(row(name, &samples, &lift_with(dir, inference, &samples, &heatmaps, cells)?));
@@ -172,6 +183,7 @@ pub fn evaluate(
         mirror_averaging: inference.mirror_averaging,
         estimator_int8,
         rows,
+        azimuth_confusion,
     })
 }
 

@@ -5,6 +5,8 @@
 //! A [`Graph`] has one float input with a symbolic batch dimension and float outputs; `run` takes
 //! a batch of inputs (row-major) and fills preallocated output buffers, reused across calls.
 
+pub mod cpu;
+pub mod int8;
 pub mod ort_backend;
 pub mod tract_backend;
 

@@ -13,7 +13,7 @@ use inn3d_model::refine::Refinement;
 use inn3d_model::retrieve::{self, RetrieveBy};
 use std::path::{Path, PathBuf};
 
-use super::args::{RefineArgs, command_line, parse_box, parse_rename, progress};
+use super::args::{EstimatorArgs, RefineArgs, command_line, parse_box, parse_rename, progress};
 
 #[derive(Args)]
 pub struct PredictCommand {
@@ -39,10 +39,8 @@ pub struct PredictCommand {
     /// Average the estimator's heatmaps with those of the mirrored crop (twice its time).
     #[arg(long)]
     mirror_averaging: bool,
-    /// Run the keypoint estimator's float graph even where the model has an int8 one
-    /// (`scripts/quantize-estimator`; ONNX Runtime runs the int8 graph by default).
-    #[arg(long)]
-    float_estimator: bool,
+    #[command(flatten)]
+    estimator: EstimatorArgs,
     /// Refine each object's parameters after the interpreter: a few Levenberg–Marquardt steps
     /// fitting its projection to the decoded keypoints, weighted by their scores.
     #[arg(long)]
@@ -69,7 +67,7 @@ impl PredictCommand {
             out,
             backend,
             mirror_averaging,
-            float_estimator,
+            estimator,
             refine,
             detect,
             detector,
@@ -80,7 +78,7 @@ impl PredictCommand {
             true => Boxes::Detected { detector, score_threshold: detect_score },
             false => Boxes::Given(bbox),
         };
-        let inference = Inference { backend, int8_estimator: !float_estimator, mirror_averaging, refinement };
+        let inference = Inference { backend, int8_estimator: estimator.mode(), mirror_averaging, refinement };
         predict_image(&model, &image, boxes, margin, &out, inference)
     }
 }
@@ -403,7 +401,8 @@ fn predict_image(
     let report = serde_json::json!({
         "command": command_line(), "image": image, "width": picture.width, "height": picture.height,
         "model": model, "category": skeleton.category, "backend": predictor.backend(),
-        "estimator_graph": predictor.estimator_graph(), "margin": margin,
+        "estimator_graph": predictor.estimator_graph(),
+        "estimator_graph_reason": predictor.estimator_choice().reason.to_string(), "margin": margin,
         "units": "2D: image pixels; 3D: object frame (y up, z front, x the object's left), model units; T and 1/f: input-plane pixels",
         "edges": skeleton.edges, "objects": reports,
         "detections": detections.map(|found| found.iter().map(detection_json).collect::<Vec<_>>()),

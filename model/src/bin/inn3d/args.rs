@@ -3,11 +3,30 @@
 use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use inn3d_model::infer::int8::Int8Mode;
 use inn3d_model::meshes::MeshSplit;
 use inn3d_model::refine::Refinement;
 use inn3d_model::render::{self, RenderConfig};
 use inn3d_model::synth::SynthConfig;
 use std::path::PathBuf;
+
+/// Which keypoint-estimator graph runs (`predict`, `eval rendered`, the apps).
+#[derive(Args, Clone, Copy)]
+pub struct EstimatorArgs {
+    /// When the estimator runs its int8 graph: auto (where it is safe, no less accurate and faster
+    /// on this CPU; the choice is logged), true or false.
+    #[arg(long, default_value = "auto")]
+    pub int8_estimator: Int8Mode,
+    /// The float graph even where the model has an int8 one (`--int8-estimator false`).
+    #[arg(long, conflicts_with = "int8_estimator")]
+    pub float_estimator: bool,
+}
+
+impl EstimatorArgs {
+    pub fn mode(&self) -> Int8Mode {
+        if self.float_estimator { Int8Mode::Off } else { self.int8_estimator }
+    }
+}
 
 /// Settings of the refinement after the interpreter (default: `Refinement::default()`).
 #[derive(Args, Clone)]

@@ -13,7 +13,7 @@ use inn3d_model::synth::{Generator, SynthConfig};
 use inn3d_model::train::{self, Overrides, Preset};
 use std::path::PathBuf;
 
-use super::args::{RefineArgs, RenderArgs, SynthArgs, command_line, parse_rename, progress};
+use super::args::{EstimatorArgs, RefineArgs, RenderArgs, SynthArgs, command_line, parse_rename, progress};
 
 #[derive(Subcommand)]
 pub enum EvalCommand {
@@ -111,14 +111,13 @@ pub struct RenderedCommand {
     /// Every estimator's heatmaps averaged with those of the mirrored crop (twice its time).
     #[arg(long)]
     mirror_averaging: bool,
-    /// Run every keypoint estimator's float graph even where a model has an int8 one
-    /// (`scripts/quantize-estimator`; ONNX Runtime runs the int8 graph by default).
-    #[arg(long)]
-    float_estimator: bool,
+    #[command(flatten)]
+    estimator: EstimatorArgs,
     /// Settings of the main model's "3D-INN + refinement" row.
     #[command(flatten)]
     refinement: RefineArgs,
-    /// Write the evaluation as JSON, and STEM_recall.png (RMSE–recall) and STEM_azimuth.png
+    /// Write the evaluation as JSON (with the azimuth confusion of the model's rows), STEM_confusion.png
+    /// (the 3D-INN row's), and STEM_recall.png (RMSE–recall) and STEM_azimuth.png
     /// (azimuth-error recall) next to it.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -139,7 +138,7 @@ impl RenderedCommand {
             seed,
             backend,
             mirror_averaging,
-            float_estimator,
+            estimator,
             refinement,
             json,
             record_metrics,
@@ -150,7 +149,7 @@ impl RenderedCommand {
         let render = render.config()?;
         let inference = Inference {
             backend,
-            int8_estimator: !float_estimator,
+            int8_estimator: estimator.mode(),
             mirror_averaging,
             refinement: Some(refinement.refinement()),
         };
@@ -174,6 +173,12 @@ impl RenderedCommand {
                 .with_context(|| format!("writing {}", j.display()))?;
             let png = |suffix: &str| PathBuf::from(format!("{}_{suffix}.png", j.with_extension("").display()));
             eval::rendered::write_recall_plots(&evaluation, &png("recall"), &png("azimuth"))?;
+            if let Some(confusion) = evaluation.azimuth_confusion.first() {
+                confusion.write_png(&png("confusion"))?;
+            }
+        }
+        for confusion in &evaluation.azimuth_confusion {
+            print!("\n{}", confusion.format_table());
         }
         Ok(())
     }
