@@ -270,7 +270,13 @@ fn mirror_averaging_table() {
         let timed = |mirror_averaging: bool, batch: usize| -> Option<(String, Duration)> {
             let mut p = Predictor::open(
                 &dir,
-                Inference { backend, int8_estimator: Int8Mode::On, mirror_averaging, refinement: None },
+                Inference {
+                    backend,
+                    int8_estimator: Int8Mode::On,
+                    mirror_averaging,
+                    refinement: None,
+                    view_hypotheses: None,
+                },
                 threads,
             )
             .map_err(|e| println!("| | {backend:?} | | skipped: {e} | | |"))

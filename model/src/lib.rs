@@ -29,6 +29,7 @@ pub mod estimator_graph;
 pub mod eval;
 pub mod export;
 pub mod flip;
+pub mod hypotheses;
 pub mod image_objects;
 pub mod infer;
 pub mod lift;

@@ -12,6 +12,7 @@ use crate::contract::{MODEL_JSON, ModelJson};
 use crate::error::{ModelError, Result};
 use crate::estimator_graph;
 use crate::flip;
+use crate::hypotheses::{HeatmapEvidence, Hypotheses};
 use crate::infer::int8::{EstimatorChoice, Int8Mode};
 use crate::infer::{self, Backend, Graph, Threads};
 use crate::refine::Refinement;
@@ -33,6 +34,9 @@ pub struct Prediction {
     pub projected: Matrix2xX<f64>,
     /// Mean heatmap peak value, a confidence in [0, 1] for a well-trained estimator.
     pub confidence: f32,
+    /// With view hypotheses on ([`crate::hypotheses`]): the kept view's heatmap support minus the
+    /// runner-up's, the view's confidence.
+    pub view_margin: Option<f64>,
 }
 
 /// The 3D interpreter of a model directory on its own: heatmaps → parameters → skeleton. Every
@@ -46,6 +50,8 @@ pub struct Interpreter {
     outputs: Vec<Vec<f32>>,
     /// The refinement after the network ([`Refinement`]; off unless set).
     refinement: Option<Refinement>,
+    /// View hypotheses after the refinement ([`Hypotheses`]; off unless set).
+    hypotheses: Option<Hypotheses>,
 }
 
 impl Interpreter {
@@ -86,7 +92,7 @@ impl Interpreter {
                 got: graph.input_values(),
             });
         }
-        Ok(Interpreter { model, skeleton, graph, geometry, outputs: Vec::new(), refinement: None })
+        Ok(Interpreter { model, skeleton, graph, geometry, outputs: Vec::new(), refinement: None, hypotheses: None })
     }
 
     /// Which inference backend runs the graph (`ort` or `tract`).
@@ -103,6 +109,31 @@ impl Interpreter {
     /// object's parameters are then fitted to its decoded keypoints, weighted by their scores.
     pub fn set_refinement(&mut self, refinement: Option<Refinement>) {
         self.refinement = refinement;
+    }
+
+    /// Turns the view hypotheses on (with these settings) or off ([`crate::hypotheses`]).
+    pub fn set_hypotheses(&mut self, hypotheses: Option<Hypotheses>) {
+        self.hypotheses = hypotheses;
+    }
+
+    /// `prediction` turned to the best-supported of its view hypotheses on `keypoint_heatmaps`
+    /// (`[K, h, w]`), with the view's margin.
+    pub fn with_view_hypotheses(
+        &self,
+        prediction: &Prediction,
+        hypotheses: &Hypotheses,
+        keypoint_heatmaps: &[f32],
+    ) -> Result<Prediction> {
+        let ranges = self.model.parameters.refinement_ranges.as_ref().unwrap_or(&self.skeleton.ranges);
+        let evidence = HeatmapEvidence {
+            heatmaps: keypoint_heatmaps,
+            geometry: &self.geometry,
+            principal_point: self.model.crop.principal_point,
+        };
+        let choice = hypotheses.choose(&self.skeleton, ranges, &prediction.params, &evidence);
+        let mut chosen = self.with_params(choice.params, prediction.keypoints_2d.clone(), prediction.scores.clone())?;
+        chosen.view_margin = Some(choice.margin);
+        Ok(chosen)
     }
 
     /// The refinement after the network, when it is on.
@@ -184,9 +215,12 @@ impl Interpreter {
                 value: f64::NAN,
             });
         }
-        let prediction = self.with_params(params, keypoints_2d, scores)?;
-        match &self.refinement {
-            Some(r) => self.refined(&prediction, r, &prediction.keypoints_2d, &prediction.scores),
+        let mut prediction = self.with_params(params, keypoints_2d, scores)?;
+        if let Some(r) = &self.refinement {
+            prediction = self.refined(&prediction, r, &prediction.keypoints_2d, &prediction.scores)?;
+        }
+        match &self.hypotheses {
+            Some(h) => self.with_view_hypotheses(&prediction, h, keypoint_heatmaps),
             None => Ok(prediction),
         }
     }
@@ -204,7 +238,7 @@ impl Interpreter {
         let centre = self.model.crop.principal_point;
         let projected = project_shape(&shape, &params, centre)?;
         let confidence = scores.iter().map(|s| s.clamp(0.0, 1.0)).sum::<f32>() / k.max(1) as f32;
-        Ok(Prediction { keypoints_2d, scores, params, shape, camera_points, projected, confidence })
+        Ok(Prediction { keypoints_2d, scores, params, shape, camera_points, projected, confidence, view_margin: None })
     }
 }
 
@@ -218,6 +252,8 @@ pub struct Inference {
     pub mirror_averaging: bool,
     /// The refinement after the interpreter ([`Refinement`]; `None`: off).
     pub refinement: Option<Refinement>,
+    /// View hypotheses after it ([`Hypotheses`]; `None`: off).
+    pub view_hypotheses: Option<Hypotheses>,
 }
 
 /// A loaded model directory: keypoint estimator and interpreter.
@@ -309,6 +345,7 @@ impl Predictor {
         let mut predictor = Predictor::load_with(dir, inference.backend, threads, inference.int8_estimator)?;
         predictor.set_mirror_averaging(inference.mirror_averaging);
         predictor.interpreter.set_refinement(inference.refinement);
+        predictor.interpreter.set_hypotheses(inference.view_hypotheses);
         Ok(predictor)
     }
 

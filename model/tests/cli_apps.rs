@@ -367,9 +367,16 @@ fn eval_rendered_compares_lifting_methods_on_the_same_estimated_heatmaps() {
     let methods: Vec<&str> = rows.iter().map(|r| r["method"].as_str().unwrap()).collect();
     assert_eq!(
         methods,
-        ["3D-INN", "3D-INN + refinement", "copy", "Zhou-perp", "interpreter for labels on true keypoints"]
+        [
+            "3D-INN",
+            "3D-INN + refinement",
+            "3D-INN + view hypotheses",
+            "copy",
+            "Zhou-perp",
+            "interpreter for labels on true keypoints"
+        ]
     );
-    let same = |k: &str| rows[0][k] == rows[2][k];
+    let same = |k: &str| rows[0][k] == rows[3][k];
     assert!(
         ["pck", "rmse_3d_median", "azimuth_error_median_deg"].iter().all(|k| same(k)),
         "a copy of the model scores the same"
@@ -377,12 +384,21 @@ fn eval_rendered_compares_lifting_methods_on_the_same_estimated_heatmaps() {
     let pck = e["estimator_pck"].as_f64().unwrap();
     assert!((0.2..=1.0).contains(&pck), "estimator PCK {pck}");
     assert_ne!(rows[0]["pck"], rows[1]["pck"], "the refinement row refines");
-    let oracle = &rows[4];
+    let oracle = &rows[5];
     // Measured on 300 renders: 0.793 (the interpreter for labels of stage 3 on Keypoint-5 labels;
     // the fine-tuned image-path interpreter: 0.681).
     assert!(oracle["pck"].as_f64().unwrap() >= 0.5, "the interpreter on exact keypoints reprojects close: {oracle}");
     assert!(oracle["azimuth_accuracy_30"].as_f64().unwrap() >= 90.0, "{oracle}");
-    for plot in ["rendered_recall.png", "rendered_azimuth.png"] {
+    let confusion = e["azimuth_confusion"].as_array().unwrap();
+    let counted: u64 = confusion[0]["counts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.as_array().unwrap())
+        .map(|n| n.as_u64().unwrap())
+        .sum();
+    assert_eq!(counted, rows[0]["answered"].as_u64().unwrap(), "every answer of the 3D-INN row is in its confusion");
+    for plot in ["rendered_recall.png", "rendered_azimuth.png", "rendered_confusion.png"] {
         assert!(RgbImage::read(&dir.path().join(plot)).unwrap().width > 100, "{plot}");
     }
 }

@@ -85,7 +85,13 @@ fn the_chair_model_answers_a_mirrored_crop_with_the_mirrored_keypoints() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair");
     let mut predictor = Predictor::open(
         &dir,
-        Inference { backend: Backend::Tract, int8_estimator: Int8Mode::Off, mirror_averaging: true, refinement: None },
+        Inference {
+            backend: Backend::Tract,
+            int8_estimator: Int8Mode::Off,
+            mirror_averaging: true,
+            refinement: None,
+            view_hypotheses: None,
+        },
         1,
     )
     .unwrap();

@@ -21,6 +21,7 @@ all, in Python's favour.
 import argparse
 import json
 import math
+import os
 import pathlib
 import sys
 
@@ -48,9 +49,14 @@ class Model:
         options.inter_op_num_threads = 1
         options.add_session_config_entry("session.intra_op.allow_spinning", "1" if spinning else "0")
         graphs = self.spec["graphs"]
-        # The estimator graph the node runs on ONNX Runtime: the int8 one where model.json names
-        # one (`int8_estimator: true`, the node's default), else the float one.
-        estimator = (graphs["keypoints"].get("int8") or graphs["keypoints"])["file"]
+        # The int8 estimator where model.json names one, else the float one: what the node runs
+        # with `int8_estimator: true`. With `auto` (the node's default) the node may choose the
+        # float graph on this CPU (its /diagnostics say which): set INN3D_PY_FLOAT_ESTIMATOR=1
+        # to compare like with like then.
+        int8 = graphs["keypoints"].get("int8")
+        if os.environ.get("INN3D_PY_FLOAT_ESTIMATOR") == "1":
+            int8 = None
+        estimator = (int8 or graphs["keypoints"])["file"]
         self.keypoints = ort.InferenceSession(str(directory / estimator), options,
                                               providers=["CPUExecutionProvider"])
         self.interpreter = ort.InferenceSession(str(directory / graphs["interpreter"]["file"]), options,

@@ -123,6 +123,7 @@ impl Pipeline {
             int8_estimator: config.int8_estimator,
             mirror_averaging: config.mirror_averaging,
             refinement: config.refine.then(Refinement::default),
+            view_hypotheses: None,
         };
         let threads = Threads { intra_op: config.inference_threads, spinning: config.inference_spinning };
         let predictor = Predictor::open(model_dir, inference, threads)?;

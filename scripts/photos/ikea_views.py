@@ -33,19 +33,19 @@ def is_right(view, az, bands, symmetry):
     return lo <= judged_azimuth(az, symmetry) <= hi
 
 
-def predict(inn3d, model, photo, work, int8_estimator):
+def predict(inn3d, model, photo, work, int8_estimator, extra=()):
     """The object's answer for the whole photo as its box."""
     w, h = Image.open(photo).size
     out = Path(work) / Path(model).name / photo.stem
     out.mkdir(parents=True, exist_ok=True)
     cmd = [inn3d, "predict", "--model", model, str(photo), "--out", str(out), "--bbox", f"0,0,{w},{h}",
-           "--int8-estimator", int8_estimator]
+           "--int8-estimator", int8_estimator, *extra]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     result = json.loads((out / f"{photo.stem}.json").read_text())
     return result, out / f"{photo.stem}_overlay.png"
 
 
-def judge(inn3d, photos_dir, views, models, work, int8_estimator="auto"):
+def judge(inn3d, photos_dir, views, models, work, int8_estimator="auto", extra=()):
     """Per judged photo: category, view, azimuth, right or wrong, overlay; for categories with a model."""
     bands, symmetry = views["bands"], views.get("symmetry", {})
     answers = []
@@ -53,7 +53,7 @@ def judge(inn3d, photos_dir, views, models, work, int8_estimator="auto"):
         if p["view"] is None or p["category"] not in models:
             continue
         result, overlay = predict(inn3d, models[p["category"]], Path(photos_dir) / "images" / p["file"], work,
-                                  int8_estimator)
+                                  int8_estimator, extra)
         obj = result["objects"][0]
         az = obj["pose"]["azimuth_deg"]
         answers.append({
@@ -100,6 +100,16 @@ def sheet(answers, photos_dir, out):
     img.save(out)
 
 
+def write_block(page, json_path, markdown, answers):
+    """Replaces the page's block between `<!-- ikea-views` and `<!-- end ikea-views -->`."""
+    text = page.read_text()
+    start, end = text.index("<!-- ikea-views"), text.index("<!-- end ikea-views -->")
+    graphs = sorted({a["estimator_graph"] for a in answers})
+    block = (f"<!-- ikea-views {json_path} (scripts/ikea-views writes it) -->\n"
+             f"View right on {len(answers)} judged IKEA photos (estimator graph: {', '.join(graphs)}):\n\n{markdown}\n")
+    page.write_text(text[:start] + block + text[end:])
+
+
 def main():
     a = argparse.ArgumentParser()
     a.add_argument("--inn3d", required=True)
@@ -108,19 +118,24 @@ def main():
     a.add_argument("--json", required=True)
     a.add_argument("--sheet", required=True)
     a.add_argument("--int8-estimator", default="auto")
+    a.add_argument("--predict-arg", action="append", default=[], help="a further `inn3d predict` argument")
+    a.add_argument("--page", help="a Markdown page whose `<!-- ikea-views -->` block gets the table")
     a.add_argument("models", nargs="+", help="CATEGORY=MODEL_DIR")
     args = a.parse_args()
     views = json.loads(Path(args.views).read_text())
     models = dict(m.split("=", 1) for m in args.models)
     with tempfile.TemporaryDirectory() as work:
-        answers = judge(args.inn3d, args.photos, views, models, work, args.int8_estimator)
+        answers = judge(args.inn3d, args.photos, views, models, work, args.int8_estimator, args.predict_arg)
         sheet(answers, args.photos, args.sheet)
     markdown = table(answers, list(views["bands"]))
     for answer in answers:
         del answer["overlay"]
-    record = {"views": args.views, "models": models, "int8_estimator": args.int8_estimator, "table": markdown,
+    record = {"views": args.views, "models": models, "int8_estimator": args.int8_estimator,
+              "predict_args": args.predict_arg, "table": markdown,
               "answers": answers}
     Path(args.json).write_text(json.dumps(record, indent=1) + "\n")
+    if args.page:
+        write_block(Path(args.page), args.json, markdown, answers)
     print(markdown)
     print(f"\n{len(answers)} judged photos -> {args.json}; sheet (not for the repository) -> {args.sheet}")
 

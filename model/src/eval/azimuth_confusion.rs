@@ -93,9 +93,14 @@ impl AzimuthConfusion {
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(50)
-            .build_cartesian_2d(0..BINS, 0..BINS)
+            // A segmented 0..n range has a segment for each of 0..=n.
+            .build_cartesian_2d((0..BINS - 1).into_segmented(), (0..BINS - 1).into_segmented())
             .map_err(|e| plot_error(&e))?;
-        let label = |i: &usize| self.bins_deg.get(*i).map(|d| format!("{d:.0}")).unwrap_or_default();
+        // Labels at the bins' centres, none at their edges.
+        let label = |v: &SegmentValue<usize>| match v {
+            SegmentValue::CenterOf(i) => self.bins_deg.get(*i).map(|d| format!("{d:.0}")).unwrap_or_default(),
+            _ => String::new(),
+        };
         chart
             .configure_mesh()
             .disable_mesh()
@@ -112,7 +117,8 @@ impl AzimuthConfusion {
         chart
             .draw_series(cells.map(|(t, p, share)| {
                 let shade = (255.0 * (1.0 - share)) as u8;
-                Rectangle::new([(p, t), (p + 1, t + 1)], RGBColor(shade, shade, 255).filled())
+                let corner = |x: usize, y: usize| (SegmentValue::Exact(x), SegmentValue::Exact(y));
+                Rectangle::new([corner(p, t), corner(p + 1, t + 1)], RGBColor(shade, shade, 255).filled())
             }))
             .map_err(|e| plot_error(&e))?;
         root.present().map_err(|e| plot_error(&e))?;

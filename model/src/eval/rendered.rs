@@ -108,7 +108,8 @@ pub fn evaluate(
     // The refinement is a row of its own, on the same answers (`inference.refinement`'s
     // settings, else the defaults); every other row lifts without it.
     let refinement = inference.refinement.unwrap_or_default();
-    let inference = Inference { refinement: None, ..inference };
+    let hypotheses = inference.view_hypotheses.unwrap_or_default();
+    let inference = Inference { refinement: None, view_hypotheses: None, ..inference };
     let mut predictor = Predictor::open(model_dir, inference, 0)?;
     let estimator_int8 = predictor.estimator_int8();
     let skeleton = predictor.skeleton().clone();
@@ -119,15 +120,21 @@ pub fn evaluate(
     let cells = skeleton.num_keypoints() * geometry.cells();
     let (mut samples, mut heatmaps) = (Vec::with_capacity(count), Vec::new());
     let (mut inn, mut estimated) = (Vec::with_capacity(count), Vec::<Matrix2xX<f64>>::with_capacity(count));
-    let mut refined = Vec::with_capacity(count);
+    let (mut refined, mut hypothesized) = (Vec::with_capacity(count), Vec::with_capacity(count));
     for chunk in (0..count as u64).collect::<Vec<_>>().chunks(16) {
         let batch = render_batch(&renderer, chunk)?;
         let crops: Vec<f32> = batch.iter().flat_map(|s| s.network_input(iw)).collect();
         let answer = predictor.estimate(&crops, batch.len())?;
         let (maps, keypoint_maps) = (answer.heatmaps.to_vec(), answer.keypoint_heatmaps.to_vec());
         let answers = predictor.interpreter.lift_decoding(&maps, &keypoint_maps, batch.len())?;
-        for answer in answers {
+        for (answer, object_maps) in answers.into_iter().zip(keypoint_maps.chunks(cells)) {
             let interpreter = &predictor.interpreter;
+            hypothesized.push(
+                answer
+                    .as_ref()
+                    .ok()
+                    .and_then(|p| interpreter.with_view_hypotheses(p, &hypotheses, object_maps).ok().map(lifted)),
+            );
             refined.push(
                 answer
                     .as_ref()
@@ -152,8 +159,13 @@ pub fn evaluate(
     let azimuth_confusion = vec![
         AzimuthConfusion::new("3D-INN", &truth, &azimuths(&inn)),
         AzimuthConfusion::new("3D-INN + refinement", &truth, &azimuths(&refined)),
+        AzimuthConfusion::new("3D-INN + view hypotheses", &truth, &azimuths(&hypothesized)),
     ];
-    let mut rows = vec![row("3D-INN", &samples, &inn), row("3D-INN + refinement", &samples, &refined)];
+    let mut rows = vec![
+        row("3D-INN", &samples, &inn),
+        row("3D-INN + refinement", &samples, &refined),
+        row("3D-INN + view hypotheses", &samples, &hypothesized),
+    ];
     for (name, dir) in others {
         rows.push(row(name, &samples, &lift_with(dir, inference, &samples, &heatmaps, cells)?));
     }

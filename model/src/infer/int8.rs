@@ -118,14 +118,19 @@ pub fn refusal(graph: &QuantizedGraph, cpu: &CpuInt8) -> Option<Int8Reason> {
         .map(|m| Int8Reason::LessAccurate { float: m.float, int8: m.int8 })
 }
 
-/// Runs of each graph in the load-time timing (after one warm-up run): the median of these.
-const TIMED_RUNS: usize = 5;
+/// Runs of each graph in the load-time timing (after one warm-up run each): the median of these.
+const TIMED_RUNS: usize = 7;
 
 /// Times one crop through each graph and keeps int8 where it is faster by at least 5 % (less is
-/// within the noise of a few runs, and float is then the safer choice).
+/// within the noise of a few runs, and float is then the safer choice). The two graphs' runs
+/// alternate, so that a burst of load from another process slows both alike.
 pub fn by_timing(int8: &mut dyn Graph, float: &mut dyn Graph) -> Result<EstimatorChoice> {
-    let int8_ms = median_ms(int8)?;
-    let float_ms = median_ms(float)?;
+    let (mut int8_runs, mut float_runs) = (Timed::new(int8)?, Timed::new(float)?);
+    for _ in 0..TIMED_RUNS {
+        int8_runs.run()?;
+        float_runs.run()?;
+    }
+    let (int8_ms, float_ms) = (int8_runs.median_ms(), float_runs.median_ms());
     Ok(if int8_ms < 0.95 * float_ms {
         EstimatorChoice { int8: true, reason: Int8Reason::Faster { int8_ms, float_ms } }
     } else {
@@ -133,18 +138,34 @@ pub fn by_timing(int8: &mut dyn Graph, float: &mut dyn Graph) -> Result<Estimato
     })
 }
 
-fn median_ms(graph: &mut dyn Graph) -> Result<f64> {
-    let input = vec![0.5f32; graph.input_values()];
-    let mut outputs = vec![Vec::new(); graph.output_names().len()];
-    graph.run(&input, 1, &mut outputs)?;
-    let mut ms = Vec::with_capacity(TIMED_RUNS);
-    for _ in 0..TIMED_RUNS {
-        let start = Instant::now();
+/// One graph's timed runs on a grey crop.
+struct Timed<'a> {
+    graph: &'a mut dyn Graph,
+    input: Vec<f32>,
+    outputs: Vec<Vec<f32>>,
+    ms: Vec<f64>,
+}
+
+impl<'a> Timed<'a> {
+    /// Ready to time `graph`, after one untimed warm-up run.
+    fn new(graph: &'a mut dyn Graph) -> Result<Timed<'a>> {
+        let input = vec![0.5f32; graph.input_values()];
+        let mut outputs = vec![Vec::new(); graph.output_names().len()];
         graph.run(&input, 1, &mut outputs)?;
-        ms.push(start.elapsed().as_secs_f64() * 1e3);
+        Ok(Timed { graph, input, outputs, ms: Vec::with_capacity(TIMED_RUNS) })
     }
-    ms.sort_by(f64::total_cmp);
-    Ok(ms[TIMED_RUNS / 2])
+
+    fn run(&mut self) -> Result<()> {
+        let start = Instant::now();
+        self.graph.run(&self.input, 1, &mut self.outputs)?;
+        self.ms.push(start.elapsed().as_secs_f64() * 1e3);
+        Ok(())
+    }
+
+    fn median_ms(&mut self) -> f64 {
+        self.ms.sort_by(f64::total_cmp);
+        self.ms[self.ms.len() / 2]
+    }
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@ use clap::Args;
 use inn3d_model::coco::CocoFile;
 use inn3d_model::detect::{self, DetectOptions, Detector};
 use inn3d_model::draw;
+use inn3d_model::hypotheses::Hypotheses;
 use inn3d_model::image_objects::{self, ObjectReport, RgbImage};
 use inn3d_model::infer::Backend;
 use inn3d_model::lift::{self, BoxRule, LiftOptions};
@@ -45,6 +46,10 @@ pub struct PredictCommand {
     /// fitting its projection to the decoded keypoints, weighted by their scores.
     #[arg(long)]
     refine: bool,
+    /// Several view hypotheses per object (the azimuth turned by 90°, 180°, 270° and mirrored),
+    /// each fitted to the heatmaps; the best supported is kept (`inn3d_model::hypotheses`).
+    #[arg(long)]
+    view_hypotheses: bool,
     /// Find the objects with the COCO detector first (instead of --bbox): every detection of the
     /// model's category (chair; couch for the sofa, dining table for the table) is lifted.
     #[arg(long, conflicts_with = "bbox")]
@@ -69,6 +74,7 @@ impl PredictCommand {
             mirror_averaging,
             estimator,
             refine,
+            view_hypotheses,
             detect,
             detector,
             detect_score,
@@ -78,7 +84,9 @@ impl PredictCommand {
             true => Boxes::Detected { detector, score_threshold: detect_score },
             false => Boxes::Given(bbox),
         };
-        let inference = Inference { backend, int8_estimator: estimator.mode(), mirror_averaging, refinement };
+        let view_hypotheses = view_hypotheses.then(Hypotheses::default);
+        let inference =
+            Inference { backend, int8_estimator: estimator.mode(), mirror_averaging, refinement, view_hypotheses };
         predict_image(&model, &image, boxes, margin, &out, inference)
     }
 }

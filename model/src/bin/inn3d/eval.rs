@@ -152,6 +152,7 @@ impl RenderedCommand {
             int8_estimator: estimator.mode(),
             mirror_averaging,
             refinement: Some(refinement.refinement()),
+            view_hypotheses: None,
         };
         let evaluation = eval::rendered::evaluate(&model, &others, count, seed, &render, inference, &|n| bar.inc(n))?;
         bar.finish_and_clear();
