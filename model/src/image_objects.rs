@@ -265,6 +265,10 @@ pub struct ObjectReport {
     pub keypoints_2d: Vec<Point2>,
     /// Mean image distance between `keypoints_2d` and `reprojected_2d` (pixels).
     pub reprojection_error_px: f64,
+    /// With view hypotheses (`--view-hypotheses`): the kept view's heatmap support minus the
+    /// runner-up's ([`crate::hypotheses`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub view_margin: Option<f64>,
     #[serde(flatten)]
     pub skeleton: SkeletonReport,
 }
@@ -278,6 +282,7 @@ impl ObjectReport {
             confidence: p.confidence,
             keypoints_2d: named_points(&skeleton.keypoint_names, &object.keypoints, Some(&p.scores)),
             reprojection_error_px: mean_distance(&object.keypoints, &object.reprojected, None),
+            view_margin: p.view_margin,
             skeleton: SkeletonReport::new(skeleton, p, &object.reprojected),
         }
     }

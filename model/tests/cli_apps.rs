@@ -80,6 +80,12 @@ fn predict_writes_overlay_views_and_json_and_a_box_crops_the_same_object() {
     assert!(shape.iter().all(|v| v.is_finite()));
     assert_eq!(object["alpha"].as_array().unwrap().len(), 5);
     assert!(object["inv_focal"].as_f64().unwrap().is_finite());
+    assert!(object.get("view_margin").is_none(), "no view hypotheses unless asked");
+    // With view hypotheses: the kept view's margin over the runner-up.
+    let args = ["predict", "--model", model, png.to_str().unwrap(), "--view-hypotheses", "--out"];
+    assert!(inn3d(&[&args[..], &[dir.path().to_str().unwrap()]].concat()).status.success());
+    let margin = read_json(&dir.path().join("chair0.json"))["objects"][0]["view_margin"].as_f64().unwrap();
+    assert!(margin >= 0.0, "view margin {margin}");
 
     // Every render: PCK@0.1 of the estimator's keypoints against the renderer's labels.
     let mut pck = Vec::new();

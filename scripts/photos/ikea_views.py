@@ -60,6 +60,7 @@ def judge(inn3d, photos_dir, views, models, work, int8_estimator="auto", extra=(
             "file": p["file"], "category": p["category"], "view": p["view"], "azimuth_deg": round(az, 1),
             "right": is_right(p["view"], az, bands, symmetry.get(p["category"])),
             "confidence": round(obj["confidence"], 3), "estimator_graph": result["estimator_graph"],
+            "view_margin": obj.get("view_margin"),
             "overlay": str(overlay),
         })
     return answers
