@@ -172,6 +172,13 @@ fn diagnostics_come_once_per_period() {
         let value = msg.status[0].values.iter().find(|v| v.key == key);
         assert!(value.is_some_and(|v| v.value.parse::<f64>().is_ok_and(|ms| ms >= 0.0)), "{key}: {value:?}");
     }
+    // The CPU and the estimator graph `int8_estimator` chose, with its reason.
+    let value = |key: &str| msg.status[0].values.iter().find(|v| v.key == key).map(|v| v.value.clone());
+    let cpu = inn3d_model::infer::cpu::CpuInt8::detect();
+    assert_eq!(value("cpu"), Some(cpu.summary()));
+    assert_eq!(value("cpu_int8_dot_products"), Some(cpu.dot.to_string()));
+    assert!(matches!(value("estimator_graph").as_deref(), Some("int8" | "float")));
+    assert!(value("estimator_graph_reason").is_some_and(|r| !r.is_empty()));
 }
 
 #[test]
