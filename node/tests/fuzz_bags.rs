@@ -1,7 +1,8 @@
 //! The bag readers on arbitrary files (issue 22, fuzzing): MCAP and sqlite3 bag files with bytes
 //! changed or cut, and `metadata.yaml` with its text changed. The invariants: no panic; a bag
 //! opens and reads (possibly stopping early, `ReadSummary::stopped`), or is refused with a
-//! `BagError`; a read never yields more messages than the file could hold.
+//! `BagError`; a read never yields more messages than the file could hold; what a read yields
+//! round-trips through our writer.
 //! `PROPTEST_CASES` sets the cases (`scripts/fuzz` runs 100,000 per target).
 
 use std::path::{Path, PathBuf};
@@ -64,11 +65,37 @@ fn damaged(bytes: &[u8], flips: &[(prop::sample::Index, u8)], truncate: Option<p
     bytes
 }
 
-/// Opens and reads the bag at `path`; the number of messages read, if it opened.
-fn read(path: &Path) -> Option<u64> {
+/// One message as read: topic, type, log time, data.
+type Owned = (String, String, u64, Vec<u8>);
+
+/// Every message of the bag at `path`, if it opened and read.
+fn messages(path: &Path) -> Option<Vec<Owned>> {
     let bag = Bag::open(path).ok()?;
-    let summary = bag.read(|m| assert!(m.data.len() < 1 << 20)).ok()?;
-    Some(summary.messages)
+    let mut out = Vec::new();
+    bag.read(|m| {
+        assert!(m.data.len() < 1 << 20);
+        out.push((m.topic.to_string(), m.type_name.to_string(), m.log_time, m.data.to_vec()));
+    })
+    .ok()?;
+    Some(out)
+}
+
+/// Opens and reads the bag at `path`; the number of messages read, if it opened. What it read
+/// must round-trip: written again by our writer and read back, the same messages in the same
+/// order. The writer refuses (with an error) a type it has no schema for, e.g. one whose name the
+/// damage changed; the others must come back.
+fn read(path: &Path) -> Option<u64> {
+    let read = messages(path)?;
+    let dir = tempfile::tempdir().unwrap();
+    let mut writer = BagWriter::create(&dir.path().join("again")).unwrap();
+    let written: Vec<Owned> = read
+        .iter()
+        .filter(|(topic, type_name, log_time, data)| writer.write(topic, type_name, *log_time, data).is_ok())
+        .cloned()
+        .collect();
+    writer.finish().unwrap();
+    assert_eq!(messages(&dir.path().join("again")), Some(written), "what was read round-trips");
+    Some(read.len() as u64)
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -85,6 +112,18 @@ fn the_fixtures_read_whole() {
     let db = scratch("whole.db3");
     std::fs::write(&db, sqlite_bag()).unwrap();
     assert_eq!(read(&db), Some(3));
+}
+
+#[test]
+fn the_writer_refuses_a_topic_that_its_metadata_could_not_carry_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut w = BagWriter::create(&dir.path().join("bag")).unwrap();
+    for topic in ["/\0", "", "/a\nb"] {
+        assert!(w.write(topic, TYPE, 1, &[0, 1, 0, 0]).is_err(), "{topic:?}");
+    }
+    w.write("/a", TYPE, 1, &[0, 1, 0, 0]).unwrap();
+    w.finish().unwrap();
+    assert_eq!(read(&dir.path().join("bag")), Some(1));
 }
 
 #[test]

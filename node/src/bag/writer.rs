@@ -47,6 +47,11 @@ impl BagWriter {
     pub fn write(&mut self, topic: &str, type_name: &str, log_time: u64, data: &[u8]) -> Result<(), BagError> {
         let err = |reason: String| BagError::Open { path: self.dir.clone(), reason };
         if !self.channels.contains_key(topic) {
+            // No ROS name holds one, and metadata.yaml could not carry it back (found by
+            // fuzz_bags: a damaged bag's topic "/\0" was written, then the bag did not open).
+            if topic.is_empty() || topic.chars().any(char::is_control) {
+                return Err(err(format!("topic {topic:?}: empty or with control characters")));
+            }
             let schema = inn3d_msgs::schema::ros2msg(type_name)
                 .ok_or_else(|| err(format!("{topic}: no schema for {type_name}")))?;
             let schema_id =
