@@ -95,7 +95,12 @@ fn load_and_run(bytes: &[u8]) {
             continue;
         }
         let mut outputs = vec![Vec::new(); graph.output_names().len()];
-        let _ = graph.run(&vec![0.5; n], 1, &mut outputs);
+        // A run that succeeds fills every output with a whole sample of its declared size.
+        if graph.run(&vec![0.5; n], 1, &mut outputs).is_ok() {
+            for (out, &values) in outputs.iter().zip(graph.output_values()) {
+                assert_eq!(out.len(), values, "{} output", graph.backend());
+            }
+        }
     }
 }
 
@@ -143,7 +148,15 @@ proptest! {
         let cut = bytes.first().map_or(0, |&b| b as usize * text.len() / 256);
         text.truncate(cut);
         text.push_str(&String::from_utf8_lossy(&bytes));
-        let _ = CocoFile::parse(&text, "fuzzed");
+        match CocoFile::parse(&text, "fuzzed") {
+            // What was read writes and reads back the same.
+            Ok(coco) => {
+                let written = serde_json::to_string(&coco).unwrap();
+                let again = CocoFile::parse(&written, "written").unwrap();
+                prop_assert_eq!(serde_json::to_string(&again).unwrap(), written);
+            }
+            Err(e) => prop_assert!(e.to_string().contains("fuzzed: not a COCO keypoint file"), "{}", e),
+        }
     }
 
     #[test]
