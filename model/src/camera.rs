@@ -200,6 +200,12 @@ pub fn above_horizon(elevation: f64) -> f64 {
     elevation.rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
+/// An angle (radians) wrapped into (−π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    let d = a.rem_euclid(std::f64::consts::TAU);
+    if d > std::f64::consts::PI { d - std::f64::consts::TAU } else { d }
+}
+
 /// Absolute difference of two angles on the circle, in `[0, π]`.
 pub fn angle_distance(a: f64, b: f64) -> f64 {
     let d = (a - b).rem_euclid(std::f64::consts::TAU);

@@ -14,10 +14,10 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use nalgebra::Matrix2xX;
 
-use crate::camera::SkeletonParams;
+use crate::camera::{SkeletonParams, wrap_angle};
 use crate::refine::Refinement;
 use crate::skeleton::{ParamRanges, Skeleton};
-use crate::synth::{HeatmapGeometry, project_shape};
+use crate::synth::{HeatmapGeometry, about_centre, project_shape};
 
 /// How the hypotheses are fitted.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,16 +90,16 @@ impl HeatmapEvidence<'_> {
         let mut targets = projected.clone();
         let mut weights = vec![0.0f32; k];
         let two_s2 = 2.0 * window_cells * window_cells;
+        // Cells beyond three deviations of the window weigh less than 1 % and are skipped.
+        let reach = 3.0 * window_cells;
+        let span = |centre: f64, cells: usize| {
+            let lo = (centre - reach).floor().max(0.0) as usize;
+            let hi = ((centre + reach).ceil().max(-1.0) as usize).min(cells.saturating_sub(1));
+            lo..=hi
+        };
         for i in 0..k {
             let (px, py) = (projected[(0, i)] / sx - 0.5, projected[(1, i)] / sy - 0.5);
             let (mut sum, mut wsum, mut cx, mut cy) = (0.0, 0.0, 0.0, 0.0);
-            // Cells beyond three deviations of the window weigh less than 1 % and are skipped.
-            let reach = 3.0 * window_cells;
-            let span = |centre: f64, cells: usize| {
-                let lo = (centre - reach).floor().max(0.0) as usize;
-                let hi = ((centre + reach).ceil().max(-1.0) as usize).min(cells.saturating_sub(1));
-                lo..=hi
-            };
             let map = self.map(i);
             for row in span(py, self.geometry.height) {
                 for col in span(px, self.geometry.width) {
@@ -126,16 +126,12 @@ impl HeatmapEvidence<'_> {
 fn alternatives(start: &SkeletonParams) -> [SkeletonParams; 5] {
     let turned = |by: f64| {
         let mut p = start.clone();
-        p.angles.azimuth = wrap(p.angles.azimuth + by);
+        p.angles.azimuth = wrap_angle(p.angles.azimuth + by);
         p
     };
     let mut mirrored = start.clone();
-    mirrored.angles.azimuth = wrap(-start.angles.azimuth);
+    mirrored.angles.azimuth = wrap_angle(-start.angles.azimuth);
     [start.clone(), turned(FRAC_PI_2), turned(PI), turned(3.0 * FRAC_PI_2), mirrored]
-}
-
-fn wrap(a: f64) -> f64 {
-    (a + PI).rem_euclid(2.0 * PI) - PI
 }
 
 impl Hypotheses {
@@ -152,13 +148,12 @@ impl Hypotheses {
             .into_iter()
             .map(|mut p| {
                 for _ in 0..self.rounds {
-                    let Some(projected) = self.projected(skeleton, &p, evidence) else { break };
+                    let Some(projected) = projected(skeleton, &p, evidence) else { break };
                     let (targets, weights) = evidence.pulled_towards(&projected, self.window_cells);
-                    let about = about(&targets, evidence.principal_point);
+                    let about = about_centre(&targets, evidence.principal_point);
                     p = refinement.refine_within(skeleton, ranges, &p, &about, &weights);
                 }
-                let support =
-                    self.projected(skeleton, &p, evidence).map_or(f64::NEG_INFINITY, |x| evidence.support(&x));
+                let support = projected(skeleton, &p, evidence).map_or(f64::NEG_INFINITY, |x| evidence.support(&x));
                 (support, p)
             })
             .collect();
@@ -171,26 +166,12 @@ impl Hypotheses {
         let margin = fitted[best].0 - fitted[second].0;
         ViewChoice { params: fitted.swap_remove(best).1, hypothesis: best, margin }
     }
-
-    fn projected(
-        &self,
-        skeleton: &Skeleton,
-        p: &SkeletonParams,
-        evidence: &HeatmapEvidence<'_>,
-    ) -> Option<Matrix2xX<f64>> {
-        let shape = skeleton.shape(p.alpha.as_slice()).ok()?;
-        project_shape(&shape, p, evidence.principal_point).ok()
-    }
 }
 
-/// `points` (plane pixels) about the principal point, as the refinement takes them.
-fn about(points: &Matrix2xX<f64>, centre: [f64; 2]) -> Matrix2xX<f64> {
-    let mut about = points.clone();
-    for mut c in about.column_iter_mut() {
-        c[0] -= centre[0];
-        c[1] -= centre[1];
-    }
-    about
+/// The skeleton of `p` projected into the plane; `None` when it cannot be (behind the camera).
+fn projected(skeleton: &Skeleton, p: &SkeletonParams, evidence: &HeatmapEvidence<'_>) -> Option<Matrix2xX<f64>> {
+    let shape = skeleton.shape(p.alpha.as_slice()).ok()?;
+    project_shape(&shape, p, evidence.principal_point).ok()
 }
 
 #[cfg(test)]
@@ -210,7 +191,7 @@ mod tests {
         for i in 0..20 {
             let sample = generator.sample(i).unwrap();
             let mut turned = sample.params.clone();
-            turned.angles.azimuth = wrap(turned.angles.azimuth + PI);
+            turned.angles.azimuth = wrap_angle(turned.angles.azimuth + PI);
             let evidence = HeatmapEvidence { heatmaps: &sample.heatmaps, geometry: &geometry, principal_point: centre };
             let choice = Hypotheses::default().choose(&chair, &chair.ranges, &turned, &evidence);
             kept += usize::from(choice.hypothesis == 2);

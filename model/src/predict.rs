@@ -16,8 +16,8 @@ use crate::hypotheses::{HeatmapEvidence, Hypotheses};
 use crate::infer::int8::{EstimatorChoice, Int8Mode};
 use crate::infer::{self, Backend, Graph, Threads};
 use crate::refine::Refinement;
-use crate::skeleton::Skeleton;
-use crate::synth::{HeatmapGeometry, heatmap, project_shape};
+use crate::skeleton::{ParamRanges, Skeleton};
+use crate::synth::{HeatmapGeometry, about_centre, heatmap, project_shape};
 
 /// One object's result, in input-plane pixels (see `ModelJson::plane_size`).
 #[derive(Debug, Clone)]
@@ -124,13 +124,12 @@ impl Interpreter {
         hypotheses: &Hypotheses,
         keypoint_heatmaps: &[f32],
     ) -> Result<Prediction> {
-        let ranges = self.model.parameters.refinement_ranges.as_ref().unwrap_or(&self.skeleton.ranges);
         let evidence = HeatmapEvidence {
             heatmaps: keypoint_heatmaps,
             geometry: &self.geometry,
             principal_point: self.model.crop.principal_point,
         };
-        let choice = hypotheses.choose(&self.skeleton, ranges, &prediction.params, &evidence);
+        let choice = hypotheses.choose(&self.skeleton, self.refinement_ranges(), &prediction.params, &evidence);
         let mut chosen = self.with_params(choice.params, prediction.keypoints_2d.clone(), prediction.scores.clone())?;
         chosen.view_margin = Some(choice.margin);
         Ok(chosen)
@@ -152,8 +151,13 @@ impl Interpreter {
         weights: &[f32],
     ) -> Result<Prediction> {
         let about_centre = self.about_principal_point(points);
-        let ranges = self.model.parameters.refinement_ranges.as_ref().unwrap_or(&self.skeleton.ranges);
-        let params = refinement.refine_within(&self.skeleton, ranges, &prediction.params, &about_centre, weights);
+        let params = refinement.refine_within(
+            &self.skeleton,
+            self.refinement_ranges(),
+            &prediction.params,
+            &about_centre,
+            weights,
+        );
         self.with_params(params, prediction.keypoints_2d.clone(), prediction.scores.clone())
     }
 
@@ -166,13 +170,13 @@ impl Interpreter {
 
     /// `points` (2×N, plane pixels) about the principal point, as the projection gives them.
     pub fn about_principal_point(&self, points: &Matrix2xX<f64>) -> Matrix2xX<f64> {
-        let centre = self.model.crop.principal_point;
-        let mut about = points.clone();
-        for mut c in about.column_iter_mut() {
-            c[0] -= centre[0];
-            c[1] -= centre[1];
-        }
-        about
+        about_centre(points, self.model.crop.principal_point)
+    }
+
+    /// The ranges the refinement and the view hypotheses keep the parameters in: model.json's
+    /// `parameters.refinement_ranges` where it has them, else the skeleton's.
+    fn refinement_ranges(&self) -> &ParamRanges {
+        self.model.parameters.refinement_ranges.as_ref().unwrap_or(&self.skeleton.ranges)
     }
 
     /// Lifts `batch` stacks of heatmaps (`[batch, K, h, w]`) to predictions. Per object, an error

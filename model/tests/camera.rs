@@ -139,3 +139,14 @@ fn a_point_behind_the_camera_is_an_error_not_a_flipped_projection() {
     p.translation.z = -500.0;
     assert!(camera::project(&s, &p).unwrap_err().to_string().contains("behind the camera"));
 }
+
+#[test]
+fn an_angle_wraps_into_minus_pi_to_pi_on_the_same_point_of_the_circle() {
+    use std::f64::consts::PI;
+    for a in [-7.0 * PI, -PI, -0.3, 0.0, 0.3, PI, 3.0 * PI / 2.0, 9.5] {
+        let w = camera::wrap_angle(a);
+        assert!(w > -PI && w <= PI + 1e-12, "{a} -> {w}");
+        assert!(camera::angle_distance(w, a) < 1e-9, "{a} -> {w}");
+    }
+    assert!((camera::wrap_angle(-PI) - PI).abs() < 1e-12, "−π is π");
+}

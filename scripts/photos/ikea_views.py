@@ -85,7 +85,7 @@ def table(answers, views_order):
     return "\n".join(lines)
 
 
-def sheet(answers, photos_dir, out):
+def sheet(answers, out):
     columns = 8
     rows = (len(answers) + columns - 1) // columns
     img = Image.new("RGB", (columns * TILE, rows * (TILE + 28)), "white")
@@ -127,7 +127,7 @@ def main():
     models = dict(m.split("=", 1) for m in args.models)
     with tempfile.TemporaryDirectory() as work:
         answers = judge(args.inn3d, args.photos, views, models, work, args.int8_estimator, args.predict_arg)
-        sheet(answers, args.photos, args.sheet)
+        sheet(answers, args.sheet)
     markdown = table(answers, list(views["bands"]))
     for answer in answers:
         del answer["overlay"]

@@ -34,8 +34,7 @@ fn bin(deg: f64) -> usize {
 
 /// Wraps an azimuth in radians to degrees in (−180, 180].
 pub fn wrapped_deg(radians: f64) -> f64 {
-    let d = radians.to_degrees().rem_euclid(360.0);
-    if d > 180.0 { d - 360.0 } else { d }
+    crate::camera::wrap_angle(radians).to_degrees()
 }
 
 impl AzimuthConfusion {

@@ -195,6 +195,17 @@ impl Generator {
     }
 }
 
+/// `points` (2×N, input pixels) about the principal point `centre`, as [`project_shape`] gives
+/// them before it adds `centre` (what the refinement fits).
+pub fn about_centre(points: &Matrix2xX<f64>, centre: [f64; 2]) -> Matrix2xX<f64> {
+    let mut about = points.clone();
+    for mut c in about.column_iter_mut() {
+        c[0] -= centre[0];
+        c[1] -= centre[1];
+    }
+    about
+}
+
 /// Projects object-frame points `y` with `params` into input pixels with the principal point at `centre`.
 pub fn project_shape(y: &Matrix3xX<f64>, params: &SkeletonParams, centre: [f64; 2]) -> Result<Matrix2xX<f64>> {
     let q = camera::transform(y, params);
