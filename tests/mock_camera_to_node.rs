@@ -32,7 +32,10 @@ fn node_lifts_mock_camera_objects_close_to_ground_truth() {
     let diag_sub = reliable_sub::<DiagnosticArray>(&mut node, "/diagnostics");
     spin(&mut node);
 
-    let _node = spawn("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), domain, &["-p", &model_arg]);
+    // Every frame of these scenes draws new objects, so no track is one object over time: the
+    // per-frame lift is scored here with the track filter off (`node/tests/steady_poses.rs` has it on).
+    let node_args = ["-p", &model_arg, "-p", "smoothing:=false"];
+    let _node = spawn("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), domain, &node_args);
     let frames = format!("frames:={FRAMES}");
     let mut camera_args =
         vec!["-p", &model_arg, "-p", "rate:=4.0", "-p", &frames, "-p", "start_delay:=3.0", "-p", "objects:=2"];

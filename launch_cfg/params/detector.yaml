@@ -29,3 +29,7 @@
     image_transport: dds
     # The iceoryx2 service of the frames; "" is inn3d/<image topic> (inn3d/image by default).
     iceoryx2_image_service: ""
+    # QoS of any topic, as rclcpp's QoS overrides spell them (read at start-up; see inn3d.yaml):
+    # qos_overrides:
+    #   /image:
+    #     subscription: {reliability: reliable}

@@ -62,6 +62,20 @@
     # least this IoU; a track unseen for track_timeout seconds (header time) ends.
     track_min_iou: 0.3
     track_timeout: 1.0
+    # Filter each track's pose over time: rotation on SO(3) and translation with constant-velocity
+    # Kalman filters (response time smoothing_time_constant seconds; a steady motion is followed
+    # without lag), shape and 1/f smoothed over smoothing_shape_time_constant seconds. The
+    # published pose, 3D keypoints and covariance are the filter's; 2D keypoints stay the frame's.
+    # A view more than flip_gate_deg from the track's (the interpreter's side-to-back flips) or a
+    # translation more than outlier_gate_sigma standard deviations off is held back until it has
+    # lasted flip_hold_frames frames. Counted in /diagnostics (filter_view_flip_held, filter_view_switched,
+    # filter_translation_outlier_held, filter_translation_jumped). All settable at runtime.
+    smoothing: true
+    smoothing_time_constant: 0.4
+    smoothing_shape_time_constant: 1.0
+    flip_gate_deg: 30.0
+    flip_hold_frames: 5
+    outlier_gate_sigma: 4.0
     # Publish one /tf frame per object, named <tf_child_prefix>_<track id>, child of the image's frame.
     publish_tf: false
     tf_child_prefix: inn3d_object
@@ -81,3 +95,13 @@
     # Republish each processed frame with its results (object records, then the pixels) on this
     # iceoryx2 service for consumers on this host; "" publishes none. Layout: README, "Zero-copy".
     iceoryx2_results_service: ""
+    # QoS of any topic, as rclcpp's QoS overrides spell them (read at start-up):
+    # qos_overrides.<absolute topic after remapping>.<publisher|subscription>.<policy>, with
+    # reliability (reliable, best_effort), history (keep_last, keep_all), depth, durability
+    # (volatile, transient_local). Without them: inputs as input_reliability/input_depth say,
+    # outputs reliable, volatile, keep last 10 (debug_image 2). For example:
+    # qos_overrides:
+    #   /image:
+    #     subscription: {reliability: reliable, depth: 2}
+    #   /skeletons:
+    #     publisher: {durability: transient_local, depth: 1}

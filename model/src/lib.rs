@@ -34,10 +34,12 @@ pub mod image_objects;
 pub mod infer;
 pub mod lift;
 pub mod meshes;
+pub mod metric_pose;
 pub mod metrics;
 #[cfg(feature = "train")]
 pub mod nn;
 pub mod plot;
+pub mod pose_filter;
 pub mod predict;
 pub mod refine;
 pub mod render;

@@ -15,7 +15,8 @@
 //! lines after it may rename the JSON's row labels for the page (`label => page label`), and for
 //! `rendered` append a row of another evaluation of the same test set
 //! (`+ other.json label => page label`). Kinds:
-//! `rendered` (`inn3d eval rendered --json`), `confusion` (its azimuth confusion of the 3D-INN row), `synthetic` (`inn3d eval synthetic`'s `eval.json`)
+//! `rendered` (`inn3d eval rendered --json`), `confusion` (its azimuth confusion of the 3D-INN row), `synthetic` (`inn3d eval synthetic`'s `eval.json`),
+//! `steadiness` (the node's `benches/pose_filter.rs --json`)
 //! and `baseline` (`inn3d eval baseline --json`), each printed as its command prints it; and
 //! `models DIR`, the shipped models' summary from what their model.json recorded, one row per
 //! `directory => label` line.
@@ -27,6 +28,7 @@ use serde_json::Value;
 
 use crate::error::{ModelError, Result, io_error};
 use crate::eval::rendered::{RenderedEval, format_row, format_table};
+use crate::eval::steadiness::{PathRow, format_path_table};
 use crate::eval::synthetic::{Comparison, format_comparison};
 use crate::eval::{BaselineRow, format_baseline_table};
 
@@ -101,11 +103,16 @@ impl Block {
                 first.format_table()
             }
             "synthetic" => format_comparison(&field::<Comparison>(&value, "comparison", file)?),
+            "steadiness" => format_path_table(&field::<Vec<PathRow>>(&value, "rows", file)?),
             "baseline" => format_baseline_table(
                 &field::<String>(&value, "category", file)?,
                 &field::<Vec<BaselineRow>>(&value, "rows", file)?,
             ),
-            other => return Err(format!("unknown kind {other:?} (rendered, confusion, synthetic, baseline, models)")),
+            other => {
+                return Err(format!(
+                    "unknown kind {other:?} (rendered, confusion, synthetic, steadiness, baseline, models)"
+                ));
+            }
         };
         let label_cell = |label: &str| format!("\n| {label} |");
         for (from, to) in &self.renames {

@@ -21,8 +21,8 @@ use crate::bag::{Bag, BagMessage, ReadSummary, Storage};
 use crate::image::encode_rgb8;
 use crate::outputs;
 use crate::pipeline::Pipeline;
-use crate::pose::Intrinsics;
 use crate::sync::{ApproximateSync, SyncEvent};
+use inn3d_model::metric_pose::Intrinsics;
 
 /// The topics evaluation reads (absolute names, as rosbag2 records them).
 #[derive(Debug, Clone)]
@@ -225,7 +225,7 @@ impl State {
             }
         } else if m.topic == topics.camera_info {
             if let Some(info) = self.decode::<CameraInfo>(&m, "camera_info") {
-                self.intrinsics = Intrinsics::from_camera_info(&info);
+                self.intrinsics = Intrinsics::from_k(&info.k);
                 if self.intrinsics.is_none() {
                     self.skip("camera_info_invalid", 1);
                 }

@@ -7,6 +7,9 @@ use std::path::PathBuf;
 use inn3d_launch::ParamValue;
 use inn3d_model::infer::Backend;
 use inn3d_model::infer::int8::Int8Mode;
+use inn3d_model::pose_filter::FilterSettings;
+
+use crate::qos::QosOverrides;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -36,6 +39,12 @@ pub const RUNTIME_PARAMETERS: &[&str] = &[
     "marker_lifetime",
     "track_min_iou",
     "track_timeout",
+    "smoothing",
+    "smoothing_time_constant",
+    "smoothing_shape_time_constant",
+    "flip_gate_deg",
+    "flip_hold_frames",
+    "outlier_gate_sigma",
     "tf_child_prefix",
     "debug_image",
     "diagnostics_period",
@@ -102,6 +111,10 @@ pub struct NodeConfig {
     /// and the seconds (header time) a track survives unseen.
     pub track_min_iou: f64,
     pub track_timeout: f64,
+    /// Filter each track's pose over time (`track_smoothing`), with these settings (the gap
+    /// after which a track starts afresh is `track_timeout`).
+    pub smoothing: bool,
+    pub filter: FilterSettings,
     pub publish_tf: bool,
     pub tf_child_prefix: String,
     pub diagnostics_period: f64,
@@ -112,6 +125,8 @@ pub struct NodeConfig {
     pub iceoryx2_image_service: String,
     /// The iceoryx2 service processed frames with their results go to ("": none).
     pub iceoryx2_results_service: String,
+    /// `qos_overrides.<topic>.<publisher|subscription>.<policy>` parameters (`qos`).
+    pub qos: QosOverrides,
 }
 
 impl NodeConfig {
@@ -142,6 +157,12 @@ impl NodeConfig {
             ("marker_lifetime", Double(0.5)),
             ("track_min_iou", Double(0.3)),
             ("track_timeout", Double(1.0)),
+            ("smoothing", Bool(true)),
+            ("smoothing_time_constant", Double(0.4)),
+            ("smoothing_shape_time_constant", Double(1.0)),
+            ("flip_gate_deg", Double(30.0)),
+            ("flip_hold_frames", Integer(5)),
+            ("outlier_gate_sigma", Double(4.0)),
             ("publish_tf", Bool(false)),
             ("tf_child_prefix", String("inn3d_object".into())),
             ("diagnostics_period", Double(1.0)),
@@ -190,6 +211,15 @@ impl NodeConfig {
             marker_lifetime: r.double("marker_lifetime")?,
             track_min_iou: r.double("track_min_iou")?,
             track_timeout: r.double("track_timeout")?,
+            smoothing: r.bool("smoothing")?,
+            filter: FilterSettings {
+                time_constant: r.double("smoothing_time_constant")?,
+                shape_time_constant: r.double("smoothing_shape_time_constant")?,
+                flip_gate: r.double("flip_gate_deg")?.to_radians(),
+                outlier_gate: r.double("outlier_gate_sigma")?,
+                hold_frames: u32::try_from(r.positive("flip_hold_frames")?).unwrap_or(u32::MAX),
+                max_gap: r.double("track_timeout")?,
+            },
             publish_tf: r.bool("publish_tf")?,
             tf_child_prefix: r.string("tf_child_prefix")?,
             diagnostics_period: r.double("diagnostics_period")?,
@@ -198,6 +228,7 @@ impl NodeConfig {
             image_transport,
             iceoryx2_image_service: r.string("iceoryx2_image_service")?,
             iceoryx2_results_service: r.string("iceoryx2_results_service")?,
+            qos: QosOverrides::from_params(p)?,
         };
         for (name, v) in [
             ("crop_margin", config.crop_margin),
@@ -206,6 +237,10 @@ impl NodeConfig {
             ("track_min_iou", config.track_min_iou),
             ("track_timeout", config.track_timeout),
             ("max_stamp_skew", config.max_stamp_skew),
+            ("smoothing_time_constant", config.filter.time_constant),
+            ("smoothing_shape_time_constant", config.filter.shape_time_constant),
+            ("flip_gate_deg", config.filter.flip_gate),
+            ("outlier_gate_sigma", config.filter.outlier_gate),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ConfigError::Value { name: name.into(), reason: format!("{v} must be positive") });
@@ -345,6 +380,20 @@ mod tests {
         p.insert("use_detections".into(), ParamValue::String("yes".into()));
         let e = NodeConfig::from_params(&p).unwrap_err().to_string();
         assert!(e.contains("expected boolean, got string"), "{e}");
+    }
+
+    #[test]
+    fn qos_overrides_are_read_and_refused_at_run_time() {
+        let mut p = NodeConfig::defaults();
+        let name = "qos_overrides./image.subscription.reliability";
+        p.insert(name.into(), ParamValue::String("reliable".into()));
+        let c = NodeConfig::from_params(&p).unwrap();
+        assert!(!c.qos.is_empty());
+        let e = check_update(&p, name, &ParamValue::String("best_effort".into())).unwrap_err();
+        assert!(matches!(e, ConfigError::ReadOnly(_)), "{e}");
+        p.insert(name.into(), ParamValue::String("often".into()));
+        let e = NodeConfig::from_params(&p).unwrap_err().to_string();
+        assert!(e.contains(name) && e.contains("often"), "{e}");
     }
 
     #[test]

@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 
 use inn3d_model::infer::cpu::CpuInt8;
 use inn3d_model::infer::int8::EstimatorChoice;
+use inn3d_model::pose_filter::FilterStep;
 use inn3d_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use inn3d_msgs::std_msgs::Header;
 
@@ -30,6 +31,8 @@ pub struct Stats {
     stage_ms: BTreeMap<&'static str, Vec<f64>>,
     /// Dropped or skipped inputs by reason, since start.
     pub errors: BTreeMap<String, u64>,
+    /// What the track filters did that a user should see (gated frames, switches), since start.
+    pub filter_steps: BTreeMap<FilterStep, u64>,
     pub backend: String,
     pub model: String,
     /// Which keypoint-estimator graph runs (`int8` or `float`) and why (none for the detector).
@@ -65,6 +68,7 @@ impl Stats {
             stamp_lag_ms: Vec::new(),
             stage_ms: BTreeMap::new(),
             errors: BTreeMap::new(),
+            filter_steps: BTreeMap::new(),
             backend: backend.into(),
             model: model.into(),
             estimator_graph: None,
@@ -132,6 +136,14 @@ impl Stats {
     }
 
     /// Adds to a counter without logging.
+    /// Counts what a track filter did with an object (`track_smoothing`): only the gates'
+    /// work, the steps that are not a plain start or follow.
+    pub fn filter_step(&mut self, step: FilterStep) {
+        if !matches!(step, FilterStep::Started | FilterStep::Followed) {
+            *self.filter_steps.entry(step).or_default() += 1;
+        }
+    }
+
     pub fn count(&mut self, kind: &str, n: u64) {
         *self.errors.entry(kind.to_string()).or_default() += n;
     }
@@ -180,6 +192,7 @@ impl Stats {
             values.push(kv(&format!("stage_{stage}_ms_max"), format!("{:.2}", max(ms))));
         }
         values.extend(self.errors.iter().map(|(k, v)| kv(&format!("skipped_{k}"), v.to_string())));
+        values.extend(self.filter_steps.iter().map(|(k, v)| kv(&format!("filter_{}", k.as_str()), v.to_string())));
         self.window_start = Instant::now();
         self.window_images = 0;
         self.window_frames = 0;

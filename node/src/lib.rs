@@ -34,13 +34,15 @@ pub mod node;
 pub mod outputs;
 pub mod overlay;
 pub mod pipeline;
-pub mod pose;
+pub mod qos;
 pub mod ros;
 pub mod scene;
 pub mod shm;
 pub mod skip;
 pub mod sync;
 pub mod track;
+pub mod track_smoothing;
+pub mod trajectory_eval;
 
 /// The exported model directory to use: `model_dir` when given, else the bundled chair model
 /// (`models/chair_photo` under the current directory, or in the source tree this was built

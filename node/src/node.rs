@@ -2,7 +2,8 @@
 //! `on_image`, `set_parameter`), at most one frame out per pass (`take_frame`, `on_frame`), and
 //! the diagnostics it keeps. `live::LiveNode` feeds it from DDS and iceoryx2; tests feed it
 //! directly. A frame goes one way: received → paired with its detections (`sync`) → the newest
-//! ready pair kept (load shedding) → `pipeline` → tracks → messages → a [`FrameSink`].
+//! ready pair kept (load shedding) → `pipeline` → tracks → filtered poses (`track_smoothing`) →
+//! messages → a [`FrameSink`].
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -22,11 +23,12 @@ use crate::diagnostics::Stats;
 use crate::frame_input::InputFrame;
 use crate::image::encode_rgb8;
 use crate::pipeline::Pipeline;
-use crate::pose::Intrinsics;
 use crate::shm::layout::ObjectRecord;
 use crate::sync::{ApproximateSync, SyncEvent};
 use crate::track::Tracker;
+use crate::track_smoothing::TrackSmoother;
 use crate::{outputs, overlay, shm};
+use inn3d_model::metric_pose::Intrinsics;
 
 /// Longer `header.frame_id`s are refused (`frame_id_too_long`): a TF frame name is a few dozen
 /// bytes, and every output message copies it, once per object in the marker and skeleton arrays.
@@ -84,6 +86,7 @@ pub struct Inn3dNode {
     params: Params,
     pipeline: Pipeline,
     tracker: Tracker,
+    smoother: TrackSmoother,
     sync: FrameSync,
     events: Vec<SyncEvent<(InputFrame, Instant), Detection2DArray>>,
     /// The newest frame ready since the last `take_frame`.
@@ -109,6 +112,7 @@ impl Inn3dNode {
         Inn3dNode {
             name: name.into(),
             tracker: Tracker::new(config.track_min_iou, config.track_timeout),
+            smoother: TrackSmoother::new(config.filter),
             stats: Stats::new(pipeline.predictor.backend(), pipeline.category())
                 .with_estimator(pipeline.predictor.estimator_choice()),
             diagnostics_period: Duration::from_secs_f64(config.diagnostics_period),
@@ -147,6 +151,7 @@ impl Inn3dNode {
     pub fn set_parameter(&mut self, name: String, value: ParamValue) {
         if let Some(updated) = config::apply_update(&mut self.params, name, value, config::check_update) {
             self.tracker.set_limits(updated.track_min_iou, updated.track_timeout);
+            self.smoother.set_settings(updated.filter);
             self.diagnostics_period = Duration::from_secs_f64(updated.diagnostics_period);
             self.pipeline.config = updated;
         }
@@ -159,7 +164,7 @@ impl Inn3dNode {
     }
 
     pub fn on_camera_info(&mut self, info: &CameraInfo) {
-        self.intrinsics = Intrinsics::from_camera_info(info);
+        self.intrinsics = Intrinsics::from_k(&info.k);
         if self.intrinsics.is_none() {
             self.stats.error("camera_info_invalid", &"CameraInfo.K is unset or not finite");
         }
@@ -252,9 +257,18 @@ impl Inn3dNode {
         let stamp_ns = header.stamp.as_nanos();
         let mut result = self.pipeline.process_frame(&view, frame.detections.as_ref(), self.intrinsics);
         let boxes: Vec<(&str, _)> = result.objects.iter().map(|o| (o.class_id.as_str(), o.bbox)).collect();
-        let track_ids = self.tracker.assign(header.stamp.as_nanos() as f64 * 1e-9, &boxes);
+        let stamp_s = header.stamp.as_nanos() as f64 * 1e-9;
+        let track_ids = self.tracker.assign(stamp_s, &boxes);
         for (o, id) in result.objects.iter_mut().zip(track_ids) {
             o.track_id = id;
+        }
+        if self.pipeline.config.smoothing {
+            let started = Instant::now();
+            let (skeleton, size) = (self.pipeline.predictor.skeleton(), self.pipeline.config.object_size);
+            for step in self.smoother.apply(stamp_s, &mut result.objects, skeleton, size) {
+                self.stats.filter_step(step);
+            }
+            result.stages.push(("filter", started.elapsed().as_secs_f64() * 1e3));
         }
         for (reason, n) in &result.skipped {
             let detail = format!("{n} detection(s) in the frame stamped {:?}", header.stamp);

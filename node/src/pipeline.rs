@@ -18,7 +18,7 @@ use nalgebra::Matrix2xX;
 
 use crate::config::NodeConfig;
 use crate::image::{ImageError, view};
-use crate::pose::{CameraPose, Intrinsics, camera_pose};
+use inn3d_model::metric_pose::{CameraPose, Intrinsics, camera_pose};
 
 /// One lifted object.
 #[derive(Debug, Clone)]

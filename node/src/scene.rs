@@ -5,7 +5,7 @@
 use inn3d_model::contract::ModelJson;
 use inn3d_model::render::background::paint_background;
 use inn3d_model::render::raster::Canvas;
-use inn3d_model::render::{RenderConfig, Renderer};
+use inn3d_model::render::{RenderConfig, Renderer, Trajectory};
 use inn3d_model::synth::SynthConfig;
 use inn3d_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, Quaternion};
 use inn3d_msgs::inn3d_msgs::{ObjectKeypoints, ObjectKeypointsArray, Skeleton3D, Skeleton3DArray};
@@ -18,7 +18,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::image::encode_rgb8;
-use crate::pose::quaternion_xyzw;
+use inn3d_model::metric_pose::quaternion_xyzw;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -48,6 +48,9 @@ pub struct SceneMaker {
     width: usize,
     height: usize,
     objects: usize,
+    /// When set, object `k` is render `k` seen along the path, frame `n` at `n / rate` seconds,
+    /// each in the middle of its slot; otherwise every frame draws new objects at random places.
+    trajectory: Option<(Trajectory, f64)>,
 }
 
 impl SceneMaker {
@@ -71,7 +74,14 @@ impl SceneMaker {
         }
         let renderer = Renderer::new(model.skeleton(), SynthConfig::default(), render, seed)?;
         let rng = ChaCha8Rng::seed_from_u64(seed ^ 0xCA3E);
-        Ok(Self { model, renderer, rng, next_index: 0, frames: 0, width, height, objects })
+        Ok(Self { model, renderer, rng, next_index: 0, frames: 0, width, height, objects, trajectory: None })
+    }
+
+    /// Frames along `trajectory` at `rate` frames a second (the stamps' rate) instead of new
+    /// objects every frame.
+    pub fn with_trajectory(mut self, trajectory: Trajectory, rate: f64) -> Self {
+        self.trajectory = Some((trajectory, rate));
+        self
     }
 
     pub fn model(&self) -> &ModelJson {
@@ -87,10 +97,17 @@ impl SceneMaker {
         let (mut detections, mut keypoints, mut skeletons) = (Vec::new(), Vec::new(), Vec::new());
         let slot = width / self.objects;
         for o in 0..self.objects {
-            let r = self.renderer.render(self.next_index)?;
-            self.next_index += 1;
-            let ox = o * slot + self.rng.random_range(0..=slot - pw);
-            let oy = self.rng.random_range(0..=height - ph);
+            let (r, ox, oy) = match self.trajectory {
+                Some((path, rate)) => {
+                    let r = self.renderer.render_trajectory(o as u64, path, self.frames as f64 / rate)?;
+                    (r, o * slot + (slot - pw) / 2, (height - ph) / 2)
+                }
+                None => {
+                    let r = self.renderer.render(self.next_index)?;
+                    self.next_index += 1;
+                    (r, o * slot + self.rng.random_range(0..=slot - pw), self.rng.random_range(0..=height - ph))
+                }
+            };
             for row in 0..ph {
                 let dst = 3 * ((oy + row) * width + ox);
                 canvas.rgb[dst..dst + pw * 3].copy_from_slice(&r.rgb[row * pw * 3..(row + 1) * pw * 3]);

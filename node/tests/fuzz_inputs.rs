@@ -5,10 +5,10 @@
 //! `PROPTEST_CASES` sets the cases (`scripts/fuzz` runs 100,000 per target).
 
 use inn3d_model::crop::BoxXywh;
+use inn3d_model::metric_pose::Intrinsics;
 use inn3d_msgs::sensor_msgs::CameraInfo;
 use inn3d_node::image::view_bytes;
 use inn3d_node::pipeline::plausible_box;
-use inn3d_node::pose::Intrinsics;
 use inn3d_node::sync::{ApproximateSync, SyncEvent};
 use proptest::prelude::*;
 
@@ -63,7 +63,7 @@ proptest! {
             k: [values[4], 0.0, values[5], 0.0, values[6], values[7], 0.0, 0.0, 1.0],
             ..Default::default()
         };
-        if let Some(k) = Intrinsics::from_camera_info(&info) {
+        if let Some(k) = Intrinsics::from_k(&info.k) {
             prop_assert!(k.fx >= 1.0 && k.fx <= 1e6 && k.fy >= 1.0 && k.fy <= 1e6);
         }
     }

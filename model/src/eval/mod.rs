@@ -13,6 +13,7 @@ use crate::synth::{Generator, HeatmapGeometry, Sample, SynthConfig};
 
 pub mod azimuth_confusion;
 pub mod rendered;
+pub mod steadiness;
 pub mod synthetic;
 
 /// One row of `inn3d eval baseline`: Zhou-perp on `samples` synthetic heatmaps at one noise level.

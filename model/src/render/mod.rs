@@ -16,6 +16,7 @@ pub mod mesh_object;
 pub mod panels;
 pub mod photo_background;
 pub mod raster;
+pub mod trajectory;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -29,6 +30,7 @@ pub use background::Degradation;
 pub use box_jitter::BoxJitter;
 pub use changes::RenderChanges;
 use raster::{Canvas, Material, Projected};
+pub use trajectory::Trajectory;
 
 use crate::camera::{self, SkeletonParams};
 use crate::crop::{BoxXywh, CropWindow};
@@ -251,7 +253,20 @@ impl Renderer {
 
     /// Renders sample `index` at the skeleton's input size.
     pub fn render(&self, index: u64) -> Result<RenderedSample> {
-        let mut sample = self.generator.sample(index)?;
+        self.render_sample(index, self.generator.sample(index)?)
+    }
+
+    /// Renders sample `index` seen `time` seconds along `trajectory`: the same object, background
+    /// and material in every frame of the path, the viewpoint moving smoothly.
+    pub fn render_trajectory(&self, index: u64, trajectory: Trajectory, time: f64) -> Result<RenderedSample> {
+        let mut sample = trajectory.at(&self.generator.sample(index)?, self.skeleton().image_size, time)?;
+        sample.heatmaps =
+            heatmap::render(&sample.keypoints_2d, &self.generator.geometry(), self.generator.config.heatmap_sigma);
+        self.render_sample(index, sample)
+    }
+
+    /// Renders `sample` with the draws (background, material, distractors) of render `index`.
+    fn render_sample(&self, index: u64, mut sample: Sample) -> Result<RenderedSample> {
         let [w, h] = self.skeleton().image_size;
         let (w, h) = (w as usize, h as usize);
         let plane = [w as f64, h as f64];

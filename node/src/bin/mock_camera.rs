@@ -10,6 +10,8 @@
 //! `mesh_split` (default `test`: meshes no training saw) instead of stick figures.
 //!
 //! `mock_camera --ros-args -p model_dir:=models/chair -p rate:=5.0 -p frames:=0`
+//! `-p trajectory:=orbit` (or `dolly`, `shake`) keeps the same objects in view along a smooth
+//! camera path with its truth, where `random` (the default) draws new ones every frame.
 //! `mock_camera --ros-args -p image_dir:=photos -p frames:=0` (frames 0: forever; a folder loops)
 //! `mock_camera --ros-args -p transport:=iceoryx2` sends the images over iceoryx2 shared memory
 //! (service `iceoryx2_service`, default `inn3d/<image topic>`); the rest stays on DDS.
@@ -117,6 +119,7 @@ fn defaults() -> BTreeMap<String, ParamValue> {
         ("image_max_side", Integer(0)),
         ("mesh_library", String("".into())),
         ("mesh_split", String("test".into())),
+        ("trajectory", String("random".into())),
         ("transport", String("dds".into())),
         ("iceoryx2_service", String("".into())),
         ("bag", String("".into())),
@@ -192,7 +195,11 @@ fn main() -> Result<()> {
         }
         None => {
             let render = scene_render(&p)?;
-            Source::Scenes(Box::new(SceneMaker::with_render(model, width, height, objects as usize, seed, render)?))
+            let maker = SceneMaker::with_render(model, width, height, objects as usize, seed, render)?;
+            Source::Scenes(Box::new(match p["trajectory"].as_str().unwrap_or_default() {
+                "random" => maker,
+                path => maker.with_trajectory(path.parse().context("parameter trajectory (or random)")?, rate),
+            }))
         }
     };
     tracing::info!(source = source.describe(), rate, frames, "mock camera publishing");

@@ -18,6 +18,7 @@ use super::{StartError, Wakeup, dds_error, params};
 use crate::detector::DetectorNode;
 use crate::detector::config::{self, DetectorConfig, resolve_detector_dir};
 use crate::frame_input::InputFrame;
+use crate::qos::{Endpoint, QosOverrides};
 use crate::ros;
 use crate::shm::frames::FrameSubscriber;
 
@@ -57,18 +58,27 @@ impl LiveDetector {
         let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;
         let (options, parameter_changes) = params::declare(&params, config::check_update, wakeup.waker());
         let mut ros_node = context.new_node(ros::node_name(&fqn)?, options).map_err(|e| dds_error("node", e))?;
+        let overrides = QosOverrides::from_params(&params)?;
+        let namespace = ros_node.namespace().to_string();
+        let qos = |name: &str, endpoint: Endpoint, base| {
+            overrides.apply(&ros::absolute_name(&namespace, name), endpoint, base)
+        };
+        let image = args.remap("image");
         let (mut images, shm_frames) = image_source(
             &mut ros_node,
             args,
             config.image_transport,
             &config.iceoryx2_image_service,
-            ros::input_qos(false, config.input_depth),
+            qos(image, Endpoint::Subscription, ros::input_qos(false, config.input_depth)),
             DETECTOR_NODE_NAME,
         )?;
         watch_image_source(&mut wakeup, &mut images, &shm_frames).map_err(StartError::Wakeup)?;
         // Reliable, as other detectors publish: it matches best-effort readers (inn3d_node's default) too.
-        let detections = ros::publisher(&mut ros_node, args.remap("detections"), ros::output_qos(10))?;
-        let diagnostics = ros::publisher(&mut ros_node, args.remap("/diagnostics"), ros::output_qos(10))?;
+        let (detections, diagnostics) = (args.remap("detections"), args.remap("/diagnostics"));
+        let detections =
+            ros::publisher(&mut ros_node, detections, qos(detections, Endpoint::Publisher, ros::output_qos(10)))?;
+        let diagnostics =
+            ros::publisher(&mut ros_node, diagnostics, qos(diagnostics, Endpoint::Publisher, ros::output_qos(10)))?;
         let spinner = ros_node.spinner().map_err(|e| dds_error("the node's spinner", e))?;
         smol::spawn(spinner.spin()).detach();
         tracing::info!(node = %fqn, domain = context.domain_id(), "node started");

@@ -8,12 +8,14 @@ use inn3d_msgs::builtin_interfaces::Time;
 use inn3d_msgs::rosgraph_msgs::Clock;
 use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
 use inn3d_msgs::vision_msgs::Detection2DArray;
+use ros2_client::QosProfile;
 use ros2_client::dds::{Node, Subscription};
 
 use super::StartError;
 use crate::config::{ImageTransport, InputReliability, NodeConfig};
 use crate::frame_input::InputFrame;
 use crate::node::Inn3dNode;
+use crate::qos::Endpoint;
 use crate::ros;
 use crate::shm::{self, frames::FrameSubscriber};
 
@@ -33,20 +35,26 @@ pub struct Inputs {
 impl Inputs {
     pub fn new(node: &mut Node, args: &RosArgs, config: &NodeConfig, node_name: &str) -> Result<Inputs, StartError> {
         let qos = ros::input_qos(config.input_reliability == InputReliability::Reliable, config.input_depth);
+        let namespace = node.namespace().to_string();
+        let qos_of = |topic: &str, base: QosProfile| {
+            config.qos.apply(&ros::absolute_name(&namespace, topic), Endpoint::Subscription, base)
+        };
+        let image_qos = qos_of(args.remap("image"), qos.clone());
         let (images, shm_frames) =
-            image_source(node, args, config.image_transport, &config.iceoryx2_image_service, qos.clone(), node_name)?;
+            image_source(node, args, config.image_transport, &config.iceoryx2_image_service, image_qos, node_name)?;
         // use_sim_time: the node's clock is /clock (rosgraph_msgs/Clock, as `ros2 bag play
         // --clock` and `inn3d_bag play --clock` publish it). ros2-client's own sim time listens
         // for another type.
         let clock = match config.use_sim_time {
-            true => Some(ros::subscribe::<Clock>(node, "/clock", ros::input_qos(false, 1))?),
+            true => Some(ros::subscribe::<Clock>(node, "/clock", qos_of("/clock", ros::input_qos(false, 1)))?),
             false => None,
         };
+        let (detections, camera_info) = (args.remap("detections"), args.remap("camera_info"));
         Ok(Inputs {
             images,
             shm_frames,
-            detections: ros::subscribe(node, args.remap("detections"), qos.clone())?,
-            camera_info: ros::subscribe(node, args.remap("camera_info"), qos)?,
+            detections: ros::subscribe(node, detections, qos_of(detections, qos.clone()))?,
+            camera_info: ros::subscribe(node, camera_info, qos_of(camera_info, qos))?,
             clock,
             sim_now: None,
         })

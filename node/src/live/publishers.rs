@@ -8,11 +8,13 @@ use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::tf2_msgs::TFMessage;
 use inn3d_msgs::vision_msgs::Detection3DArray;
 use inn3d_msgs::visualization_msgs::MarkerArray;
+use ros2_client::QosProfile;
 use ros2_client::dds::{Node, Publisher};
 
 use super::StartError;
 use crate::config::NodeConfig;
 use crate::node::{Frame, FrameOutput, FrameSink, SendError};
+use crate::qos::Endpoint;
 use crate::ros;
 use crate::shm::results::ResultsPublisher;
 
@@ -45,17 +47,32 @@ impl Publishers {
                 Some(publisher)
             }
         };
+        let namespace = node.namespace().to_string();
+        // Each output with its QoS: ours, or the params file's `qos_overrides` for its topic.
+        let topic = |name: &'static str, base: &QosProfile| {
+            let topic = args.remap(name);
+            (topic, config.qos.apply(&ros::absolute_name(&namespace, topic), Endpoint::Publisher, base.clone()))
+        };
         let tf = match config.publish_tf {
-            true => Some(ros::publisher(node, args.remap("/tf"), qos.clone())?),
+            true => {
+                let (name, qos) = topic("/tf", &qos);
+                Some(ros::publisher(node, name, qos)?)
+            }
             false => None,
         };
+        let (keypoints, keypoints_qos) = topic("keypoints", &qos);
+        let (skeletons, skeletons_qos) = topic("skeletons", &qos);
+        let (detections_3d, detections_3d_qos) = topic("detections_3d", &qos);
+        let (markers, markers_qos) = topic("markers", &qos);
+        let (debug_image, debug_image_qos) = topic("debug_image", &ros::output_qos(2));
+        let (diagnostics, diagnostics_qos) = topic("/diagnostics", &qos);
         Ok(Publishers {
-            keypoints: ros::publisher(node, args.remap("keypoints"), qos.clone())?,
-            skeletons: ros::publisher(node, args.remap("skeletons"), qos.clone())?,
-            detections_3d: ros::publisher(node, args.remap("detections_3d"), qos.clone())?,
-            markers: ros::publisher(node, args.remap("markers"), qos.clone())?,
-            debug_image: ros::publisher(node, args.remap("debug_image"), ros::output_qos(2))?,
-            diagnostics: ros::publisher(node, args.remap("/diagnostics"), qos)?,
+            keypoints: ros::publisher(node, keypoints, keypoints_qos)?,
+            skeletons: ros::publisher(node, skeletons, skeletons_qos)?,
+            detections_3d: ros::publisher(node, detections_3d, detections_3d_qos)?,
+            markers: ros::publisher(node, markers, markers_qos)?,
+            debug_image: ros::publisher(node, debug_image, debug_image_qos)?,
+            diagnostics: ros::publisher(node, diagnostics, diagnostics_qos)?,
             tf,
             shm_results,
         })

@@ -7,13 +7,13 @@
 //! covariance states that ambiguity: the prior's relative deviation becomes a deviation of Z
 //! along the viewing ray.
 
-use inn3d_model::crop::CropWindow;
-use inn3d_model::predict::Prediction;
-use inn3d_model::skeleton::Skeleton;
-use inn3d_msgs::sensor_msgs::CameraInfo;
 use nalgebra::{Matrix2xX, Matrix3, Matrix3xX, UnitQuaternion, Vector3};
 
-/// The pinhole intrinsics from CameraInfo.K.
+use crate::crop::CropWindow;
+use crate::predict::Prediction;
+use crate::skeleton::Skeleton;
+
+/// The pinhole intrinsics of a camera (ROS: CameraInfo.K).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Intrinsics {
     pub fx: f64,
@@ -32,11 +32,11 @@ pub const MAX_PIXEL_ASPECT: f64 = 10.0;
 pub const MAX_PRINCIPAL_POINT_PX: f64 = 1e6;
 
 impl Intrinsics {
-    /// `None` when K is unset (zeros), not finite, or degenerate: focal lengths outside
-    /// [`FOCAL_RANGE_PX`], pixels more than [`MAX_PIXEL_ASPECT`] from square, or a principal
-    /// point further than [`MAX_PRINCIPAL_POINT_PX`].
-    pub fn from_camera_info(info: &CameraInfo) -> Option<Intrinsics> {
-        let k = &info.k;
+    /// From the row-major 3×3 K (sensor_msgs/CameraInfo.k). `None` when K is unset (zeros), not
+    /// finite, or degenerate: focal lengths outside [`FOCAL_RANGE_PX`], pixels more than
+    /// [`MAX_PIXEL_ASPECT`] from square, or a principal point further than
+    /// [`MAX_PRINCIPAL_POINT_PX`].
+    pub fn from_k(k: &[f64; 9]) -> Option<Intrinsics> {
         let i = Intrinsics { fx: k[0], fy: k[4], cx: k[2], cy: k[5] };
         let focal = |f: f64| (FOCAL_RANGE_PX[0]..=FOCAL_RANGE_PX[1]).contains(&f);
         let centre = |c: f64| c.is_finite() && c.abs() <= MAX_PRINCIPAL_POINT_PX;
@@ -59,6 +59,29 @@ pub struct CameraPose {
     pub metric: bool,
 }
 
+impl CameraPose {
+    /// The pose at another `position` and `orientation` (a track filter's), with `shape`'s
+    /// keypoints (object frame, the interpreter's units) placed there at this pose's scale: the
+    /// size prior's (`object_size` metres for the diagonal) when metric, else the crop's units.
+    pub fn placed(
+        &self,
+        shape: &Matrix3xX<f64>,
+        orientation: UnitQuaternion<f64>,
+        position: Vector3<f64>,
+        covariance: [f64; 36],
+        object_size: f64,
+    ) -> CameraPose {
+        let scale = if self.metric { object_size / Skeleton::diagonal(shape).max(1e-9) } else { 1.0 };
+        let mean = Vector3::new(shape.row(0).mean(), shape.row(1).mean(), shape.row(2).mean());
+        let rotation = orientation.to_rotation_matrix();
+        let mut points = Matrix3xX::zeros(shape.ncols());
+        for (i, y) in shape.column_iter().enumerate() {
+            points.set_column(i, &(position + rotation * (y - mean) * scale));
+        }
+        CameraPose { points, position, orientation, covariance, metric: self.metric }
+    }
+}
+
 /// Places the prediction in the camera frame with `intrinsics` and the size prior, or in crop
 /// units without intrinsics.
 pub fn camera_pose(
@@ -78,13 +101,15 @@ pub fn camera_pose(
             points: q.clone(),
             position: centroid,
             orientation,
-            covariance: covariance(centroid.z.abs().max(1.0), object_size_rel_std, 0.1),
+            // In crop units the object's own size is the scale of what is uncertain (its depth
+            // there is only the skeleton's offset from T, often near zero).
+            covariance: covariance(diagonal, object_size_rel_std, 0.1),
             metric: false,
         };
     };
     // Where the centroid appears in the image, and how many image pixels the diagonal spans there.
     let plane_centre = window.plane_size.map(|v| v as f64 / 2.0);
-    let d = inn3d_model::camera::depth_factor(centroid.z, p.params.inv_focal);
+    let d = crate::camera::depth_factor(centroid.z, p.params.inv_focal);
     let uv_plane = Matrix2xX::from_column_slice(&[plane_centre[0] + centroid.x / d, plane_centre[1] + centroid.y / d]);
     let uv = window.plane_to_image(&uv_plane);
     let diagonal_px = diagonal / d * window.scale();
@@ -123,11 +148,8 @@ mod tests {
 
     #[test]
     fn degenerate_intrinsics_are_refused() {
-        let info = |fx: f64, fy: f64, cx: f64| CameraInfo {
-            k: [fx, 0.0, cx, 0.0, fy, 240.0, 0.0, 0.0, 1.0],
-            ..Default::default()
-        };
-        assert!(Intrinsics::from_camera_info(&info(525.0, 525.0, 320.0)).is_some());
+        let k = |fx: f64, fy: f64, cx: f64| [fx, 0.0, cx, 0.0, fy, 240.0, 0.0, 0.0, 1.0];
+        assert!(Intrinsics::from_k(&k(525.0, 525.0, 320.0)).is_some());
         for (fx, fy, cx) in [
             (1e308, 1e308, 320.0),
             (1e-308, 1e-308, 320.0),
@@ -136,7 +158,40 @@ mod tests {
             (525.0, 525.0, 1e12),
             (f64::INFINITY, 525.0, 320.0),
         ] {
-            assert!(Intrinsics::from_camera_info(&info(fx, fy, cx)).is_none(), "fx {fx} fy {fy} cx {cx}");
+            assert!(Intrinsics::from_k(&k(fx, fy, cx)).is_none(), "fx {fx} fy {fy} cx {cx}");
+        }
+    }
+
+    #[test]
+    fn placing_a_pose_where_it_is_gives_its_points_back() {
+        use crate::camera::{Angles, SkeletonParams, transform};
+        use crate::crop::BoxXywh;
+        use nalgebra::DVector;
+        let shape = Matrix3xX::from_column_slice(&[0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 20.0, 0.0, 0.0, 0.0, 30.0]);
+        let params = SkeletonParams {
+            alpha: DVector::from_vec(vec![1.0]),
+            angles: Angles { elevation: 3.0, azimuth: 0.7, roll: 0.1 },
+            translation: Vector3::new(5.0, -3.0, 100.0),
+            inv_focal: 0.002,
+        };
+        let prediction = Prediction {
+            keypoints_2d: Matrix2xX::zeros(4),
+            scores: vec![1.0; 4],
+            camera_points: transform(&shape, &params),
+            params,
+            shape: shape.clone(),
+            projected: Matrix2xX::zeros(4),
+            confidence: 1.0,
+            view_margin: None,
+        };
+        let detection = BoxXywh { cx: 300.0, cy: 200.0, width: 120.0, height: 160.0 };
+        let window = CropWindow::new(detection, 1.0, [64, 64], [640, 480]).unwrap();
+        let k = Intrinsics { fx: 500.0, fy: 500.0, cx: 320.0, cy: 240.0 };
+        for intrinsics in [Some(k), None] {
+            let pose = camera_pose(&prediction, &window, intrinsics, 1.1, 0.25);
+            let again = pose.placed(&shape, pose.orientation, pose.position, pose.covariance, 1.1);
+            assert!((again.points - &pose.points).abs().max() < 1e-6, "metric: {}", pose.metric);
+            assert_eq!(again.metric, intrinsics.is_some());
         }
     }
 }
