@@ -5,6 +5,10 @@
     # Exported model directory (model.json, keypoints.onnx, interpreter.onnx). Empty: the bundled
     # chair model (models/chair_photo: the estimator on the pretrained backbone, for real cameras).
     model_dir: ""
+    # A managed node (lifecycle_msgs services ~/change_state, ~/get_state, ...): true configures
+    # (loads the model) and activates (subscribes and publishes) at start; false starts
+    # unconfigured, for a lifecycle manager or `ros2 lifecycle set` to drive.
+    autostart: true
     # Inference backend: auto (ONNX Runtime from the PyPI onnxruntime wheel, else tract), ort, tract.
     backend: auto
     # Threads ONNX Runtime may use.

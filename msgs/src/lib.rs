@@ -8,6 +8,7 @@ pub mod builtin_interfaces;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod inn3d_msgs;
+pub mod lifecycle_msgs;
 pub mod rosgraph_msgs;
 pub mod schema;
 pub mod sensor_msgs;
@@ -102,6 +103,10 @@ ros_message! {
     diagnostic_msgs::DiagnosticStatus => "diagnostic_msgs/msg/DiagnosticStatus",
     diagnostic_msgs::DiagnosticArray => "diagnostic_msgs/msg/DiagnosticArray",
     tf2_msgs::TFMessage => "tf2_msgs/msg/TFMessage",
+    lifecycle_msgs::State => "lifecycle_msgs/msg/State",
+    lifecycle_msgs::Transition => "lifecycle_msgs/msg/Transition",
+    lifecycle_msgs::TransitionDescription => "lifecycle_msgs/msg/TransitionDescription",
+    lifecycle_msgs::TransitionEvent => "lifecycle_msgs/msg/TransitionEvent",
     inn3d_msgs::ObjectKeypoints => "inn3d_msgs/msg/ObjectKeypoints",
     inn3d_msgs::ObjectKeypointsArray => "inn3d_msgs/msg/ObjectKeypointsArray",
     inn3d_msgs::Skeleton3D => "inn3d_msgs/msg/Skeleton3D",

@@ -34,6 +34,7 @@ use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::vision_msgs::Detection2DArray;
+use inn3d_node::proc_cpu::{process_cpu_seconds as cpu_seconds, stat_cpu_seconds};
 use inn3d_node::ros;
 use inn3d_node::scene::SceneMaker;
 use inn3d_node::shm::frames::FramePublisher;
@@ -46,23 +47,6 @@ const WARMUP: usize = 10;
 const RATE_HZ: f64 = 5.0;
 /// The iceoryx2 service of the frames for the node that takes them from shared memory.
 const SHM_SERVICE: &str = "inn3d_bench/dds_latency/image";
-
-/// CPU seconds (user + system) the process `pid` has used, from `/proc/<pid>/stat`.
-fn cpu_seconds(pid: u32) -> f64 {
-    stat_cpu_seconds(&format!("/proc/{pid}/stat"))
-}
-
-/// CPU seconds (user + system) from a `stat` file of `/proc` (a process's or a thread's).
-fn stat_cpu_seconds(path: &str) -> f64 {
-    let stat = std::fs::read_to_string(path).unwrap_or_default();
-    // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
-    let after = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
-    let fields: Vec<&str> = after.split_whitespace().collect();
-    let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
-    // SAFETY: sysconf has no preconditions.
-    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
-    (ticks(11) + ticks(12)) / hz
-}
 
 /// The node's threads by what they do, from their names: the main thread (the loop: sync, crops,
 /// decoding, messages, and its share of ONNX Runtime's work), RustDDS's participant and discovery

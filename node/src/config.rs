@@ -70,6 +70,9 @@ pub enum InputReliability {
 pub struct NodeConfig {
     /// Exported model directory (model.json, keypoints.onnx, interpreter.onnx); empty: the bundled chair (`models/chair_photo`).
     pub model_dir: Option<PathBuf>,
+    /// Configure and activate at start (the lifecycle's first two transitions); false: start
+    /// unconfigured and wait for `~/change_state`.
+    pub autostart: bool,
     /// `auto` (ONNX Runtime, else tract), `ort` or `tract`.
     pub backend: Backend,
     pub inference_threads: usize,
@@ -135,6 +138,7 @@ impl NodeConfig {
         use ParamValue::*;
         [
             ("model_dir", String("".into())),
+            ("autostart", Bool(true)),
             ("backend", String("auto".into())),
             ("inference_threads", Integer(2)),
             ("inference_spinning", Bool(false)),
@@ -188,6 +192,7 @@ impl NodeConfig {
         let model_dir = r.string("model_dir")?;
         let config = NodeConfig {
             model_dir: (!model_dir.is_empty()).then(|| PathBuf::from(model_dir)),
+            autostart: r.bool("autostart")?,
             backend: r
                 .choice("backend", &[("auto", Backend::Auto), ("ort", Backend::Ort), ("tract", Backend::Tract)])?,
             inference_threads: r.positive("inference_threads")?,

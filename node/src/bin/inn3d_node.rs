@@ -17,5 +17,6 @@ fn main() -> Result<()> {
     let args = RosArgs::parse(std::env::args().skip(1))?;
     let level = args.log_level.clone().unwrap_or_else(|| "info".into());
     inn3d_node::logging::init(&format!("{level},rustdds=warn,ros2_client=warn"));
-    LiveNode::start(&args)?.spin()
+    LiveNode::start(&args)?.spin();
+    Ok(())
 }

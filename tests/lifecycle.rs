@@ -1,0 +1,143 @@
+//! `inn3d_node` as a managed node, over the wire as `ros2 lifecycle` drives it: started with
+//! `autostart: false` it is unconfigured and answers nothing; the lifecycle services refuse a
+//! transition the state does not have, configure (the model loads), activate (answers flow),
+//! deactivate (they stop) and shut down (the process ends); `~/transition_event` carries two
+//! events per transition.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::*;
+use inn3d_msgs::inn3d_msgs::ObjectKeypointsArray;
+use inn3d_msgs::lifecycle_msgs::{
+    ChangeStateRequest, ChangeStateResponse, EmptyRequest, GetAvailableTransitionsResponse, GetStateResponse, State,
+    Transition, TransitionEvent,
+};
+use inn3d_node::live::lifecycle::Wire;
+use inn3d_node::proc_cpu::process_cpu_seconds as cpu_seconds;
+use ros2_client::dds::{Client, Node};
+use ros2_client::{Name, QosProfile, ServiceMapping, ServiceTypeName};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+fn client<Req, Resp>(node: &mut Node, name: &str, srv: &str) -> Client<Wire<Req>, Wire<Resp>>
+where
+    Req: Serialize + DeserializeOwned + Clone + 'static,
+    Resp: Serialize + DeserializeOwned + 'static,
+{
+    let qos = QosProfile::publisher_default();
+    node.create_client::<Wire<Req>, Wire<Resp>>(
+        ServiceMapping::Enhanced,
+        &Name::new("/inn3d_node", name).unwrap(),
+        &ServiceTypeName::new("lifecycle_msgs", srv),
+        qos.clone(),
+        qos,
+    )
+    .unwrap()
+}
+
+fn call<Req, Resp>(c: &Client<Wire<Req>, Wire<Resp>>, request: Req) -> Resp
+where
+    Req: Serialize + DeserializeOwned + Clone + 'static,
+    Resp: Serialize + DeserializeOwned + 'static,
+{
+    let answer = async { Some(c.async_call_service(Wire(request)).await) };
+    let timeout = async {
+        smol::Timer::after(Duration::from_secs(30)).await;
+        None
+    };
+    smol::block_on(smol::future::or(answer, timeout)).expect("answered within 30 s").expect("service call").0
+}
+
+const INACTIVE_WINDOW: Duration = Duration::from_secs(5);
+
+fn by_label(label: &str) -> ChangeStateRequest {
+    ChangeStateRequest { transition: Transition { id: 0, label: label.into() } }
+}
+
+#[test]
+fn the_node_is_driven_through_its_lifecycle_over_the_wire() {
+    let domain = 78;
+    let model = ("model_dir", bundled_model().display().to_string());
+    let (_ctx, mut listener) = test_node(domain, "inn3d_test_lifecycle");
+    let answers_sub = reliable_sub::<ObjectKeypointsArray>(&mut listener, "/keypoints");
+    let events_sub = reliable_sub::<TransitionEvent>(&mut listener, "/inn3d_node/transition_event");
+    let get_state = client::<EmptyRequest, GetStateResponse>(&mut listener, "get_state", "GetState");
+    let transitions = client::<EmptyRequest, GetAvailableTransitionsResponse>(
+        &mut listener,
+        "get_available_transitions",
+        "GetAvailableTransitions",
+    );
+    let change_state = client::<ChangeStateRequest, ChangeStateResponse>(&mut listener, "change_state", "ChangeState");
+    spin(&mut listener);
+    let mut node = spawn_with(
+        "inn3d_node",
+        env!("CARGO_BIN_EXE_inn3d_node"),
+        domain,
+        &[model.clone(), ("autostart", "false".into())],
+    );
+    let camera = [model, ("frames", "0".into()), ("rate", "5.0".into())];
+    let _camera = spawn_with("mock_camera", env!("CARGO_BIN_EXE_mock_camera"), domain, &camera);
+    smol::block_on(get_state.wait_for_service(&listener));
+    smol::block_on(change_state.wait_for_service(&listener));
+
+    let state = || call(&get_state, EmptyRequest::default()).current_state.id;
+    assert_eq!(state(), State::PRIMARY_STATE_UNCONFIGURED);
+    let mut answers = Vec::new();
+    std::thread::sleep(Duration::from_secs(2));
+    drain(&answers_sub, &mut answers);
+    assert!(answers.is_empty(), "an unconfigured node answered");
+
+    assert!(!call(&change_state, by_label("activate")).success, "activate from unconfigured");
+    assert!(call(&change_state, by_label("configure")).success, "configure");
+    assert_eq!(state(), State::PRIMARY_STATE_INACTIVE);
+    let labels: Vec<String> = call(&transitions, EmptyRequest::default())
+        .available_transitions
+        .into_iter()
+        .map(|d| d.transition.label)
+        .collect();
+    assert_eq!(labels, ["cleanup", "activate", "shutdown"]);
+    // Inactive beside a camera streaming at 5 Hz: no answers, and next to no CPU.
+    let cpu_before = cpu_seconds(node.0.id());
+    std::thread::sleep(INACTIVE_WINDOW);
+    let inactive_cpu = (cpu_seconds(node.0.id()) - cpu_before) / INACTIVE_WINDOW.as_secs_f64();
+    eprintln!("inactive: {:.2} % of one core over {INACTIVE_WINDOW:?}", 100.0 * inactive_cpu);
+    assert!(inactive_cpu < 0.05, "an inactive node used {:.1} % of a core", 100.0 * inactive_cpu);
+    drain(&answers_sub, &mut answers);
+    assert!(answers.is_empty(), "an inactive node answered");
+
+    let activated = Instant::now();
+    assert!(call(&change_state, by_label("activate")).success, "activate");
+    let first = poll_until(Duration::from_secs(20), || {
+        drain(&answers_sub, &mut answers);
+        !answers.is_empty()
+    });
+    assert!(first, "no answer after activate");
+    eprintln!("activate → first answer: {:?} (frames at 5 Hz)", activated.elapsed());
+    assert_eq!(state(), State::PRIMARY_STATE_ACTIVE);
+
+    assert!(call(&change_state, by_label("deactivate")).success, "deactivate");
+    std::thread::sleep(Duration::from_millis(500));
+    drain(&answers_sub, &mut answers);
+    let before = answers.len();
+    std::thread::sleep(Duration::from_secs(2));
+    drain(&answers_sub, &mut answers);
+    assert_eq!(answers.len(), before, "a deactivated node answered");
+
+    let mut events = Vec::new();
+    drain(&events_sub, &mut events);
+    assert!(call(&change_state, by_label("shutdown")).success, "shutdown");
+    poll_until(Duration::from_secs(5), || {
+        drain(&events_sub, &mut events);
+        events.len() >= 8
+    });
+    let ended = poll_until(Duration::from_secs(10), || matches!(node.0.try_wait(), Ok(Some(_))));
+    assert!(ended, "the node did not end after shutdown");
+    let steps: Vec<(u8, u8)> = events.iter().map(|e| (e.start_state.id, e.goal_state.id)).collect();
+    assert_eq!(
+        steps,
+        [(1, 10), (10, 2), (2, 13), (13, 3), (3, 14), (14, 2), (2, 12), (12, 4)],
+        "two events per transition: into the transition state, then out of it"
+    );
+}
