@@ -1,8 +1,8 @@
-//! `inn3d_node` as a managed node, over the wire as `ros2 lifecycle` drives it: started with
-//! `autostart: false` it is unconfigured and answers nothing; the lifecycle services refuse a
-//! transition the state does not have, configure (the model loads), activate (answers flow),
-//! deactivate (they stop) and shut down (the process ends); `~/transition_event` carries two
-//! events per transition.
+//! `inn3d_node` and `inn3d_detector` as managed nodes, over the wire as `ros2 lifecycle` drives
+//! them: started with `autostart: false` each is unconfigured and answers nothing; the lifecycle
+//! services refuse a transition the state does not have, configure (the model loads), activate
+//! (answers flow), deactivate (they stop, and the node uses next to no CPU) and shut down (the
+//! process ends); `~/transition_event` carries two events per transition.
 
 mod common;
 
@@ -14,6 +14,7 @@ use inn3d_msgs::lifecycle_msgs::{
     ChangeStateRequest, ChangeStateResponse, EmptyRequest, GetAvailableTransitionsResponse, GetStateResponse, State,
     Transition, TransitionEvent,
 };
+use inn3d_msgs::vision_msgs::Detection2DArray;
 use inn3d_node::live::lifecycle::Wire;
 use inn3d_node::proc_cpu::process_cpu_seconds as cpu_seconds;
 use ros2_client::dds::{Client, Node};
@@ -21,7 +22,7 @@ use ros2_client::{Name, QosProfile, ServiceMapping, ServiceTypeName};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-fn client<Req, Resp>(node: &mut Node, name: &str, srv: &str) -> Client<Wire<Req>, Wire<Resp>>
+fn client<Req, Resp>(node: &mut Node, managed: &str, name: &str, srv: &str) -> Client<Wire<Req>, Wire<Resp>>
 where
     Req: Serialize + DeserializeOwned + Clone + 'static,
     Resp: Serialize + DeserializeOwned + 'static,
@@ -29,7 +30,7 @@ where
     let qos = QosProfile::publisher_default();
     node.create_client::<Wire<Req>, Wire<Resp>>(
         ServiceMapping::Enhanced,
-        &Name::new("/inn3d_node", name).unwrap(),
+        &Name::new(managed, name).unwrap(),
         &ServiceTypeName::new("lifecycle_msgs", srv),
         qos.clone(),
         qos,
@@ -56,41 +57,46 @@ fn by_label(label: &str) -> ChangeStateRequest {
     ChangeStateRequest { transition: Transition { id: 0, label: label.into() } }
 }
 
-#[test]
-fn the_node_is_driven_through_its_lifecycle_over_the_wire() {
-    let domain = 78;
-    let model = ("model_dir", bundled_model().display().to_string());
+/// Drives the node `name` (binary `exe`, with the ROS arguments `ros_args`) through its lifecycle
+/// beside a mock camera streaming at 5 Hz, watching its output `topic` (of type `M`).
+fn drive<M: inn3d_msgs::RosMessage + 'static>(
+    domain: u16,
+    name: &'static str,
+    exe: &str,
+    ros_args: &[&str],
+    topic: &str,
+) {
+    let managed = format!("/{name}");
     let (_ctx, mut listener) = test_node(domain, "inn3d_test_lifecycle");
-    let answers_sub = reliable_sub::<ObjectKeypointsArray>(&mut listener, "/keypoints");
-    let events_sub = reliable_sub::<TransitionEvent>(&mut listener, "/inn3d_node/transition_event");
-    let get_state = client::<EmptyRequest, GetStateResponse>(&mut listener, "get_state", "GetState");
+    let answers_sub = reliable_sub::<M>(&mut listener, topic);
+    let events_sub = reliable_sub::<TransitionEvent>(&mut listener, &format!("{managed}/transition_event"));
+    let get_state = client::<EmptyRequest, GetStateResponse>(&mut listener, &managed, "get_state", "GetState");
     let transitions = client::<EmptyRequest, GetAvailableTransitionsResponse>(
         &mut listener,
+        &managed,
         "get_available_transitions",
         "GetAvailableTransitions",
     );
-    let change_state = client::<ChangeStateRequest, ChangeStateResponse>(&mut listener, "change_state", "ChangeState");
+    let change_state =
+        client::<ChangeStateRequest, ChangeStateResponse>(&mut listener, &managed, "change_state", "ChangeState");
     spin(&mut listener);
-    let mut node = spawn_with(
-        "inn3d_node",
-        env!("CARGO_BIN_EXE_inn3d_node"),
-        domain,
-        &[model.clone(), ("autostart", "false".into())],
-    );
-    let camera = [model, ("frames", "0".into()), ("rate", "5.0".into())];
+    let mut args = vec!["-p", "autostart:=false"];
+    args.extend(ros_args);
+    let mut node = spawn(name, exe, domain, &args);
+    let camera = [("model_dir", bundled_model().display().to_string()), ("frames", "0".into()), ("rate", "5.0".into())];
     let _camera = spawn_with("mock_camera", env!("CARGO_BIN_EXE_mock_camera"), domain, &camera);
     smol::block_on(get_state.wait_for_service(&listener));
     smol::block_on(change_state.wait_for_service(&listener));
 
     let state = || call(&get_state, EmptyRequest::default()).current_state.id;
     assert_eq!(state(), State::PRIMARY_STATE_UNCONFIGURED);
-    let mut answers = Vec::new();
+    let mut answers: Vec<M> = Vec::new();
     std::thread::sleep(Duration::from_secs(2));
     drain(&answers_sub, &mut answers);
-    assert!(answers.is_empty(), "an unconfigured node answered");
+    assert!(answers.is_empty(), "{name}: unconfigured, it answered");
 
-    assert!(!call(&change_state, by_label("activate")).success, "activate from unconfigured");
-    assert!(call(&change_state, by_label("configure")).success, "configure");
+    assert!(!call(&change_state, by_label("activate")).success, "{name}: activate from unconfigured");
+    assert!(call(&change_state, by_label("configure")).success, "{name}: configure");
     assert_eq!(state(), State::PRIMARY_STATE_INACTIVE);
     let labels: Vec<String> = call(&transitions, EmptyRequest::default())
         .available_transitions
@@ -102,42 +108,61 @@ fn the_node_is_driven_through_its_lifecycle_over_the_wire() {
     let cpu_before = cpu_seconds(node.0.id());
     std::thread::sleep(INACTIVE_WINDOW);
     let inactive_cpu = (cpu_seconds(node.0.id()) - cpu_before) / INACTIVE_WINDOW.as_secs_f64();
-    eprintln!("inactive: {:.2} % of one core over {INACTIVE_WINDOW:?}", 100.0 * inactive_cpu);
-    assert!(inactive_cpu < 0.05, "an inactive node used {:.1} % of a core", 100.0 * inactive_cpu);
+    eprintln!("{name} inactive: {:.2} % of one core over {INACTIVE_WINDOW:?}", 100.0 * inactive_cpu);
+    assert!(inactive_cpu < 0.05, "{name}: inactive, it used {:.1} % of a core", 100.0 * inactive_cpu);
     drain(&answers_sub, &mut answers);
-    assert!(answers.is_empty(), "an inactive node answered");
+    assert!(answers.is_empty(), "{name}: inactive, it answered");
 
     let activated = Instant::now();
-    assert!(call(&change_state, by_label("activate")).success, "activate");
+    assert!(call(&change_state, by_label("activate")).success, "{name}: activate");
     let first = poll_until(Duration::from_secs(20), || {
         drain(&answers_sub, &mut answers);
         !answers.is_empty()
     });
-    assert!(first, "no answer after activate");
-    eprintln!("activate → first answer: {:?} (frames at 5 Hz)", activated.elapsed());
+    assert!(first, "{name}: no answer after activate");
+    eprintln!("{name}: activate → first answer {:?} (frames at 5 Hz)", activated.elapsed());
     assert_eq!(state(), State::PRIMARY_STATE_ACTIVE);
 
-    assert!(call(&change_state, by_label("deactivate")).success, "deactivate");
+    assert!(call(&change_state, by_label("deactivate")).success, "{name}: deactivate");
     std::thread::sleep(Duration::from_millis(500));
     drain(&answers_sub, &mut answers);
     let before = answers.len();
     std::thread::sleep(Duration::from_secs(2));
     drain(&answers_sub, &mut answers);
-    assert_eq!(answers.len(), before, "a deactivated node answered");
+    assert_eq!(answers.len(), before, "{name}: deactivated, it answered");
 
     let mut events = Vec::new();
     drain(&events_sub, &mut events);
-    assert!(call(&change_state, by_label("shutdown")).success, "shutdown");
+    assert!(call(&change_state, by_label("shutdown")).success, "{name}: shutdown");
     poll_until(Duration::from_secs(5), || {
         drain(&events_sub, &mut events);
         events.len() >= 8
     });
     let ended = poll_until(Duration::from_secs(10), || matches!(node.0.try_wait(), Ok(Some(_))));
-    assert!(ended, "the node did not end after shutdown");
+    assert!(ended, "{name}: the process did not end after shutdown");
     let steps: Vec<(u8, u8)> = events.iter().map(|e| (e.start_state.id, e.goal_state.id)).collect();
     assert_eq!(
         steps,
         [(1, 10), (10, 2), (2, 13), (13, 3), (3, 14), (14, 2), (2, 12), (12, 4)],
-        "two events per transition: into the transition state, then out of it"
+        "{name}: two events per transition, into the transition state, then out of it"
+    );
+}
+
+#[test]
+fn the_node_is_driven_through_its_lifecycle_over_the_wire() {
+    let model = format!("model_dir:={}", bundled_model().display());
+    drive::<ObjectKeypointsArray>(78, "inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), &["-p", &model], "/keypoints");
+}
+
+#[test]
+fn the_detector_is_driven_through_its_lifecycle_over_the_wire() {
+    // Its detections away from the mock camera's own (perfect) ones on /detections.
+    let remap = ["-r", "detections:=/detector/detections"];
+    drive::<Detection2DArray>(
+        79,
+        "inn3d_detector",
+        env!("CARGO_BIN_EXE_inn3d_detector"),
+        &remap,
+        "/detector/detections",
     );
 }

@@ -5,6 +5,9 @@
     # The detector's directory (detector.json, nanodet.onnx). Empty: the bundled models/detector
     # (NanoDet-m, COCO, from `scripts/import-detector`).
     detector_dir: ""
+    # A managed node (lifecycle_msgs services, as inn3d_node): true configures (loads the detector)
+    # and activates (subscribes and publishes) at start; false waits unconfigured.
+    autostart: true
     # (R) COCO class names published (empty: all 80). inn3d_node lifts those of its class_ids:
     # a sofa model wants "couch", a table model "dining table", a swivel chair model "chair".
     classes: ["chair", "couch", "bed", "dining table", "car"]

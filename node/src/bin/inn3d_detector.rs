@@ -12,5 +12,6 @@ fn main() -> Result<()> {
     let args = RosArgs::parse(std::env::args().skip(1))?;
     let level = args.log_level.clone().unwrap_or_else(|| "info".into());
     inn3d_node::logging::init(&format!("{level},rustdds=warn,ros2_client=warn"));
-    LiveDetector::start(&args)?.spin()
+    LiveDetector::start(&args)?.spin();
+    Ok(())
 }

@@ -15,6 +15,8 @@ pub const RUNTIME_PARAMETERS: &[&str] =
 pub struct DetectorConfig {
     /// None: the bundled `models/detector`.
     pub detector_dir: Option<PathBuf>,
+    /// Configure and activate at start (a managed node, as `inn3d_node`).
+    pub autostart: bool,
     /// COCO class names to publish (empty: all 80).
     pub classes: Vec<String>,
     pub score_threshold: f64,
@@ -37,6 +39,7 @@ impl DetectorConfig {
         let furniture = inn3d_model::detect::LIFTED_CLASSES.map(std::string::String::from).to_vec();
         [
             ("detector_dir", String("".into())),
+            ("autostart", Bool(true)),
             ("classes", StringArray(furniture)),
             ("score_threshold", Double(0.4)),
             ("iou_threshold", Double(0.6)),
@@ -59,6 +62,7 @@ impl DetectorConfig {
         let dir = r.string("detector_dir")?;
         let config = DetectorConfig {
             detector_dir: (!dir.is_empty()).then(|| PathBuf::from(dir)),
+            autostart: r.bool("autostart")?,
             classes: r.strings("classes")?.into_iter().filter(|c| !c.is_empty()).collect(),
             score_threshold: r.double("score_threshold")?,
             iou_threshold: r.double("iou_threshold")?,

@@ -47,6 +47,11 @@ impl DetectorNode {
         }
     }
 
+    /// The parameters as they are now (`ros2 param set` included).
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
     pub fn config(&self) -> &DetectorConfig {
         &self.config
     }

@@ -14,10 +14,13 @@ use inn3d_msgs::vision_msgs::Detection2DArray;
 use ros2_client::dds::{Node, Publisher, Subscription};
 
 use super::inputs::{CountsBadMessages, image_source, receive_frames, take_all, watch_image_source};
-use super::{StartError, Wakeup, dds_error, params};
+use super::lifecycle::{Managed, Steps};
+use super::{Joined, StartError, Wakeup, join, params};
 use crate::detector::DetectorNode;
 use crate::detector::config::{self, DetectorConfig, resolve_detector_dir};
 use crate::frame_input::InputFrame;
+use crate::lifecycle::Step;
+use crate::node::Params;
 use crate::qos::{Endpoint, QosOverrides};
 use crate::ros;
 use crate::shm::frames::FrameSubscriber;
@@ -31,104 +34,156 @@ impl CountsBadMessages for DetectorNode {
 }
 
 pub struct LiveDetector {
-    core: DetectorNode,
-    _ros_node: Node,
+    managed: Managed,
+    node: ManagedDetector,
+}
+
+/// Everything of the live detector but its lifecycle: what the lifecycle's steps change.
+struct ManagedDetector {
+    fqn: String,
+    args: RosArgs,
+    /// The parameters while no detector is loaded (the core holds them from configure on).
+    params: Params,
+    ros_node: Node,
+    parameter_changes: Receiver<(String, ParamValue)>,
+    wakeup: Wakeup,
+    /// From configure to cleanup: the detector and the node's behaviour.
+    core: Option<DetectorNode>,
+    /// While active: frames in, detections and diagnostics out.
+    io: Option<DetectorIo>,
+}
+
+struct DetectorIo {
     /// Frames over DDS, or over iceoryx2 (`image_transport`).
     images: Option<Subscription<Image>>,
     shm_frames: Option<FrameSubscriber>,
     detections: Publisher<Detection2DArray>,
     diagnostics: Publisher<DiagnosticArray>,
-    parameter_changes: Receiver<(String, ParamValue)>,
-    wakeup: Wakeup,
 }
 
 impl LiveDetector {
+    /// Joins the ROS graph with the parameter and lifecycle services; with `autostart`,
+    /// configures (loads the detector) and activates (subscribes and publishes).
     pub fn start(args: &RosArgs) -> Result<LiveDetector, StartError> {
         let fqn = args.fully_qualified_name(DETECTOR_NODE_NAME);
         let params = args.resolve_parameters(&fqn, DetectorConfig::defaults())?;
         let config = DetectorConfig::from_params(&params)?;
-        let dir = resolve_detector_dir(config.detector_dir.as_deref());
-        let backend = config.backend.parse().map_err(|source| StartError::Model { dir: dir.clone(), source })?;
-        let threads = Threads { intra_op: config.inference_threads, spinning: config.inference_spinning };
-        let detector =
-            Detector::open(&dir, backend, threads).map_err(|source| StartError::Model { dir: dir.clone(), source })?;
-        tracing::info!(detector = %dir.display(), network = detector.spec().network, backend = detector.backend(), "detector loaded");
+        let Joined { ros_node, wakeup, parameter_changes, managed } = join(&fqn, &params, config::check_update)?;
+        let node = ManagedDetector {
+            fqn,
+            args: args.clone(),
+            params,
+            ros_node,
+            parameter_changes,
+            wakeup,
+            core: None,
+            io: None,
+        };
+        let mut live = LiveDetector { managed, node };
+        if config.autostart {
+            live.managed.autostart(&mut live.node)?;
+        }
+        Ok(live)
+    }
 
-        let context = ros::context_from_env()?;
-        let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;
-        let (options, parameter_changes) = params::declare(&params, config::check_update, wakeup.waker());
-        let mut ros_node = context.new_node(ros::node_name(&fqn)?, options).map_err(|e| dds_error("node", e))?;
-        let overrides = QosOverrides::from_params(&params)?;
+    /// Serves until the node is shut down (`Managed::spin`).
+    pub fn spin(mut self) {
+        self.managed.spin(&mut self.node);
+    }
+}
+
+impl Steps for ManagedDetector {
+    /// While active: frames in, the newest through the detector, diagnostics when due.
+    fn serve(&mut self) -> bool {
+        let (Some(core), Some(io)) = (&mut self.core, &self.io) else { return false };
+        let mut busy = false;
+        if let Some(images) = &io.images {
+            busy |= take_all(images, core, "image_decode", |core, image| {
+                let sequence = core.images_received();
+                core.on_image(InputFrame::Dds(image, sequence))
+            });
+        }
+        if let Some(frames) = &io.shm_frames {
+            busy |= receive_frames(frames, core, DetectorNode::on_image);
+        }
+        if let Some(frame) = core.take_frame()
+            && let Some(msg) = core.on_frame(frame)
+            && let Err(e) = io.detections.publish(msg)
+        {
+            tracing::debug!(error = ?e, "publish failed");
+        }
+        if let Some(msg) = core.diagnostics_due(ros::now) {
+            let _ = io.diagnostics.publish(msg);
+        }
+        busy
+    }
+
+    fn parameters(&mut self) -> bool {
+        let core = self.core.as_mut().map(|core| |name, value| core.set_parameter(name, value));
+        params::take_changes(&self.parameter_changes, &mut self.params, core, config::check_update)
+    }
+
+    fn idle(&mut self) {
+        let timeout = match (&self.core, &self.io) {
+            (Some(core), Some(_)) => core.until_diagnostics(),
+            _ => super::IDLE_WAIT,
+        };
+        self.wakeup.idle(timeout);
+    }
+
+    fn step(&mut self, step: Step) -> Result<(), StartError> {
+        match step {
+            Step::Configure => {
+                let config = DetectorConfig::from_params(&self.params)?;
+                let dir = resolve_detector_dir(config.detector_dir.as_deref());
+                let model = |source| StartError::Model { dir: dir.clone(), source };
+                let backend = config.backend.parse().map_err(model)?;
+                let threads = Threads { intra_op: config.inference_threads, spinning: config.inference_spinning };
+                let detector = Detector::open(&dir, backend, threads).map_err(model)?;
+                tracing::info!(detector = %dir.display(), network = detector.spec().network, backend = detector.backend(), "detector loaded");
+                self.core = Some(DetectorNode::new(&self.fqn, self.params.clone(), config, detector));
+            }
+            Step::Activate => {
+                let Some(config) = self.core.as_ref().map(|core| core.config().clone()) else { return Ok(()) };
+                self.io = Some(self.subscribe(&config)?);
+            }
+            Step::Deactivate => self.io = None,
+            Step::Cleanup | Step::Shutdown => {
+                self.io = None;
+                if let Some(core) = self.core.take() {
+                    self.params = core.params().clone();
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl ManagedDetector {
+    /// The frames in and the detections and diagnostics out, with the QoS the parameters give.
+    fn subscribe(&mut self, config: &DetectorConfig) -> Result<DetectorIo, StartError> {
+        let (args, ros_node) = (&self.args, &mut self.ros_node);
+        let overrides = QosOverrides::from_params(&self.params)?;
         let namespace = ros_node.namespace().to_string();
         let qos = |name: &str, endpoint: Endpoint, base| {
             overrides.apply(&ros::absolute_name(&namespace, name), endpoint, base)
         };
         let image = args.remap("image");
         let (mut images, shm_frames) = image_source(
-            &mut ros_node,
+            ros_node,
             args,
             config.image_transport,
             &config.iceoryx2_image_service,
             qos(image, Endpoint::Subscription, ros::input_qos(false, config.input_depth)),
             DETECTOR_NODE_NAME,
         )?;
-        watch_image_source(&mut wakeup, &mut images, &shm_frames).map_err(StartError::Wakeup)?;
+        watch_image_source(&mut self.wakeup, &mut images, &shm_frames).map_err(StartError::Wakeup)?;
         // Reliable, as other detectors publish: it matches best-effort readers (inn3d_node's default) too.
         let (detections, diagnostics) = (args.remap("detections"), args.remap("/diagnostics"));
         let detections =
-            ros::publisher(&mut ros_node, detections, qos(detections, Endpoint::Publisher, ros::output_qos(10)))?;
+            ros::publisher(ros_node, detections, qos(detections, Endpoint::Publisher, ros::output_qos(10)))?;
         let diagnostics =
-            ros::publisher(&mut ros_node, diagnostics, qos(diagnostics, Endpoint::Publisher, ros::output_qos(10)))?;
-        let spinner = ros_node.spinner().map_err(|e| dds_error("the node's spinner", e))?;
-        smol::spawn(spinner.spin()).detach();
-        tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
-        let core = DetectorNode::new(&fqn, params, config, detector);
-        Ok(LiveDetector {
-            core,
-            _ros_node: ros_node,
-            images,
-            shm_frames,
-            detections,
-            diagnostics,
-            parameter_changes,
-            wakeup,
-        })
-    }
-
-    /// Serves until the process ends; between passes with nothing to do it waits for an image
-    /// or a parameter change, or until diagnostics are due.
-    pub fn spin(mut self) -> ! {
-        loop {
-            let busy = self.pass();
-            if !busy {
-                self.wakeup.idle(self.core.until_diagnostics());
-            }
-        }
-    }
-
-    fn pass(&mut self) -> bool {
-        for (name, value) in self.parameter_changes.try_iter() {
-            self.core.set_parameter(name, value);
-        }
-        let mut busy = false;
-        if let Some(images) = &self.images {
-            busy |= take_all(images, &mut self.core, "image_decode", |core, image| {
-                let sequence = core.images_received();
-                core.on_image(InputFrame::Dds(image, sequence))
-            });
-        }
-        if let Some(frames) = &self.shm_frames {
-            busy |= receive_frames(frames, &mut self.core, DetectorNode::on_image);
-        }
-        if let Some(frame) = self.core.take_frame()
-            && let Some(msg) = self.core.on_frame(frame)
-            && let Err(e) = self.detections.publish(msg)
-        {
-            tracing::debug!(error = ?e, "publish failed");
-        }
-        if let Some(msg) = self.core.diagnostics_due(ros::now) {
-            let _ = self.diagnostics.publish(msg);
-        }
-        busy
+            ros::publisher(ros_node, diagnostics, qos(diagnostics, Endpoint::Publisher, ros::output_qos(10)))?;
+        Ok(DetectorIo { images, shm_frames, detections, diagnostics })
     }
 }

@@ -14,7 +14,11 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use super::{StartError, Wakeup, dds_error};
-use crate::lifecycle::{Lifecycle, all_states};
+
+/// How long a finalized node stays before its process ends: reliable delivery of the shutdown's
+/// response and transition events needs the writers alive for a heartbeat round or two.
+const FINAL_LINGER: std::time::Duration = std::time::Duration::from_millis(500);
+use crate::lifecycle::{Lifecycle, Outcome, Primary, Step, all_states};
 use crate::ros;
 
 /// A request or response of ours as ros2-client's `Message` (the orphan rule keeps the impl off
@@ -27,7 +31,7 @@ impl<T: Serialize + DeserializeOwned> Message for Wire<T> {}
 
 type ServerOf<Req, Resp> = Server<Wire<Req>, Wire<Resp>>;
 
-pub struct LifecycleServices {
+struct LifecycleServices {
     change_state: ServerOf<ChangeStateRequest, ChangeStateResponse>,
     get_state: ServerOf<EmptyRequest, GetStateResponse>,
     get_available_states: ServerOf<EmptyRequest, GetAvailableStatesResponse>,
@@ -116,5 +120,90 @@ impl LifecycleServices {
         if let Err(e) = server.send_response(id, Wire(response)) {
             tracing::warn!(error = ?e, "lifecycle service response not sent");
         }
+    }
+}
+
+/// A managed node's loop apart from its lifecycle (`LiveNode`, `LiveDetector`): what each step
+/// of the lifecycle does, and one pass over its parameters and inputs.
+pub trait Steps {
+    fn step(&mut self, step: Step) -> Result<(), StartError>;
+    /// Takes in parameter changes; true when any arrived.
+    fn parameters(&mut self) -> bool;
+    /// While active, one pass over the inputs (and diagnostics when due); true when any input
+    /// arrived.
+    fn serve(&mut self) -> bool;
+    /// Waits for the next input, request or parameter change (while active, at most until
+    /// diagnostics are due).
+    fn idle(&mut self);
+}
+
+/// A managed node's lifecycle on the wire: the state machine and its services.
+pub struct Managed {
+    fqn: String,
+    lifecycle: Lifecycle,
+    services: LifecycleServices,
+}
+
+impl Managed {
+    /// Unconfigured, with the services of the node `fqn` (each waking `wakeup` on a request).
+    pub fn new(node: &mut Node, fqn: &str, wakeup: &mut Wakeup) -> Result<Managed, StartError> {
+        let services = LifecycleServices::new(node, fqn, wakeup)?;
+        Ok(Managed { fqn: fqn.into(), lifecycle: Lifecycle::default(), services })
+    }
+
+    pub fn state(&self) -> Primary {
+        self.lifecycle.state()
+    }
+
+    /// Configures and activates `node`, as `autostart` asks; a failure is an error here.
+    pub fn autostart(&mut self, node: &mut impl Steps) -> Result<(), StartError> {
+        for id in [Transition::TRANSITION_CONFIGURE, Transition::TRANSITION_ACTIVATE] {
+            self.transition(node, &Transition { id, label: String::new() })?;
+        }
+        Ok(())
+    }
+
+    /// Carries out `requested` on `node`: refused when the state has no such transition,
+    /// otherwise the step's work, then its two transition events.
+    pub fn transition(&mut self, node: &mut impl Steps, requested: &Transition) -> Result<(), StartError> {
+        let (transition, step) = self.lifecycle.request(requested)?;
+        let result = node.step(step);
+        let outcome = if result.is_ok() { Outcome::Success } else { Outcome::Failure };
+        let stamp = ros::now().as_nanos().max(0) as u64;
+        self.services.publish(self.lifecycle.finish(transition, step, outcome, stamp));
+        tracing::info!(node = %self.fqn, state = self.lifecycle.state().msg().label, "lifecycle");
+        result
+    }
+
+    /// Serves `node` until it is shut down: parameter changes, lifecycle requests, then its
+    /// inputs; between passes with nothing to do it waits. Then it lingers a moment, so that
+    /// reliable delivery of the shutdown's response and events completes before the process ends.
+    pub fn spin(&mut self, node: &mut impl Steps) {
+        while self.state() != Primary::Finalized {
+            let busy = node.parameters() | self.serve(node) | node.serve();
+            if !busy {
+                node.idle();
+            }
+        }
+        tracing::info!(node = %self.fqn, "finalized");
+        std::thread::sleep(FINAL_LINGER);
+    }
+
+    /// Answers the waiting queries and carries out the waiting ChangeState requests on `node`;
+    /// true when any request arrived.
+    pub fn serve(&mut self, node: &mut impl Steps) -> bool {
+        let requests = self.services.poll(&self.lifecycle);
+        let busy = !requests.is_empty();
+        for (id, transition) in requests {
+            let succeeded = match self.transition(node, &transition) {
+                Ok(()) => true,
+                Err(e) => {
+                    tracing::warn!(error = %inn3d_model::error::Chain(&e), "lifecycle transition failed");
+                    false
+                }
+            };
+            self.services.answer(id, succeeded);
+        }
+        busy
     }
 }

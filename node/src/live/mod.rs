@@ -19,7 +19,6 @@ use std::sync::mpsc::Receiver;
 use std::time::Duration;
 
 use inn3d_launch::{LaunchError, ParamValue, RosArgs};
-use inn3d_msgs::lifecycle_msgs::Transition;
 use ros2_client::dds::Node;
 
 pub use inputs::Inputs;
@@ -27,21 +26,18 @@ pub use publishers::Publishers;
 pub use wakeup::Wakeup;
 
 use crate::config::{self, ConfigError, NodeConfig};
-use crate::lifecycle::{Lifecycle, Outcome, Primary, Step};
+use crate::lifecycle::Step;
 use crate::node::{Inn3dNode, Params};
 use crate::pipeline::Pipeline;
 use crate::resolve_model_dir;
 use crate::ros::{self, RosError};
 use crate::shm::ShmError;
-use lifecycle::LifecycleServices;
+use lifecycle::{Managed, Steps};
 
 pub const NODE_NAME: &str = "inn3d_node";
 
 /// How long an inactive or unconfigured node sleeps when nothing wakes it (its services do).
-const IDLE_WAIT: Duration = Duration::from_secs(1);
-/// How long a finalized node stays before its process ends: reliable delivery of the shutdown's
-/// response and transition events needs the writers alive for a heartbeat round or two.
-const FINAL_LINGER: Duration = Duration::from_millis(500);
+pub(crate) const IDLE_WAIT: Duration = Duration::from_secs(1);
 
 /// What keeps the node from starting, or a lifecycle transition from completing.
 #[derive(Debug, thiserror::Error)]
@@ -71,13 +67,17 @@ pub enum StartError {
 }
 
 pub struct LiveNode {
+    managed: Managed,
+    node: ManagedNode,
+}
+
+/// Everything of the live node but its lifecycle: what the lifecycle's steps change.
+struct ManagedNode {
     fqn: String,
     args: RosArgs,
     /// The parameters while no model is loaded (the core holds them from configure on).
     params: Params,
     ros_node: Node,
-    lifecycle: Lifecycle,
-    services: LifecycleServices,
     parameter_changes: Receiver<(String, ParamValue)>,
     wakeup: Wakeup,
     /// From configure to cleanup: the model and the node's behaviour.
@@ -94,75 +94,28 @@ impl LiveNode {
         let fqn = args.fully_qualified_name(NODE_NAME);
         let params = args.resolve_parameters(&fqn, NodeConfig::defaults())?;
         let config = NodeConfig::from_params(&params)?;
-        let context = ros::context_from_env()?;
-        let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;
-        let (options, parameter_changes) = params::declare(&params, config::check_update, wakeup.waker());
-        let mut ros_node = context.new_node(ros::node_name(&fqn)?, options).map_err(|e| dds_error("node", e))?;
-        let services = LifecycleServices::new(&mut ros_node, &fqn, &mut wakeup)?;
-        let spinner = ros_node.spinner().map_err(|e| dds_error("the node's spinner", e))?;
-        smol::spawn(spinner.spin()).detach();
-        tracing::info!(node = %fqn, domain = context.domain_id(), autostart = config.autostart, "node started");
-        let mut node = LiveNode {
-            fqn,
-            args: args.clone(),
-            params,
-            ros_node,
-            lifecycle: Lifecycle::default(),
-            services,
-            parameter_changes,
-            wakeup,
-            core: None,
-            io: None,
-        };
+        let Joined { ros_node, wakeup, parameter_changes, managed } = join(&fqn, &params, config::check_update)?;
+        let node =
+            ManagedNode { fqn, args: args.clone(), params, ros_node, parameter_changes, wakeup, core: None, io: None };
+        let mut live = LiveNode { managed, node };
         if config.autostart {
-            for id in [Transition::TRANSITION_CONFIGURE, Transition::TRANSITION_ACTIVATE] {
-                node.transition(&Transition { id, label: String::new() })?;
-            }
+            live.managed.autostart(&mut live.node)?;
         }
-        Ok(node)
+        Ok(live)
     }
 
-    /// Serves until the node is shut down: parameter changes, lifecycle requests, then (while
-    /// active) inputs, the newest ready frame and diagnostics when due; between passes with
-    /// nothing to do it waits for an input, a request or a parameter change.
+    /// Serves until the node is shut down (`Managed::spin`).
     pub fn spin(mut self) {
-        while self.lifecycle.state() != Primary::Finalized {
-            if !self.pass() {
-                let timeout = match (&self.core, &self.io) {
-                    (Some(core), Some(_)) => core.until_diagnostics(),
-                    _ => IDLE_WAIT,
-                };
-                self.wakeup.idle(timeout);
-            }
-        }
-        tracing::info!(node = %self.fqn, "finalized");
-        std::thread::sleep(FINAL_LINGER);
+        self.managed.spin(&mut self.node);
     }
+}
 
-    /// One pass of the loop; true when anything arrived.
-    fn pass(&mut self) -> bool {
-        for (name, value) in self.parameter_changes.try_iter() {
-            match &mut self.core {
-                Some(core) => core.set_parameter(name, value),
-                None => {
-                    config::apply_update(&mut self.params, name, value, config::check_update);
-                }
-            }
-        }
-        let requests = self.services.poll(&self.lifecycle);
-        let mut busy = !requests.is_empty();
-        for (id, transition) in requests {
-            let succeeded = match self.transition(&transition) {
-                Ok(()) => true,
-                Err(e) => {
-                    tracing::warn!(error = %inn3d_model::error::Chain(&e), "lifecycle transition failed");
-                    false
-                }
-            };
-            self.services.answer(id, succeeded);
-        }
-        let (Some(core), Some((inputs, publishers))) = (&mut self.core, &mut self.io) else { return busy };
-        busy |= inputs.poll(core);
+impl Steps for ManagedNode {
+    /// While active: inputs, the newest ready frame, diagnostics when due; true when any input
+    /// arrived.
+    fn serve(&mut self) -> bool {
+        let (Some(core), Some((inputs, publishers))) = (&mut self.core, &mut self.io) else { return false };
+        let busy = inputs.poll(core);
         if let Some(frame) = core.take_frame() {
             core.on_frame(frame, &mut publishers.sink(&self.ros_node));
         }
@@ -177,16 +130,17 @@ impl LiveNode {
         busy
     }
 
-    /// Carries out a ChangeState request: refused when the state has no such transition,
-    /// otherwise the step's work, then its two transition events.
-    fn transition(&mut self, requested: &Transition) -> Result<(), StartError> {
-        let (transition, step) = self.lifecycle.request(requested)?;
-        let result = self.step(step);
-        let outcome = if result.is_ok() { Outcome::Success } else { Outcome::Failure };
-        let stamp = ros::now().as_nanos().max(0) as u64;
-        self.services.publish(self.lifecycle.finish(transition, step, outcome, stamp));
-        tracing::info!(node = %self.fqn, state = self.lifecycle.state().msg().label, "lifecycle");
-        result
+    fn parameters(&mut self) -> bool {
+        let core = self.core.as_mut().map(|core| |name, value| core.set_parameter(name, value));
+        params::take_changes(&self.parameter_changes, &mut self.params, core, config::check_update)
+    }
+
+    fn idle(&mut self) {
+        let timeout = match (&self.core, &self.io) {
+            (Some(core), Some(_)) => core.until_diagnostics(),
+            _ => IDLE_WAIT,
+        };
+        self.wakeup.idle(timeout);
     }
 
     fn step(&mut self, step: Step) -> Result<(), StartError> {
@@ -216,6 +170,34 @@ impl LiveNode {
         }
         Ok(())
     }
+}
+
+/// A node joined to the ROS graph: its DDS node with the parameters declared, the loop's
+/// wake-up, the accepted parameter changes and the lifecycle services, spun in the background
+/// from here on.
+pub(crate) struct Joined {
+    pub ros_node: Node,
+    pub wakeup: Wakeup,
+    pub parameter_changes: Receiver<(String, ParamValue)>,
+    pub managed: Managed,
+}
+
+/// Joins the graph as `fqn` on `ROS_DOMAIN_ID`, declaring `params` (a change is accepted when
+/// `check` accepts it).
+pub(crate) fn join<T>(
+    fqn: &str,
+    params: &Params,
+    check: impl Fn(&Params, &str, &ParamValue) -> Result<T, ConfigError> + Send + Sync + 'static,
+) -> Result<Joined, StartError> {
+    let context = ros::context_from_env()?;
+    let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;
+    let (options, parameter_changes) = params::declare(params, check, wakeup.waker());
+    let mut ros_node = context.new_node(ros::node_name(fqn)?, options).map_err(|e| dds_error("node", e))?;
+    let managed = Managed::new(&mut ros_node, fqn, &mut wakeup)?;
+    let spinner = ros_node.spinner().map_err(|e| dds_error("the node's spinner", e))?;
+    smol::spawn(spinner.spin()).detach();
+    tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
+    Ok(Joined { ros_node, wakeup, parameter_changes, managed })
 }
 
 pub(crate) fn dds_error(what: &str, e: impl std::fmt::Debug) -> RosError {

@@ -67,6 +67,27 @@ fn ros_value(v: &ParamValue) -> ParameterValue {
     }
 }
 
+/// Hands the waiting parameter changes to `core` (the loaded node's `set_parameter`), or, while
+/// none is loaded, applies them to `params` as `check` allows; true when any arrived.
+pub(crate) fn take_changes<T>(
+    changes: &Receiver<(String, ParamValue)>,
+    params: &mut Params,
+    mut core: Option<impl FnMut(String, ParamValue)>,
+    check: impl Fn(&Params, &str, &ParamValue) -> Result<T, ConfigError> + Copy,
+) -> bool {
+    let mut busy = false;
+    for (name, value) in changes.try_iter() {
+        busy = true;
+        match core.as_mut() {
+            Some(set) => set(name, value),
+            None => {
+                crate::config::apply_update(params, name, value, check);
+            }
+        }
+    }
+    busy
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
