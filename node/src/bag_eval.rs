@@ -133,8 +133,8 @@ pub fn evaluate(
     mut progress: impl FnMut(u64),
 ) -> Result<EvalReport, crate::bag::BagError> {
     let mut state = State {
-        sync: ApproximateSync::new(pipeline.config.sync_slop, pipeline.config.sync_queue_size)
-            .with_max_stamp_skew(pipeline.config.max_stamp_skew),
+        sync: ApproximateSync::new(pipeline.config().sync_slop, pipeline.config().sync_queue_size)
+            .with_max_stamp_skew(pipeline.config().max_stamp_skew),
         intrinsics: None,
         images: 0,
         last_image_stamp: None,
@@ -275,7 +275,7 @@ impl State {
         for (reason, n) in &result.skipped {
             self.skip(reason.as_str(), *n);
         }
-        let (config, skeleton) = (&pipeline.config, pipeline.predictor.skeleton());
+        let (config, skeleton) = (pipeline.config(), pipeline.predictor.skeleton());
         let header = &image.header;
         let keypoints = outputs::keypoints(header, skeleton, &result.objects, config.keypoint_score_threshold);
         self.answers.push((keypoints, outputs::skeletons(header, skeleton, &result.objects)));

@@ -101,7 +101,7 @@ impl Inn3dNode {
     /// A node named `name` (fully qualified) serving `pipeline`, whose configuration `params`
     /// hold.
     pub fn new(name: &str, params: Params, pipeline: Pipeline) -> Inn3dNode {
-        let config = &pipeline.config;
+        let config = pipeline.config();
         // A frame in shared memory stays borrowed while it waits for its detections, and a
         // subscriber may hold only so many.
         let queue_size = match config.image_transport {
@@ -131,7 +131,7 @@ impl Inn3dNode {
     }
 
     pub fn config(&self) -> &NodeConfig {
-        &self.pipeline.config
+        self.pipeline.config()
     }
 
     pub fn pipeline(&self) -> &Pipeline {
@@ -153,7 +153,7 @@ impl Inn3dNode {
             self.tracker.set_limits(updated.track_min_iou, updated.track_timeout);
             self.smoother.set_settings(updated.filter);
             self.diagnostics_period = Duration::from_secs_f64(updated.diagnostics_period);
-            self.pipeline.config = updated;
+            self.pipeline.set_config(updated);
         }
     }
 
@@ -262,9 +262,9 @@ impl Inn3dNode {
         for (o, id) in result.objects.iter_mut().zip(track_ids) {
             o.track_id = id;
         }
-        if self.pipeline.config.smoothing {
+        if self.pipeline.config().smoothing {
             let started = Instant::now();
-            let (skeleton, size) = (self.pipeline.predictor.skeleton(), self.pipeline.config.object_size);
+            let (skeleton, size) = (self.pipeline.predictor.skeleton(), self.pipeline.config().object_size);
             for step in self.smoother.apply(stamp_s, &mut result.objects, skeleton, size) {
                 self.stats.filter_step(step);
             }
@@ -275,7 +275,7 @@ impl Inn3dNode {
             self.stats.errors_of(reason.as_str(), *n, &detail);
         }
         let messages_start = Instant::now();
-        let (config, skeleton) = (&self.pipeline.config, self.pipeline.predictor.skeleton());
+        let (config, skeleton) = (self.pipeline.config(), self.pipeline.predictor.skeleton());
         let objects = &result.objects;
         let threshold = config.keypoint_score_threshold;
         let debug_image = (config.debug_image && sink.wants_debug_image())
@@ -310,7 +310,7 @@ impl Inn3dNode {
         let latency_ms = frame.received.elapsed().as_secs_f64() * 1e3;
         self.stats.frame_out(result.objects.len(), result.inference_ms, latency_ms);
         // On /clock the stamps are the bag's: no wall-clock lag to speak of.
-        if !self.pipeline.config.use_sim_time {
+        if !self.pipeline.config().use_sim_time {
             self.stats.stamp_lag((crate::ros::now().as_nanos() - stamp_ns) as f64 * 1e-6);
         }
     }

@@ -58,7 +58,8 @@ impl FrameResult {
 
 pub struct Pipeline {
     pub predictor: Predictor,
-    pub config: NodeConfig,
+    /// Changed through [`Pipeline::set_config`] only, which applies it to the predictor.
+    config: NodeConfig,
     crops: Vec<f32>,
 }
 
@@ -128,6 +129,22 @@ impl Pipeline {
         let threads = Threads { intra_op: config.inference_threads, spinning: config.inference_spinning };
         let predictor = Predictor::open(model_dir, inference, threads)?;
         Ok(Pipeline { predictor, config, crops: Vec::new() })
+    }
+
+    /// A new configuration (`ros2 param set`): the runtime parameters the predictor holds
+    /// (mirror averaging, the refinement) are applied to it here, once.
+    pub fn set_config(&mut self, config: NodeConfig) {
+        if self.predictor.mirror_averaging() != config.mirror_averaging {
+            self.predictor.set_mirror_averaging(config.mirror_averaging);
+        }
+        if self.predictor.refinement() != config.refine {
+            self.predictor.set_refinement(config.refine.then(Refinement::default));
+        }
+        self.config = config;
+    }
+
+    pub fn config(&self) -> &NodeConfig {
+        &self.config
     }
 
     pub fn category(&self) -> &str {
@@ -211,13 +228,6 @@ impl Pipeline {
         }
         self.crops.resize(windows.len() * 3 * input[0] * input[1], 0.0);
         sample_crops(frame, input, &windows, &mut self.crops);
-        // A runtime parameter: `ros2 param set` may have changed it since the last frame.
-        if self.predictor.mirror_averaging() != self.config.mirror_averaging {
-            self.predictor.set_mirror_averaging(self.config.mirror_averaging);
-        }
-        if self.predictor.refinement() != self.config.refine {
-            self.predictor.set_refinement(self.config.refine.then(Refinement::default));
-        }
         let t = Instant::now();
         result.stages.push(("crop", (t - started).as_secs_f64() * 1e3));
         let predictions = match self.predictor.predict(&self.crops, accepted.len()) {

@@ -14,8 +14,6 @@ pub enum SkipReason {
     BadBox,
     /// More detections than `max_objects`.
     TooManyObjects,
-    /// The image could not be cropped.
-    BadImage,
     /// The networks failed on the batch.
     InferenceError,
     /// The networks answered with a non-finite number.
@@ -31,7 +29,6 @@ impl SkipReason {
             SkipReason::LowScore => "low_score",
             SkipReason::BadBox => "bad_box",
             SkipReason::TooManyObjects => "too_many_objects",
-            SkipReason::BadImage => "bad_image",
             SkipReason::InferenceError => "inference_error",
             SkipReason::NonFiniteOutput => "non_finite_output",
         }

@@ -32,11 +32,11 @@ fn refine_changes_the_skeletons_of_the_same_frame() {
     };
     let plain = lift(&mut pipeline);
     // `ros2 param set /inn3d_node refine true`, as the node applies it.
-    pipeline.config = check_update(&params, "refine", &ParamValue::Bool(true)).unwrap();
+    pipeline.set_config(check_update(&params, "refine", &ParamValue::Bool(true)).unwrap());
     let refined = lift(&mut pipeline);
     for (a, b) in plain.iter().zip(&refined) {
         assert!((a - b).norm() > 1e-3, "refinement left a skeleton unchanged");
     }
-    pipeline.config.refine = false;
+    pipeline.set_config(NodeConfig { refine: false, ..pipeline.config().clone() });
     assert_eq!(lift(&mut pipeline), plain, "switched off again: the interpreter's answer");
 }
