@@ -7,6 +7,8 @@ use std::time::{Duration, Instant};
 use inn3d_model::infer::cpu::CpuInt8;
 use inn3d_model::infer::int8::EstimatorChoice;
 use inn3d_model::pose_filter::FilterStep;
+
+use crate::stage::Stage;
 use inn3d_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use inn3d_msgs::std_msgs::Header;
 
@@ -28,7 +30,7 @@ pub struct Stats {
     /// delay before the node, plus the node's own).
     stamp_lag_ms: Vec<f64>,
     /// Per stage of a frame (receive to publish), its milliseconds in this window.
-    stage_ms: BTreeMap<&'static str, Vec<f64>>,
+    stage_ms: BTreeMap<Stage, Vec<f64>>,
     /// Dropped or skipped inputs by reason, since start.
     pub errors: BTreeMap<String, u64>,
     /// What the track filters did that a user should see (gated frames, switches), since start.
@@ -107,7 +109,7 @@ impl Stats {
     }
 
     /// One stage's milliseconds in one frame (`stage_<name>_ms_mean`/`_max` in the window).
-    pub fn stage(&mut self, name: &'static str, ms: f64) {
+    pub fn stage(&mut self, name: Stage, ms: f64) {
         self.stage_ms.entry(name).or_default().push(ms);
     }
 
@@ -188,8 +190,8 @@ impl Stats {
             values.push(kv("estimator_graph_reason", reason.clone()));
         }
         for (stage, ms) in &self.stage_ms {
-            values.push(kv(&format!("stage_{stage}_ms_mean"), format!("{:.2}", mean(ms))));
-            values.push(kv(&format!("stage_{stage}_ms_max"), format!("{:.2}", max(ms))));
+            values.push(kv(&format!("stage_{}_ms_mean", stage.as_str()), format!("{:.2}", mean(ms))));
+            values.push(kv(&format!("stage_{}_ms_max", stage.as_str()), format!("{:.2}", max(ms))));
         }
         values.extend(self.errors.iter().map(|(k, v)| kv(&format!("skipped_{k}"), v.to_string())));
         values.extend(self.filter_steps.iter().map(|(k, v)| kv(&format!("filter_{}", k.as_str()), v.to_string())));

@@ -41,6 +41,7 @@ pub mod ros;
 pub mod scene;
 pub mod shm;
 pub mod skip;
+pub mod stage;
 pub mod sync;
 pub mod track;
 pub mod track_smoothing;

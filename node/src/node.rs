@@ -24,6 +24,7 @@ use crate::frame_input::InputFrame;
 use crate::image::encode_rgb8;
 use crate::pipeline::Pipeline;
 use crate::shm::layout::ObjectRecord;
+use crate::stage::Stage;
 use crate::sync::{ApproximateSync, SyncEvent};
 use crate::track::Tracker;
 use crate::track_smoothing::TrackSmoother;
@@ -268,7 +269,7 @@ impl Inn3dNode {
             for step in self.smoother.apply(stamp_s, &mut result.objects, skeleton, size) {
                 self.stats.filter_step(step);
             }
-            result.stages.push(("filter", started.elapsed().as_secs_f64() * 1e3));
+            result.stages.push((Stage::Filter, started.elapsed().as_secs_f64() * 1e3));
         }
         for (reason, n) in &result.skipped {
             let detail = format!("{n} detection(s) in the frame stamped {:?}", header.stamp);
@@ -301,12 +302,12 @@ impl Inn3dNode {
             self.stats.error(e.kind, &e);
         }
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
-        self.stats.stage("wait", wait_ms);
+        self.stats.stage(Stage::Wait, wait_ms);
         for &(stage, stage_ms) in &result.stages {
             self.stats.stage(stage, stage_ms);
         }
-        self.stats.stage("messages", ms(publish_start - messages_start));
-        self.stats.stage("publish", ms(publish_start.elapsed()));
+        self.stats.stage(Stage::Messages, ms(publish_start - messages_start));
+        self.stats.stage(Stage::Publish, ms(publish_start.elapsed()));
         let latency_ms = frame.received.elapsed().as_secs_f64() * 1e3;
         self.stats.frame_out(result.objects.len(), result.inference_ms, latency_ms);
         // On /clock the stamps are the bag's: no wall-clock lag to speak of.

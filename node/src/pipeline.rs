@@ -11,6 +11,7 @@ use inn3d_model::infer::Threads;
 use inn3d_model::predict::{Inference, Prediction, Predictor};
 
 use crate::skip::SkipReason;
+use crate::stage::Stage;
 use inn3d_model::refine::Refinement;
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::{Detection2D, Detection2DArray};
@@ -47,7 +48,7 @@ pub struct FrameResult {
     pub skipped: BTreeMap<SkipReason, u64>,
     pub inference_ms: f64,
     /// Milliseconds per stage: crop, estimator, lift (decode, interpreter, projection), pose.
-    pub stages: Vec<(&'static str, f64)>,
+    pub stages: Vec<(Stage, f64)>,
 }
 
 impl FrameResult {
@@ -229,7 +230,7 @@ impl Pipeline {
         self.crops.resize(windows.len() * 3 * input[0] * input[1], 0.0);
         sample_crops(frame, input, &windows, &mut self.crops);
         let t = Instant::now();
-        result.stages.push(("crop", (t - started).as_secs_f64() * 1e3));
+        result.stages.push((Stage::Crop, (t - started).as_secs_f64() * 1e3));
         let predictions = match self.predictor.predict(&self.crops, accepted.len()) {
             Ok(p) => p,
             Err(e) => {
@@ -240,7 +241,7 @@ impl Pipeline {
         };
         result.inference_ms = t.elapsed().as_secs_f64() * 1e3;
         let times = self.predictor.last_stage_times();
-        result.stages.extend([("estimator", times.estimator_ms), ("lift", times.lift_ms)]);
+        result.stages.extend([(Stage::Estimator, times.estimator_ms), (Stage::Lift, times.lift_ms)]);
         let posed = Instant::now();
         for ((d, window), prediction) in accepted.into_iter().zip(windows).zip(predictions) {
             let prediction = match prediction {
@@ -266,7 +267,7 @@ impl Pipeline {
                 pose,
             });
         }
-        result.stages.push(("pose", posed.elapsed().as_secs_f64() * 1e3));
+        result.stages.push((Stage::Pose, posed.elapsed().as_secs_f64() * 1e3));
         result
     }
 }
