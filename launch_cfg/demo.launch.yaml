@@ -2,12 +2,15 @@
 # the bundled model → inn3d_echo, which prints each frame's objects (keypoints, PCK against the
 # mock camera's ground truth, pose) and writes the debug overlays as PNGs. Ends after `frames`.
 #   inn3d_launch launch_cfg/demo.launch.yaml [out_dir:=runs/demo] [frames:=20] [objects:=2]
+#     [trajectory:=orbit] (the camera circles the chairs, so each stays one track for the node's
+#     pose filter; random draws new chairs every frame)
 launch:
   - arg: {name: model_dir, default: ""}
   - arg: {name: out_dir, default: runs/demo}
   - arg: {name: frames, default: "20"}
   - arg: {name: objects, default: "2"}
   - arg: {name: rate, default: "4.0"}
+  - arg: {name: trajectory, default: "orbit"}
   - node:
       exec: inn3d_node
       name: inn3d_node
@@ -31,3 +34,4 @@ launch:
         - {name: objects, value: $(var objects)}
         - {name: rate, value: $(var rate)}
         - {name: start_delay, value: 3.0}
+        - {name: trajectory, value: $(var trajectory)}
