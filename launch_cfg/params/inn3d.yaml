@@ -5,6 +5,15 @@
     # Exported model directory (model.json, keypoints.onnx, interpreter.onnx). Empty: the bundled
     # chair model (models/chair_photo: the estimator on the pretrained backbone, for real cameras).
     model_dir: ""
+    # Several categories in one node, instead of model_dir: model directories, or the names of
+    # bundled ones (e.g. [chair_photo, sofa, table, bed]). Each detection goes to the first model
+    # whose category or COCO classes name its class (chair and swivelchair: chair; sofa: couch;
+    # table: dining table; bed; car), the crops of each model are batched, and every output
+    # carries its object's category. [""]: one model (model_dir).
+    models: [""]
+    # With models: each one's size prior (the skeleton's diagonal in metres), in the same order.
+    # [""]: each category's typical size (chair 1.1, sofa 2.35, table 1.9, bed 2.8, car 5.07).
+    object_sizes: [""]
     # A managed node (lifecycle_msgs services ~/change_state, ~/get_state, ...): true configures
     # (loads the model) and activates (subscribes and publishes) at start; false starts
     # unconfigured, for a lifecycle manager or `ros2 lifecycle set` to drive.

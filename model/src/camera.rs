@@ -313,3 +313,29 @@ pub fn projection_jacobian(skeleton: &Skeleton, params: &[f64]) -> Result<(Matri
     jac.columns_mut(k + 6, 4).copy_from(&ja.columns(k + 3, 4));
     Ok((x, jac))
 }
+
+/// `points` (2×N, input pixels) about the principal point `centre`, as [`project_shape`] gives
+/// them before it adds `centre` (what the refinement fits).
+pub fn about_centre(points: &Matrix2xX<f64>, centre: [f64; 2]) -> Matrix2xX<f64> {
+    let mut about = points.clone();
+    for mut c in about.column_iter_mut() {
+        c[0] -= centre[0];
+        c[1] -= centre[1];
+    }
+    about
+}
+
+/// Projects object-frame points `y` with `params` into input pixels with the principal point at `centre`.
+pub fn project_shape(y: &Matrix3xX<f64>, params: &SkeletonParams, centre: [f64; 2]) -> Result<Matrix2xX<f64>> {
+    let q = transform(y, params);
+    let mut x = Matrix2xX::zeros(q.ncols());
+    for (i, c) in q.column_iter().enumerate() {
+        if depth_factor(c.z, params.inv_focal) <= 0.0 {
+            return Err(ModelError::InvalidConfig(format!("keypoint {i} is behind the camera")));
+        }
+        let [u, v] = project_point(&c.into(), params.inv_focal);
+        x[(0, i)] = u + centre[0];
+        x[(1, i)] = v + centre[1];
+    }
+    Ok(x)
+}

@@ -15,9 +15,10 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use nalgebra::Matrix2xX;
 
 use crate::camera::{SkeletonParams, wrap_angle};
+use crate::camera::{about_centre, project_shape};
+use crate::heatmap::HeatmapGeometry;
 use crate::refine::Refinement;
 use crate::skeleton::{ParamRanges, Skeleton};
-use crate::synth::{HeatmapGeometry, about_centre, project_shape};
 
 /// How the hypotheses are fitted.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -6,9 +6,10 @@ use std::path::Path;
 use nalgebra::Matrix2xX;
 use serde::Serialize;
 
-use crate::crop::{BoxXywh, CropWindow, Interleaved8};
+use crate::crop::{BoxXywh, Interleaved8};
 use crate::error::{ModelError, Result, io_error};
-use crate::predict::{Prediction, Predictor};
+use crate::lifter::{BoxInput, LiftSettings, LiftedObject, Lifter, Skipped};
+use crate::predict::Prediction;
 use crate::skeleton::Skeleton;
 use crate::synth::Generator;
 
@@ -117,56 +118,26 @@ pub fn keypoint_box(points: &Matrix2xX<f64>, present: &[bool]) -> Option<BoxXywh
     })
 }
 
-/// One object of an image: where it was cropped, what the model predicted (input-plane
-/// pixels) and the 2D results in image pixels.
-#[derive(Debug, Clone)]
-pub struct ImageObject {
-    pub detection: BoxXywh,
-    pub window: CropWindow,
-    pub prediction: Prediction,
-    /// Heatmap maxima in image pixels (2×N).
-    pub keypoints: Matrix2xX<f64>,
-    /// The 3D skeleton projected into the image (2×N): the wireframe.
-    pub reprojected: Matrix2xX<f64>,
-}
-
-/// Crops every box (grown by `margin`) out of `image` and runs them through the model in one
-/// batch. A box that cannot be cropped (empty, outside the image) or an object whose output is
-/// not usable is an error for that object only.
+/// Crops every box (grown by `margin`) out of `image` and lifts them in one batch
+/// ([`Lifter`]). A box that cannot be cropped (empty, outside the image) or an object whose
+/// output is not usable is an error for that object only; a failed batch is the error.
 pub fn predict_boxes(
-    predictor: &mut Predictor,
+    lifter: &mut Lifter,
     image: &Interleaved8<'_>,
     boxes: &[BoxXywh],
     margin: f64,
-) -> Result<Vec<Result<ImageObject>>> {
-    let (plane, input) = (predictor.plane_size(), predictor.input_size());
-    let mut windows = Vec::with_capacity(boxes.len());
-    let mut crops = Vec::new();
-    for b in boxes {
-        let window = CropWindow::new(*b, margin, plane, [image.width, image.height]);
-        if let Ok(w) = &window {
-            w.sample(image, input, &mut crops)?;
-        }
-        windows.push(window);
-    }
-    let batch = windows.iter().filter(|w| w.is_ok()).count();
-    let mut predictions =
-        if batch > 0 { predictor.predict(&crops, batch)?.into_iter() } else { Vec::new().into_iter() };
-    Ok(boxes
+) -> Result<Vec<std::result::Result<LiftedObject, Skipped>>> {
+    let class_id = lifter.predictor().model().category.clone();
+    let inputs: Vec<BoxInput> = boxes
         .iter()
-        .zip(windows)
-        .map(|(b, window)| {
-            let window = window?;
-            let prediction = predictions.next().expect("one prediction per cropped box")?;
-            Ok(ImageObject {
-                detection: *b,
-                keypoints: window.plane_to_image(&prediction.keypoints_2d),
-                reprojected: window.plane_to_image(&prediction.projected),
-                window,
-                prediction,
-            })
-        })
-        .collect())
+        .enumerate()
+        .map(|(i, b)| BoxInput { id: i.to_string(), class_id: class_id.clone(), score: 1.0, bbox: *b })
+        .collect();
+    let lifted = lifter.lift(image, &inputs, &LiftSettings::every_box(margin), None);
+    match lifted.inference_error {
+        Some(e) => Err(e),
+        None => Ok(lifted.objects),
+    }
 }
 
 /// A named 2D point.
@@ -274,7 +245,7 @@ pub struct ObjectReport {
 }
 
 impl ObjectReport {
-    pub fn new(skeleton: &Skeleton, object: &ImageObject) -> ObjectReport {
+    pub fn new(skeleton: &Skeleton, object: &LiftedObject) -> ObjectReport {
         let p = &object.prediction;
         ObjectReport {
             bbox: box_to_corner(&object.detection),
@@ -295,31 +266,34 @@ pub fn mean_distance(a: &Matrix2xX<f64>, b: &Matrix2xX<f64>, present: Option<&[b
     d.iter().sum::<f64>() / d.len().max(1) as f64
 }
 
+/// An image, the margin its boxes were grown by, and one result per box.
+pub type PictureObjects = (RgbImage, f64, Vec<std::result::Result<LiftedObject, Skipped>>);
+
 /// The objects of one image file: `boxes` (the whole image when empty), each grown by `margin`
 /// (default: 1 for the whole image, [`tight_box_margin`] for given boxes, which are taken to be
 /// a detector's tight boxes). Returns the image, the margin used and one result per box.
 pub fn predict_file(
-    predictor: &mut Predictor,
+    lifter: &mut Lifter,
     path: &Path,
     boxes: &[BoxXywh],
     margin: Option<f64>,
-) -> Result<(RgbImage, f64, Vec<Result<ImageObject>>)> {
-    predict_picture(predictor, RgbImage::read(path)?, boxes, margin)
+) -> Result<PictureObjects> {
+    predict_picture(lifter, RgbImage::read(path)?, boxes, margin)
 }
 
 /// As [`predict_file`], on an image already read.
 pub fn predict_picture(
-    predictor: &mut Predictor,
+    lifter: &mut Lifter,
     image: RgbImage,
     boxes: &[BoxXywh],
     margin: Option<f64>,
-) -> Result<(RgbImage, f64, Vec<Result<ImageObject>>)> {
+) -> Result<PictureObjects> {
     let margin = match margin {
         Some(m) => m,
         None if boxes.is_empty() => 1.0,
-        None => tight_box_margin(predictor.skeleton(), 400)?,
+        None => tight_box_margin(lifter.predictor().skeleton(), 400)?,
     };
     let boxes = if boxes.is_empty() { vec![image.full_box()] } else { boxes.to_vec() };
-    let objects = predict_boxes(predictor, &image.view()?, &boxes, margin)?;
+    let objects = predict_boxes(lifter, &image.view()?, &boxes, margin)?;
     Ok((image, margin, objects))
 }

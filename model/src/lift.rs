@@ -480,7 +480,7 @@ fn zhou_perp(
     let x = interpreter.about_principal_point(plane_labels);
     let fit = baseline::fit_keypoints(&interpreter.skeleton, &x, config).ok()?;
     let centre = interpreter.model.crop.principal_point;
-    let projected = crate::synth::project_shape(&fit.keypoints_3d, &fit.params, centre).ok()?;
+    let projected = crate::camera::project_shape(&fit.keypoints_3d, &fit.params, centre).ok()?;
     Some((projected, fit.params.angles))
 }
 

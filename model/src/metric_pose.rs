@@ -46,6 +46,21 @@ impl Intrinsics {
     }
 }
 
+/// A category's typical skeleton diagonal in metres, the size prior a node serving several
+/// categories gives each (`launch_cfg/objects.launch.yaml` gives the same per node): a chair
+/// 0.5 × 0.5 × 0.9 m, a sofa 2.0 × 0.9 × 0.85, a bed 2.1 × 1.6 × 1.0, a dining table
+/// 1.5 × 0.9 × 0.75, a car 4.5 × 1.8 × 1.5. `None` for a category not listed.
+pub fn typical_diagonal(category: &str) -> Option<f64> {
+    match category {
+        "chair" | "swivelchair" | "chair_keypointnet" => Some(1.1),
+        "sofa" => Some(2.35),
+        "bed" => Some(2.8),
+        "table" => Some(1.9),
+        "car" => Some(5.07),
+        _ => None,
+    }
+}
+
 /// An object's skeleton and pose in the camera frame.
 #[derive(Debug, Clone)]
 pub struct CameraPose {

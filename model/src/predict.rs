@@ -8,16 +8,17 @@ use std::path::Path;
 use nalgebra::{Matrix2xX, Matrix3xX};
 
 use crate::camera::{self, SkeletonParams};
+use crate::camera::{about_centre, project_shape};
 use crate::contract::{MODEL_JSON, ModelJson};
 use crate::error::{ModelError, Result};
 use crate::estimator_graph;
 use crate::flip;
+use crate::heatmap::{self, HeatmapGeometry};
 use crate::hypotheses::{HeatmapEvidence, Hypotheses};
 use crate::infer::int8::{EstimatorChoice, Int8Mode};
 use crate::infer::{self, Backend, Graph, Threads};
 use crate::refine::Refinement;
 use crate::skeleton::{ParamRanges, Skeleton};
-use crate::synth::{HeatmapGeometry, about_centre, heatmap, project_shape};
 
 /// One object's result, in input-plane pixels (see `ModelJson::plane_size`).
 #[derive(Debug, Clone)]

@@ -7,12 +7,13 @@
 use std::path::{Path, PathBuf};
 
 use inn3d_model::contract::{MODEL_JSON, ModelJson};
+use inn3d_model::heatmap;
 use inn3d_model::infer::Backend;
 use inn3d_model::infer::cpu::{CpuInt8, Int8Dot};
 use inn3d_model::infer::int8::{Int8Mode, Int8Reason};
 use inn3d_model::predict::Predictor;
 use inn3d_model::render::{RenderConfig, Renderer};
-use inn3d_model::synth::{SynthConfig, heatmap};
+use inn3d_model::synth::SynthConfig;
 
 /// The bundled chair, which ships an int8 estimator.
 fn chair_photo() -> PathBuf {

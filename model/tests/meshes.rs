@@ -5,11 +5,12 @@
 use std::path::{Path, PathBuf};
 
 use inn3d_model::camera;
+use inn3d_model::camera::project_shape;
 use inn3d_model::meshes::library::{LIBRARY_FILE, MeshLibrary};
 use inn3d_model::meshes::{MeshSplit, sweethome3d};
 use inn3d_model::render::{MeshSource, RenderConfig, Renderer};
 use inn3d_model::skeleton::Skeleton;
-use inn3d_model::synth::{SynthConfig, project_shape};
+use inn3d_model::synth::SynthConfig;
 use nalgebra::{Matrix3xX, Vector3};
 
 fn fixture() -> PathBuf {

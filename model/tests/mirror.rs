@@ -5,12 +5,13 @@
 use std::path::Path;
 
 use inn3d_model::flip::{average_mirrored, mirror_images, mirror_partners};
+use inn3d_model::heatmap::{self, HeatmapGeometry};
 use inn3d_model::infer::Backend;
 use inn3d_model::infer::int8::Int8Mode;
 use inn3d_model::predict::{Inference, Predictor};
 use inn3d_model::render::{RenderConfig, Renderer};
 use inn3d_model::skeleton::Skeleton;
-use inn3d_model::synth::{HeatmapGeometry, SynthConfig, heatmap};
+use inn3d_model::synth::SynthConfig;
 use nalgebra::Matrix2xX;
 
 /// The category's keypoint index by name, and its mirror partners.

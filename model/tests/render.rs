@@ -1,10 +1,11 @@
 //! The renderer's labels and visibility, and the crop that brings a camera image back to the
 //! network input exactly as training saw it.
 
+use inn3d_model::camera::project_shape;
 use inn3d_model::crop::{BoxXywh, CropWindow};
 use inn3d_model::render::{RenderConfig, Renderer};
 use inn3d_model::skeleton::Skeleton;
-use inn3d_model::synth::{SynthConfig, project_shape};
+use inn3d_model::synth::SynthConfig;
 
 fn renderer(config: RenderConfig) -> Renderer {
     Renderer::new(Skeleton::builtin("chair").unwrap(), SynthConfig::default(), config, 5).unwrap()
@@ -170,8 +171,8 @@ fn panels_keep_the_labels_and_can_only_hide_keypoints() {
 
 #[test]
 fn a_detectors_box_moves_the_labels_with_the_object_and_cuts_some_at_the_frame() {
+    use inn3d_model::heatmap;
     use inn3d_model::render::BoxJitter;
-    use inn3d_model::synth::heatmap;
     let exact = renderer(clean());
     let jittered = renderer(RenderConfig { box_jitter: BoxJitter::detector(), ..clean() });
     let always_cut = renderer(RenderConfig {

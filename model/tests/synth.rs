@@ -2,10 +2,9 @@
 //! the safetensors round trip.
 
 use inn3d_model::camera;
+use inn3d_model::heatmap::{self, HeatmapGeometry};
 use inn3d_model::skeleton::{BUILTIN, Skeleton};
-use inn3d_model::synth::{
-    Generator, HeatmapGeometry, SynthConfig, SynthTensors, heatmap, read_safetensors, write_safetensors,
-};
+use inn3d_model::synth::{Generator, SynthConfig, SynthTensors, read_safetensors, write_safetensors};
 use nalgebra::Matrix2xX;
 use proptest::prelude::*;
 

@@ -158,8 +158,8 @@ pub fn evaluate(
     Ok(EvalReport {
         bag: bag_name.into(),
         storage: bag.storage,
-        model: pipeline.predictor.model().category.clone(),
-        backend: pipeline.predictor.backend().into(),
+        model: pipeline.predictor().model().category.clone(),
+        backend: pipeline.predictor().backend().into(),
         read,
         images: state.images,
         frames: frame_reports.len(),
@@ -275,10 +275,10 @@ impl State {
         for (reason, n) in &result.skipped {
             self.skip(reason.as_str(), *n);
         }
-        let (config, skeleton) = (pipeline.config(), pipeline.predictor.skeleton());
+        let config = pipeline.config();
         let header = &image.header;
-        let keypoints = outputs::keypoints(header, skeleton, &result.objects, config.keypoint_score_threshold);
-        self.answers.push((keypoints, outputs::skeletons(header, skeleton, &result.objects)));
+        let keypoints = outputs::keypoints(header, &result.objects, config.keypoint_score_threshold);
+        self.answers.push((keypoints, outputs::skeletons(header, &result.objects)));
         self.latency_ms.push(start.elapsed().as_secs_f64() * 1e3);
     }
 

@@ -70,6 +70,13 @@ pub enum InputReliability {
 pub struct NodeConfig {
     /// Exported model directory (model.json, keypoints.onnx, interpreter.onnx); empty: the bundled chair (`models/chair_photo`).
     pub model_dir: Option<PathBuf>,
+    /// Several models in one node (instead of `model_dir`): each a model directory, or the name
+    /// of a bundled one (`chair_photo`, `sofa`, ...). A detection goes to the first model whose
+    /// category or COCO classes name its class.
+    pub models: Vec<String>,
+    /// With `models`: each model's size prior in metres, in the same order (empty: each
+    /// category's typical size, `inn3d_model::metric_pose::typical_diagonal`).
+    pub object_sizes: Vec<f64>,
     /// Configure and activate at start (the lifecycle's first two transitions); false: start
     /// unconfigured and wait for `~/change_state`.
     pub autostart: bool,
@@ -138,6 +145,8 @@ impl NodeConfig {
         use ParamValue::*;
         [
             ("model_dir", String("".into())),
+            ("models", StringArray(vec![])),
+            ("object_sizes", DoubleArray(vec![])),
             ("autostart", Bool(true)),
             ("backend", String("auto".into())),
             ("inference_threads", Integer(2)),
@@ -192,6 +201,8 @@ impl NodeConfig {
         let model_dir = r.string("model_dir")?;
         let config = NodeConfig {
             model_dir: (!model_dir.is_empty()).then(|| PathBuf::from(model_dir)),
+            models: r.strings("models")?.into_iter().filter(|m| !m.is_empty()).collect(),
+            object_sizes: r.doubles("object_sizes")?,
             autostart: r.bool("autostart")?,
             backend: r
                 .choice("backend", &[("auto", Backend::Auto), ("ort", Backend::Ort), ("tract", Backend::Tract)])?,
@@ -235,6 +246,15 @@ impl NodeConfig {
             iceoryx2_results_service: r.string("iceoryx2_results_service")?,
             qos: QosOverrides::from_params(p)?,
         };
+        if config.model_dir.is_some() && !config.models.is_empty() {
+            let reason = "set model_dir (one model) or models (several), not both".into();
+            return Err(ConfigError::Value { name: "models".into(), reason });
+        }
+        if !config.object_sizes.is_empty() && config.object_sizes.len() != config.models.len() {
+            let reason = format!("{} sizes for {} models", config.object_sizes.len(), config.models.len());
+            return Err(ConfigError::Value { name: "object_sizes".into(), reason });
+        }
+        let sizes = config.object_sizes.iter().map(|&v| ("object_sizes", v));
         for (name, v) in [
             ("crop_margin", config.crop_margin),
             ("object_size", config.object_size),
@@ -246,7 +266,10 @@ impl NodeConfig {
             ("smoothing_shape_time_constant", config.filter.shape_time_constant),
             ("flip_gate_deg", config.filter.flip_gate),
             ("outlier_gate_sigma", config.filter.outlier_gate),
-        ] {
+        ]
+        .into_iter()
+        .chain(sizes)
+        {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ConfigError::Value { name: name.into(), reason: format!("{v} must be positive") });
             }
@@ -349,6 +372,16 @@ impl Reader<'_> {
         match self.get(name) {
             ParamValue::StringArray(v) => Ok(v.clone()),
             _ => Err(self.wrong(name, "string array")),
+        }
+    }
+
+    /// A double array (an integer array too; an empty array of any type is empty).
+    pub(crate) fn doubles(&self, name: &str) -> Result<Vec<f64>, ConfigError> {
+        match self.get(name) {
+            ParamValue::DoubleArray(v) => Ok(v.clone()),
+            ParamValue::IntegerArray(v) => Ok(v.iter().map(|&i| i as f64).collect()),
+            ParamValue::StringArray(v) if v.iter().all(|s| s.is_empty()) => Ok(Vec::new()),
+            _ => Err(self.wrong(name, "double array")),
         }
     }
 

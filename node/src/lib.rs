@@ -40,7 +40,6 @@ pub mod qos;
 pub mod ros;
 pub mod scene;
 pub mod shm;
-pub mod skip;
 pub mod stage;
 pub mod sync;
 pub mod track;
@@ -54,6 +53,25 @@ pub mod trajectory_eval;
 /// in the node its estimator is a little faster: `docs/node.md`, "Against a Python node").
 pub fn resolve_model_dir(model_dir: Option<&std::path::Path>) -> std::path::PathBuf {
     resolve_bundled(model_dir, "models/chair_photo", "model.json")
+}
+
+/// The model directories a node's configuration names: each of `models` (a directory, or the
+/// name of a bundled model under `models/`), else `model_dir`, else the bundled chair.
+pub fn resolve_model_dirs(config: &config::NodeConfig) -> Vec<std::path::PathBuf> {
+    if config.models.is_empty() {
+        return vec![resolve_model_dir(config.model_dir.as_deref())];
+    }
+    config
+        .models
+        .iter()
+        .map(|m| {
+            let path = std::path::Path::new(m);
+            match path.join("model.json").exists() || m.contains('/') {
+                true => path.to_path_buf(),
+                false => resolve_bundled(None, &format!("models/{m}"), "model.json"),
+            }
+        })
+        .collect()
 }
 
 /// `dir` when given, else `bundled` (a path in the source tree, e.g. `models/detector`) under

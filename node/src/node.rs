@@ -114,8 +114,8 @@ impl Inn3dNode {
             name: name.into(),
             tracker: Tracker::new(config.track_min_iou, config.track_timeout),
             smoother: TrackSmoother::new(config.filter),
-            stats: Stats::new(pipeline.predictor.backend(), pipeline.category())
-                .with_estimator(pipeline.predictor.estimator_choice()),
+            stats: Stats::new(pipeline.predictor().backend(), &pipeline.categories().join(","))
+                .with_estimator(pipeline.predictor().estimator_choice()),
             diagnostics_period: Duration::from_secs_f64(config.diagnostics_period),
             last_diagnostics: Instant::now(),
             sync,
@@ -265,8 +265,7 @@ impl Inn3dNode {
         }
         if self.pipeline.config().smoothing {
             let started = Instant::now();
-            let (skeleton, size) = (self.pipeline.predictor.skeleton(), self.pipeline.config().object_size);
-            for step in self.smoother.apply(stamp_s, &mut result.objects, skeleton, size) {
+            for step in self.smoother.apply(stamp_s, &mut result.objects) {
                 self.stats.filter_step(step);
             }
             result.stages.push((Stage::Filter, started.elapsed().as_secs_f64() * 1e3));
@@ -276,24 +275,24 @@ impl Inn3dNode {
             self.stats.errors_of(reason.as_str(), *n, &detail);
         }
         let messages_start = Instant::now();
-        let (config, skeleton) = (self.pipeline.config(), self.pipeline.predictor.skeleton());
+        let config = self.pipeline.config();
         let objects = &result.objects;
         let threshold = config.keypoint_score_threshold;
         let debug_image = (config.debug_image && sink.wants_debug_image())
-            .then(|| overlay::render(&view, skeleton, objects))
+            .then(|| overlay::render(&view, objects))
             .flatten()
             .map(|rgb| encode_rgb8(header.clone(), view.width, view.height, rgb));
         let output = FrameOutput {
-            keypoints: outputs::keypoints(&header, skeleton, objects, threshold),
-            skeletons: outputs::skeletons(&header, skeleton, objects),
+            keypoints: outputs::keypoints(&header, objects, threshold),
+            skeletons: outputs::skeletons(&header, objects),
             detections_3d: outputs::detections_3d(&header, objects),
-            markers: outputs::markers(&header, skeleton, objects, config.marker_lifetime),
+            markers: outputs::markers(&header, objects, config.marker_lifetime),
             tf: config
                 .publish_tf
                 .then(|| TFMessage { transforms: outputs::transforms(&header, objects, &config.tf_child_prefix) }),
             debug_image,
             records: objects.iter().map(|o| shm::results::object_record(o, threshold)).collect(),
-            category: skeleton.category.clone(),
+            category: self.pipeline.categories().join(","),
             inference_ms: result.inference_ms,
             header,
         };

@@ -30,16 +30,11 @@ fn bbox_msg(o: &ObjectResult) -> BoundingBox2D {
     }
 }
 
-pub fn keypoints(
-    header: &Header,
-    skeleton: &Skeleton,
-    objects: &[ObjectResult],
-    threshold: f64,
-) -> ObjectKeypointsArray {
+pub fn keypoints(header: &Header, objects: &[ObjectResult], threshold: f64) -> ObjectKeypointsArray {
     let objects = objects
         .iter()
         .map(|o| {
-            let scores = o.prediction.scores.clone();
+            let (scores, skeleton) = (o.prediction.scores.clone(), &o.skeleton);
             ObjectKeypoints {
                 header: header.clone(),
                 detection_id: o.detection_id.clone(),
@@ -56,10 +51,11 @@ pub fn keypoints(
     ObjectKeypointsArray { header: header.clone(), objects }
 }
 
-pub fn skeletons(header: &Header, skeleton: &Skeleton, objects: &[ObjectResult]) -> Skeleton3DArray {
+pub fn skeletons(header: &Header, objects: &[ObjectResult]) -> Skeleton3DArray {
     let skeletons = objects
         .iter()
-        .map(|o| Skeleton3D {
+        .map(|o| (o, &o.skeleton))
+        .map(|(o, skeleton)| Skeleton3D {
             header: header.clone(),
             detection_id: o.detection_id.clone(),
             category: skeleton.category.clone(),
@@ -100,11 +96,12 @@ pub fn detections_3d(header: &Header, objects: &[ObjectResult]) -> Detection3DAr
 }
 
 /// Per object: a LINE_LIST wireframe (id 2i) and a SPHERE_LIST of keypoints (id 2i+1) in
-/// namespace `inn3d/<category>`, with a lifetime so markers of objects no longer seen vanish.
-pub fn markers(header: &Header, skeleton: &Skeleton, objects: &[ObjectResult], lifetime_s: f64) -> MarkerArray {
-    let ns = format!("inn3d/{}", skeleton.category);
+/// namespace `inn3d/<category>` (the object's), with a lifetime so markers of objects no longer
+/// seen vanish.
+pub fn markers(header: &Header, objects: &[ObjectResult], lifetime_s: f64) -> MarkerArray {
     let mut markers = Vec::new();
     for o in objects {
+        let (skeleton, ns) = (&o.skeleton, format!("inn3d/{}", o.category()));
         let pts: Vec<Point> = o.pose.points.column_iter().map(|c| Point { x: c[0], y: c[1], z: c[2] }).collect();
         // Line width and sphere size: 2 % and 4 % of the skeleton's diagonal, whatever its units.
         let size = Skeleton::diagonal(&o.pose.points).max(1e-6);

@@ -2,20 +2,19 @@
 //! reprojected wireframe (blue), drawn with the model crate's drawing helpers.
 
 use inn3d_model::draw;
-use inn3d_model::skeleton::Skeleton;
 
 use crate::pipeline::ObjectResult;
 use inn3d_model::crop::Interleaved8;
 
 /// RGB8 overlay of `frame` (same size).
-pub fn render(frame: &Interleaved8<'_>, skeleton: &Skeleton, objects: &[ObjectResult]) -> Option<Vec<u8>> {
+pub fn render(frame: &Interleaved8<'_>, objects: &[ObjectResult]) -> Option<Vec<u8>> {
     let mut pixmap = draw::pixmap_from_rgb(&frame.to_packed_rgb(), frame.width as u32, frame.height as u32).ok()?;
     let width = (frame.width.max(frame.height) as f32 / 300.0).max(1.5);
     for o in objects {
         draw::draw_skeleton_2d(
             &mut pixmap,
             &o.projected_image,
-            &skeleton.edges,
+            &o.skeleton.edges,
             [40, 110, 255, 255],
             [40, 110, 255, 255],
             width,

@@ -1,25 +1,28 @@
-//! One frame through the model: detections → crops → one batched inference → per-object
-//! results in image pixels and the camera frame. No ROS transport here (the live node, the bag
-//! evaluator and the tests share it); bad detections are skipped and counted, never fatal.
+//! One frame through the models, as the node serves it: the frame's detections become boxes,
+//! each box goes to the model of its class (one model: every box), each model's [`Lifter`]
+//! lifts its boxes in one batch (checks, crops, inference, image pixels, metric poses), and what
+//! was refused is counted by reason. No ROS transport here (the live node, the bag evaluator and
+//! the tests share it); bad detections are skipped and counted, never fatal.
 
 use std::collections::BTreeMap;
-use std::path::Path;
-use std::time::Instant;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use inn3d_model::crop::{BoxXywh, CropWindow, Interleaved8};
+use inn3d_model::detect::coco_classes;
 use inn3d_model::infer::Threads;
+use inn3d_model::lifter::{BoxInput, LiftSettings, LiftedObject, Lifter, SkipReason};
+use inn3d_model::metric_pose::{CameraPose, Intrinsics, typical_diagonal};
 use inn3d_model::predict::{Inference, Prediction, Predictor};
-
-use crate::skip::SkipReason;
-use crate::stage::Stage;
 use inn3d_model::refine::Refinement;
+use inn3d_model::skeleton::Skeleton;
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::{Detection2D, Detection2DArray};
 use nalgebra::Matrix2xX;
 
 use crate::config::NodeConfig;
 use crate::image::{ImageError, view};
-use inn3d_model::metric_pose::{CameraPose, Intrinsics, camera_pose};
+use crate::stage::Stage;
 
 /// One lifted object.
 #[derive(Debug, Clone)]
@@ -38,6 +41,36 @@ pub struct ObjectResult {
     pub projected_image: Matrix2xX<f64>,
     pub prediction: Prediction,
     pub pose: CameraPose,
+    /// The skeleton of the model that lifted it (its category, keypoint names and edges).
+    pub skeleton: Arc<Skeleton>,
+    /// That model's index among the pipeline's ([`Pipeline::categories`]).
+    pub model_index: usize,
+    /// The size prior its metric pose was placed with, metres.
+    pub object_size: f64,
+}
+
+impl ObjectResult {
+    fn new(input: &BoxInput, lifted: LiftedObject, lane: &Lane, model_index: usize) -> ObjectResult {
+        ObjectResult {
+            detection_id: input.id.clone(),
+            track_id: 0,
+            class_id: input.class_id.clone(),
+            detection_score: input.score,
+            bbox: lifted.detection,
+            window: lifted.window,
+            keypoints_image: lifted.keypoints,
+            projected_image: lifted.reprojected,
+            prediction: lifted.prediction,
+            pose: lifted.pose,
+            skeleton: lane.skeleton.clone(),
+            model_index,
+            object_size: lane.settings.object_size,
+        }
+    }
+
+    pub fn category(&self) -> &str {
+        &self.skeleton.category
+    }
 }
 
 /// What one frame produced.
@@ -46,80 +79,70 @@ pub struct FrameResult {
     pub objects: Vec<ObjectResult>,
     /// Skipped inputs by reason (diagnostics counters).
     pub skipped: BTreeMap<SkipReason, u64>,
+    /// Every model's inference of the frame, summed.
     pub inference_ms: f64,
-    /// Milliseconds per stage: crop, estimator, lift (decode, interpreter, projection), pose.
+    /// Milliseconds per stage, summed over the models: crop, estimator, lift (decode,
+    /// interpreter, projection), pose.
     pub stages: Vec<(Stage, f64)>,
 }
 
-impl FrameResult {
-    fn skip(&mut self, reason: SkipReason, n: u64) {
-        *self.skipped.entry(reason).or_default() += n;
-    }
+/// A model failed to load.
+#[derive(Debug, thiserror::Error)]
+#[error("loading the model from {}", dir.display())]
+pub struct ModelLoadError {
+    pub dir: PathBuf,
+    #[source]
+    pub source: inn3d_model::ModelError,
+}
+
+/// One model the pipeline serves, and the detection classes routed to it.
+struct Lane {
+    lifter: Lifter,
+    skeleton: Arc<Skeleton>,
+    /// The detection classes it lifts: its category's COCO classes and its category's name.
+    /// Empty with a single model: every class (`class_ids` still filters).
+    classes: Vec<String>,
+    settings: LiftSettings,
 }
 
 pub struct Pipeline {
-    pub predictor: Predictor,
-    /// Changed through [`Pipeline::set_config`] only, which applies it to the predictor.
+    lanes: Vec<Lane>,
+    /// Changed through [`Pipeline::set_config`] only, which applies it to the predictors and to
+    /// the lifts' settings.
     config: NodeConfig,
-    crops: Vec<f32>,
 }
 
-/// A detection as the pipeline needs it.
-#[derive(Debug, Clone)]
-pub struct DetectionInput {
-    pub id: String,
-    pub class_id: String,
-    pub score: f64,
-    pub bbox: BoxXywh,
-}
-
-impl DetectionInput {
-    /// From vision_msgs/Detection2D: the best hypothesis names the class.
-    pub fn from_msg(d: &Detection2D) -> DetectionInput {
-        let best = d.results.iter().max_by(|a, b| a.hypothesis.score.total_cmp(&b.hypothesis.score));
-        DetectionInput {
-            id: d.id.clone(),
-            class_id: best.map(|h| h.hypothesis.class_id.clone()).unwrap_or_default(),
-            score: best.map_or(1.0, |h| h.hypothesis.score),
-            bbox: BoxXywh {
-                cx: d.bbox.center.position.x,
-                cy: d.bbox.center.position.y,
-                width: d.bbox.size_x,
-                height: d.bbox.size_y,
-            },
-        }
+/// A detection as the lifter takes it: the best hypothesis names the class.
+pub fn box_input(d: &Detection2D) -> BoxInput {
+    let best = d.results.iter().max_by(|a, b| a.hypothesis.score.total_cmp(&b.hypothesis.score));
+    BoxInput {
+        id: d.id.clone(),
+        class_id: best.map(|h| h.hypothesis.class_id.clone()).unwrap_or_default(),
+        score: best.map_or(1.0, |h| h.hypothesis.score),
+        bbox: BoxXywh {
+            cx: d.bbox.center.position.x,
+            cy: d.bbox.center.position.y,
+            width: d.bbox.size_x,
+            height: d.bbox.size_y,
+        },
     }
-
-    /// The whole image as one detection (mode without detections).
-    pub fn whole_image(frame: &Interleaved8<'_>, category: &str) -> DetectionInput {
-        let (w, h) = (frame.width as f64, frame.height as f64);
-        DetectionInput {
-            id: "0".into(),
-            class_id: category.into(),
-            score: 1.0,
-            bbox: BoxXywh { cx: w / 2.0, cy: h / 2.0, width: w, height: h },
-        }
-    }
-}
-
-/// A box larger than this many times the image's side, or centred further than that from the
-/// image, is refused: no detector of this image can mean it (the crop would sample almost
-/// nothing but padding).
-pub const MAX_BOX_SCALE: f64 = 4.0;
-
-/// Whether `b` is a box a detector of a `size` image can have produced: finite, positive, at
-/// most [`MAX_BOX_SCALE`] image sides large and centred within that of the image.
-pub fn plausible_box(b: &BoxXywh, size: [usize; 2]) -> bool {
-    let [w, h] = size.map(|v| v.max(1) as f64);
-    let finite = [b.cx, b.cy, b.width, b.height].iter().all(|v| v.is_finite());
-    let sized = b.width > 0.0 && b.height > 0.0 && b.width <= MAX_BOX_SCALE * w && b.height <= MAX_BOX_SCALE * h;
-    let placed = (b.cx - w / 2.0).abs() <= MAX_BOX_SCALE * w && (b.cy - h / 2.0).abs() <= MAX_BOX_SCALE * h;
-    finite && sized && placed
 }
 
 impl Pipeline {
-    /// Loads the model; a missing or broken model directory is an error here, at start-up.
-    pub fn new(model_dir: &Path, config: NodeConfig) -> inn3d_model::Result<Pipeline> {
+    /// The models the configuration names (`models`, else `model_dir`, else the bundled chair);
+    /// a missing or broken model directory is an error here, at start-up.
+    pub fn from_config(config: NodeConfig) -> Result<Pipeline, ModelLoadError> {
+        let dirs = crate::resolve_model_dirs(&config);
+        Pipeline::with_models(&dirs, config)
+    }
+
+    /// One model, whatever `models` says.
+    pub fn new(model_dir: &Path, config: NodeConfig) -> Result<Pipeline, ModelLoadError> {
+        Pipeline::with_models(&[model_dir.to_path_buf()], config)
+    }
+
+    /// These models, each lifting its category's classes (one model: every class).
+    pub fn with_models(dirs: &[PathBuf], config: NodeConfig) -> Result<Pipeline, ModelLoadError> {
         let inference = Inference {
             backend: config.backend,
             int8_estimator: config.int8_estimator,
@@ -128,28 +151,90 @@ impl Pipeline {
             view_hypotheses: None,
         };
         let threads = Threads { intra_op: config.inference_threads, spinning: config.inference_spinning };
-        let predictor = Predictor::open(model_dir, inference, threads)?;
-        Ok(Pipeline { predictor, config, crops: Vec::new() })
+        let mut lanes = Vec::with_capacity(dirs.len());
+        for dir in dirs {
+            let predictor = Predictor::open(dir, inference, threads)
+                .map_err(|source| ModelLoadError { dir: dir.clone(), source })?;
+            let skeleton = Arc::new(predictor.skeleton().clone());
+            let classes = match dirs.len() {
+                1 => Vec::new(),
+                _ => lane_classes(&skeleton.category),
+            };
+            lanes.push(Lane {
+                lifter: Lifter::new(predictor),
+                skeleton,
+                classes,
+                settings: LiftSettings::every_box(1.0),
+            });
+        }
+        let mut pipeline = Pipeline { lanes, config: config.clone() };
+        pipeline.apply_settings();
+        Ok(pipeline)
     }
 
-    /// A new configuration (`ros2 param set`): the runtime parameters the predictor holds
-    /// (mirror averaging, the refinement) are applied to it here, once.
+    /// A new configuration (`ros2 param set`): the runtime parameters the predictors hold
+    /// (mirror averaging, the refinement) are applied to them here, once.
     pub fn set_config(&mut self, config: NodeConfig) {
-        if self.predictor.mirror_averaging() != config.mirror_averaging {
-            self.predictor.set_mirror_averaging(config.mirror_averaging);
-        }
-        if self.predictor.refinement() != config.refine {
-            self.predictor.set_refinement(config.refine.then(Refinement::default));
+        for lane in &mut self.lanes {
+            let predictor = lane.lifter.predictor_mut();
+            if predictor.mirror_averaging() != config.mirror_averaging {
+                predictor.set_mirror_averaging(config.mirror_averaging);
+            }
+            if predictor.refinement() != config.refine {
+                predictor.set_refinement(config.refine.then(Refinement::default));
+            }
         }
         self.config = config;
+        self.apply_settings();
+    }
+
+    /// Each model's lift settings from the configuration: its size prior is `object_sizes[i]`
+    /// (with several models; else its category's typical size) or `object_size` (one model).
+    fn apply_settings(&mut self) {
+        let several = self.lanes.len() > 1;
+        let c = &self.config;
+        for (i, lane) in self.lanes.iter_mut().enumerate() {
+            let object_size = match several {
+                false => c.object_size,
+                true => c
+                    .object_sizes
+                    .get(i)
+                    .copied()
+                    .or(typical_diagonal(&lane.skeleton.category))
+                    .unwrap_or(c.object_size),
+            };
+            lane.settings = LiftSettings {
+                class_ids: c.class_ids.clone(),
+                min_score: c.min_detection_score,
+                max_objects: c.max_objects,
+                crop_margin: c.crop_margin,
+                object_size,
+                object_size_rel_std: c.object_size_rel_std,
+            };
+        }
     }
 
     pub fn config(&self) -> &NodeConfig {
         &self.config
     }
 
+    /// The first model's predictor (the only one, unless `models` names several).
+    pub fn predictor(&self) -> &Predictor {
+        self.lanes[0].lifter.predictor()
+    }
+
+    pub fn predictors(&self) -> impl Iterator<Item = &Predictor> {
+        self.lanes.iter().map(|lane| lane.lifter.predictor())
+    }
+
+    /// The first model's category (the only one, unless `models` names several).
     pub fn category(&self) -> &str {
-        &self.predictor.model().category
+        &self.lanes[0].skeleton.category
+    }
+
+    /// Every model's category, in the order of `models`.
+    pub fn categories(&self) -> Vec<&str> {
+        self.lanes.iter().map(|lane| lane.skeleton.category.as_str()).collect()
     }
 
     /// A received image (with its detections; none: the whole image is the object) through the
@@ -163,158 +248,97 @@ impl Pipeline {
         Ok(self.process_frame(&view(image)?, detections, intrinsics))
     }
 
-    /// A frame read in place (a message's data or a shared-memory sample) with its detections.
+    /// A frame read in place (a message's data or a shared-memory sample) with its detections;
+    /// without detections, the whole image is one object of every model.
     pub fn process_frame(
         &mut self,
         frame: &Interleaved8<'_>,
         detections: Option<&Detection2DArray>,
         intrinsics: Option<Intrinsics>,
     ) -> FrameResult {
-        let inputs: Vec<DetectionInput> = match detections {
-            Some(d) => d.detections.iter().map(DetectionInput::from_msg).collect(),
-            None => vec![DetectionInput::whole_image(frame, self.category())],
+        let inputs: Vec<BoxInput> = match detections {
+            Some(d) => d.detections.iter().map(box_input).collect(),
+            None => self
+                .lanes
+                .iter()
+                .map(|lane| BoxInput::whole_image([frame.width, frame.height], &lane.skeleton.category))
+                .collect(),
         };
         self.process(frame, &inputs, intrinsics)
     }
 
-    /// Lifts every acceptable detection of `frame` in one batch.
+    /// Lifts every acceptable detection of `frame`, one batch per model; the refused ones are
+    /// counted. The objects keep the order of `inputs`; the `max_objects` budget is spent in
+    /// the order of the models.
     pub fn process(
         &mut self,
         frame: &Interleaved8<'_>,
-        detections: &[DetectionInput],
+        inputs: &[BoxInput],
         intrinsics: Option<Intrinsics>,
     ) -> FrameResult {
         let mut result = FrameResult::default();
-        let started = Instant::now();
-        let plane = self.predictor.plane_size();
-        let input = self.predictor.input_size();
-        self.crops.clear();
-        // The detections lifted, and their crop windows (one each, in the same order).
-        let (mut accepted, mut windows): (Vec<&DetectionInput>, Vec<CropWindow>) = (Vec::new(), Vec::new());
-        for d in detections {
-            if !self.config.class_ids.is_empty() && !self.config.class_ids.contains(&d.class_id) {
-                result.skip(SkipReason::UnknownClass, 1);
+        let routes: Vec<Option<usize>> = inputs.iter().map(|b| self.route(&b.class_id)).collect();
+        let unrouted = routes.iter().filter(|r| r.is_none()).count() as u64;
+        if unrouted > 0 {
+            result.skipped.insert(SkipReason::UnknownClass, unrouted);
+        }
+        let mut lifted: Vec<(usize, ObjectResult)> = Vec::with_capacity(inputs.len());
+        let mut stage_ms = [None; LIFT_STAGES.len()];
+        let mut budget = self.config.max_objects;
+        for (lane_index, lane) in self.lanes.iter_mut().enumerate() {
+            let indices: Vec<usize> = (0..inputs.len()).filter(|&i| routes[i] == Some(lane_index)).collect();
+            if indices.is_empty() {
                 continue;
             }
-            if !d.score.is_finite() {
-                result.skip(SkipReason::BadScore, 1);
-                continue;
-            }
-            if d.score < self.config.min_detection_score {
-                result.skip(SkipReason::LowScore, 1);
-                continue;
-            }
-            if !plausible_box(&d.bbox, [frame.width, frame.height]) {
-                tracing::debug!(id = %d.id, bbox = ?d.bbox, "detection box outside what the image can hold");
-                result.skip(SkipReason::BadBox, 1);
-                continue;
-            }
-            if accepted.len() >= self.config.max_objects {
-                result.skip(SkipReason::TooManyObjects, 1);
-                continue;
-            }
-            let window = match CropWindow::new(d.bbox, self.config.crop_margin, plane, [frame.width, frame.height]) {
-                Ok(w) => w,
-                Err(e) => {
-                    tracing::debug!(id = %d.id, error = %e, "detection skipped");
-                    result.skip(SkipReason::BadBox, 1);
-                    continue;
+            let boxes: Vec<BoxInput> = indices.iter().map(|&i| inputs[i].clone()).collect();
+            let settings = LiftSettings { max_objects: budget, ..lane.settings.clone() };
+            let out = lane.lifter.lift(frame, &boxes, &settings, intrinsics);
+            let t = out.times;
+            result.inference_ms += t.inference_ms.unwrap_or(0.0);
+            for (sum, ms) in stage_ms.iter_mut().zip([t.crop_ms, t.estimator_ms, t.lift_ms, t.pose_ms]) {
+                if let Some(ms) = ms {
+                    *sum = Some(sum.unwrap_or(0.0) + ms);
                 }
-            };
-            accepted.push(d);
-            windows.push(window);
-        }
-        if accepted.is_empty() {
-            return result;
-        }
-        self.crops.resize(windows.len() * 3 * input[0] * input[1], 0.0);
-        sample_crops(frame, input, &windows, &mut self.crops);
-        let t = Instant::now();
-        result.stages.push((Stage::Crop, (t - started).as_secs_f64() * 1e3));
-        let predictions = match self.predictor.predict(&self.crops, accepted.len()) {
-            Ok(p) => p,
-            Err(e) => {
-                tracing::warn!(error = %inn3d_model::error::Chain(&e), "inference failed");
-                result.skip(SkipReason::InferenceError, accepted.len() as u64);
-                return result;
             }
-        };
-        result.inference_ms = t.elapsed().as_secs_f64() * 1e3;
-        let times = self.predictor.last_stage_times();
-        result.stages.extend([(Stage::Estimator, times.estimator_ms), (Stage::Lift, times.lift_ms)]);
-        let posed = Instant::now();
-        for ((d, window), prediction) in accepted.into_iter().zip(windows).zip(predictions) {
-            let prediction = match prediction {
-                Ok(p) => p,
-                Err(e) => {
-                    tracing::debug!(id = %d.id, error = %e, "model output rejected");
-                    result.skip(SkipReason::NonFiniteOutput, 1);
-                    continue;
+            for ((i, input), object) in indices.into_iter().zip(&boxes).zip(out.objects) {
+                let reason = match object {
+                    Ok(o) => {
+                        lifted.push((i, ObjectResult::new(input, o, lane, lane_index)));
+                        None
+                    }
+                    Err(skipped) => Some(skipped.reason),
+                };
+                if let Some(reason) = reason {
+                    *result.skipped.entry(reason).or_default() += 1;
                 }
-            };
-            let pose =
-                camera_pose(&prediction, &window, intrinsics, self.config.object_size, self.config.object_size_rel_std);
-            result.objects.push(ObjectResult {
-                detection_id: d.id.clone(),
-                track_id: 0,
-                class_id: d.class_id.clone(),
-                detection_score: d.score,
-                bbox: d.bbox,
-                keypoints_image: window.plane_to_image(&prediction.keypoints_2d),
-                projected_image: window.plane_to_image(&prediction.projected),
-                window,
-                prediction,
-                pose,
-            });
+                // A box the lifter accepted spends the budget, whatever the networks made of it.
+                if matches!(reason, None | Some(SkipReason::InferenceError | SkipReason::NonFiniteOutput)) {
+                    budget = budget.saturating_sub(1);
+                }
+            }
         }
-        result.stages.push((Stage::Pose, posed.elapsed().as_secs_f64() * 1e3));
+        lifted.sort_by_key(|(i, _)| *i);
+        result.objects = lifted.into_iter().map(|(_, o)| o).collect();
+        result.stages = LIFT_STAGES.into_iter().zip(stage_ms).filter_map(|(stage, ms)| Some((stage, ms?))).collect();
         result
     }
-}
 
-/// Samples each window's crop into its slot of `crops` (one batch): with two or more, the second
-/// half on a scoped thread beside this one, since the crops are independent and the inference
-/// threads are idle meanwhile (`benches/dds_latency.rs`: the crop was most of a four-object
-/// frame's time outside the graphs). If no thread can be had, all of them here.
-fn sample_crops(frame: &Interleaved8<'_>, input: [usize; 2], windows: &[CropWindow], crops: &mut [f32]) {
-    let len = 3 * input[0] * input[1];
-    let sample_all = |windows: &[CropWindow], slots: &mut [f32]| {
-        for (window, slot) in windows.iter().zip(slots.chunks_exact_mut(len)) {
-            // The slot is exactly one crop's size, the only thing `sample_into` checks.
-            let _ = window.sample_into(frame, input, slot);
+    /// The model a detection of `class_id` goes to: the only one, or the first whose classes
+    /// hold it.
+    fn route(&self, class_id: &str) -> Option<usize> {
+        match self.lanes.len() {
+            1 => Some(0),
+            _ => self.lanes.iter().position(|lane| lane.classes.iter().any(|c| c == class_id)),
         }
-    };
-    if windows.len() < 2 {
-        return sample_all(windows, crops);
-    }
-    let half = windows.len() / 2;
-    let beside = std::thread::scope(|scope| {
-        let (here, there) = crops.split_at_mut(half * len);
-        let beside = std::thread::Builder::new()
-            .name("inn3d-crop".into())
-            .spawn_scoped(scope, move || sample_all(&windows[half..], there));
-        sample_all(&windows[..half], here);
-        beside.is_ok()
-    });
-    if !beside {
-        sample_all(&windows[half..], &mut crops[half * len..]);
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// The stages a lift times, in the order [`LiftTimes`](inn3d_model::lifter::LiftTimes) holds
+/// them.
+const LIFT_STAGES: [Stage; 4] = [Stage::Crop, Stage::Estimator, Stage::Lift, Stage::Pose];
 
-    #[test]
-    fn boxes_a_detector_cannot_mean_are_refused() {
-        let size = [640, 480];
-        let b = |cx: f64, cy: f64, width: f64, height: f64| BoxXywh { cx, cy, width, height };
-        assert!(plausible_box(&b(320.0, 240.0, 100.0, 80.0), size));
-        assert!(plausible_box(&b(700.0, 240.0, 200.0, 80.0), size), "partly outside is fine");
-        for bad in [b(320.0, 240.0, 1e308, 80.0), b(320.0, 240.0, 1e15, 1e15), b(1e9, 240.0, 10.0, 10.0)] {
-            assert!(!plausible_box(&bad, size), "{bad:?}");
-        }
-        assert!(!plausible_box(&b(f64::NAN, 240.0, 10.0, 10.0), size));
-        assert!(!plausible_box(&b(320.0, 240.0, 0.0, 10.0), size));
-    }
+/// The detection classes a model of `category` lifts beside others: its name and its COCO
+/// classes (a sofa: `sofa`, `couch`).
+fn lane_classes(category: &str) -> Vec<String> {
+    std::iter::once(category).chain(coco_classes(category).iter().copied()).map(String::from).collect()
 }

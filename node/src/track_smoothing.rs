@@ -9,7 +9,6 @@ use std::collections::HashMap;
 
 use inn3d_model::camera::angles_from_rotation;
 use inn3d_model::pose_filter::{FilterSettings, FilterStep, PoseFilter, PoseMeasurement};
-use inn3d_model::skeleton::Skeleton;
 use nalgebra::Vector3;
 
 use crate::pipeline::ObjectResult;
@@ -35,19 +34,15 @@ impl TrackSmoother {
 
     /// Filters the poses of a frame stamped `stamp` (seconds) in place, each object by its
     /// `track_id`; returns what each filter did. Tracks not seen within `max_gap` are forgotten.
-    pub fn apply(
-        &mut self,
-        stamp: f64,
-        objects: &mut [ObjectResult],
-        skeleton: &Skeleton,
-        object_size: f64,
-    ) -> Vec<FilterStep> {
+    pub fn apply(&mut self, stamp: f64, objects: &mut [ObjectResult]) -> Vec<FilterStep> {
         let max_gap = self.settings.max_gap;
         self.filters.retain(|_, f| (stamp - f.stamp()).abs() <= max_gap);
-        objects.iter_mut().map(|o| self.filter(stamp, o, skeleton, object_size)).collect()
+        objects.iter_mut().map(|o| self.filter(stamp, o)).collect()
     }
 
-    fn filter(&mut self, stamp: f64, o: &mut ObjectResult, skeleton: &Skeleton, object_size: f64) -> FilterStep {
+    /// One object's pose through its track's filter, rebuilt with its own model's skeleton and size
+    /// prior.
+    fn filter(&mut self, stamp: f64, o: &mut ObjectResult) -> FilterStep {
         let c = &o.pose.covariance;
         let params = &o.prediction.params;
         let m = PoseMeasurement {
@@ -69,8 +64,8 @@ impl TrackSmoother {
         };
         // A shape the skeleton cannot build (it always can: alpha has the basis' length) keeps
         // the frame's own pose.
-        let Ok(shape) = skeleton.shape(filtered.alpha.as_slice()) else { return filtered.step };
-        o.pose = o.pose.placed(&shape, filtered.orientation, filtered.position, filtered.covariance, object_size);
+        let Ok(shape) = o.skeleton.shape(filtered.alpha.as_slice()) else { return filtered.step };
+        o.pose = o.pose.placed(&shape, filtered.orientation, filtered.position, filtered.covariance, o.object_size);
         let elevation_hint = o.prediction.params.angles.elevation;
         let p = &mut o.prediction.params;
         p.angles = angles_from_rotation(filtered.orientation.to_rotation_matrix().matrix(), elevation_hint);

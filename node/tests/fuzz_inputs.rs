@@ -5,10 +5,10 @@
 //! `PROPTEST_CASES` sets the cases (`scripts/fuzz` runs 100,000 per target).
 
 use inn3d_model::crop::BoxXywh;
+use inn3d_model::lifter::plausible_box;
 use inn3d_model::metric_pose::Intrinsics;
 use inn3d_msgs::sensor_msgs::CameraInfo;
 use inn3d_node::image::view_bytes;
-use inn3d_node::pipeline::plausible_box;
 use inn3d_node::sync::{ApproximateSync, SyncEvent};
 use proptest::prelude::*;
 

@@ -193,3 +193,45 @@ fn an_absurd_frame_id_is_refused_and_the_next_frame_answered() {
     assert!(serve(&mut node, &mut sink));
     assert_eq!(sink.sent.len(), 1);
 }
+
+/// `models: [chair_photo, sofa]`: each detection goes to the model of its class, one batch per
+/// model; the outputs keep the detections' order and carry each object's category, its size
+/// prior is its own, and a class no model lifts is counted, not lifted.
+#[test]
+fn one_node_lifts_each_detection_with_the_model_of_its_class() {
+    let models = ParamValue::StringArray(vec!["chair_photo".into(), "sofa".into()]);
+    let mut params = NodeConfig::defaults();
+    params.insert("backend".into(), ParamValue::String("tract".into()));
+    params.insert("inference_threads".into(), ParamValue::Integer(1));
+    params.insert("models".into(), models);
+    params.insert("publish_tf".into(), ParamValue::Bool(true));
+    let config = NodeConfig::from_params(&params).unwrap();
+    let pipeline = Pipeline::from_config(config).unwrap();
+    assert_eq!(pipeline.categories(), ["chair", "sofa"]);
+    let mut node = Inn3dNode::new("/inn3d_node", params, pipeline);
+    let dir = inn3d_node::resolve_model_dir(None);
+    let mut scenes = SceneMaker::new(ModelJson::read(&dir.join(MODEL_JSON)).unwrap(), 960, 480, 3, 5).unwrap();
+    let mut scene = scene_at(&mut scenes, 3, "cam");
+    for (d, class) in scene.detections.detections.iter_mut().zip(["couch", "tv", "chair"]) {
+        d.results[0].hypothesis.class_id = class.into();
+    }
+    let ids: Vec<String> = scene.detections.detections.iter().map(|d| d.id.clone()).collect();
+    let mut sink = Collect::default();
+    feed(&mut node, scene);
+    assert!(serve(&mut node, &mut sink));
+    let out = &sink.sent[0];
+    let categories: Vec<&str> = out.skeletons.skeletons.iter().map(|s| s.category.as_str()).collect();
+    assert_eq!(categories, ["sofa", "chair"], "in the detections' order, each with its model's category");
+    let lifted: Vec<&str> = out.skeletons.skeletons.iter().map(|s| s.detection_id.as_str()).collect();
+    assert_eq!(lifted, [ids[0].as_str(), ids[2].as_str()]);
+    assert_eq!(out.skeletons.skeletons[0].names.len(), 14, "the sofa's own skeleton");
+    assert_eq!(out.skeletons.skeletons[1].names.len(), 10, "the chair's");
+    let keypoint_categories: Vec<&str> = out.keypoints.objects.iter().map(|o| o.category.as_str()).collect();
+    assert_eq!(keypoint_categories, categories);
+    let namespaces: Vec<&str> = out.markers.markers.iter().map(|m| m.ns.as_str()).collect();
+    assert_eq!(namespaces, ["inn3d/sofa", "inn3d/sofa", "inn3d/chair", "inn3d/chair"]);
+    assert_eq!(out.category, "chair,sofa");
+    let indices: Vec<u32> = out.records.iter().map(|r| r.category_index).collect();
+    assert_eq!(indices, [1, 0], "the shared-memory records name their category");
+    assert_eq!(node.stats().errors.get("unknown_class"), Some(&1));
+}

@@ -89,17 +89,13 @@ fn the_detector_params_file_lists_exactly_its_parameters_with_valid_values() {
     );
 }
 
-/// `photos.launch.yaml`: the folder through the detector, the node and the echo, the detector's
-/// class and the node's class_ids both the one COCO class given.
+/// `photos.launch.yaml`: the folder through the detector, one node for every category and the
+/// echo; the detector finds the classes the node's models lift.
 #[test]
-fn the_photos_launch_file_runs_a_folder_through_the_detector_and_the_node() {
+fn the_photos_launch_file_runs_a_folder_through_the_detector_and_one_node_for_every_category() {
     use inn3d_node::detector::DetectorConfig;
     let dir = launch_cfg();
-    let overrides = BTreeMap::from([
-        ("image_dir".to_string(), "photos".to_string()),
-        ("model_dir".to_string(), "models/sofa".to_string()),
-        ("coco_class".to_string(), "couch".to_string()),
-    ]);
+    let overrides = BTreeMap::from([("image_dir".to_string(), "photos".to_string())]);
     let launch = LaunchFile::read(&dir.join("photos.launch.yaml"), &overrides).unwrap();
     let execs: Vec<&str> = launch.nodes.iter().map(|n| n.exec.as_str()).collect();
     assert_eq!(execs, ["inn3d_detector", "inn3d_node", "inn3d_echo", "mock_camera"]);
@@ -108,12 +104,13 @@ fn the_photos_launch_file_runs_a_folder_through_the_detector_and_the_node() {
         &detector.resolve_parameters("/inn3d_detector", DetectorConfig::defaults()).unwrap(),
     )
     .unwrap();
-    assert_eq!(config.classes, ["couch"]);
+    assert_eq!(config.classes, ["chair", "couch", "dining table", "bed"]);
     let node = RosArgs::parse(launch.nodes[1].arguments()).unwrap();
     let config =
         NodeConfig::from_params(&node.resolve_parameters("/inn3d_node", NodeConfig::defaults()).unwrap()).unwrap();
-    assert_eq!(config.class_ids, ["couch"]);
-    assert_eq!(config.model_dir.as_deref(), Some(std::path::Path::new("models/sofa")));
+    assert_eq!(config.models, ["chair_photo", "sofa", "table", "bed"]);
+    let dirs = inn3d_node::resolve_model_dirs(&config);
+    assert!(dirs.iter().all(|d| d.join("model.json").is_file()), "{dirs:?}: bundled models");
     let camera = RosArgs::parse(launch.nodes[3].arguments()).unwrap();
     assert!(camera.parameters.iter().any(|(k, v)| k == "image_dir" && v.as_str() == Some("photos")));
     let missing = LaunchFile::read(&dir.join("photos.launch.yaml"), &BTreeMap::new());

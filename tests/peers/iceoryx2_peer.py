@@ -58,16 +58,16 @@ class ResultsHeader(ctypes.Structure):
 RECORD = np.dtype(
     {
         "names": [
-            "track_id", "num_keypoints", "num_alpha", "metric", "visible_mask", "detection_score",
+            "track_id", "num_keypoints", "num_alpha", "metric", "visible_mask", "category_index", "detection_score",
             "confidence", "bbox", "position", "orientation", "inv_focal", "keypoints_2d", "scores",
             "points_3d", "alpha", "detection_id",
         ],
         "formats": [
-            "<u4", "<u4", "<u4", "<u4", "<u4", "<f8", "<f8", ("<f8", 4), ("<f8", 3), ("<f8", 4), "<f8",
+            "<u4", "<u4", "<u4", "<u4", "<u4", "<u4", "<f8", "<f8", ("<f8", 4), ("<f8", 3), ("<f8", 4), "<f8",
             ("<f8", (MAX_KEYPOINTS, 2)), ("<f8", MAX_KEYPOINTS), ("<f8", (MAX_KEYPOINTS, 3)),
             ("<f8", MAX_ALPHA), "S32",
         ],
-        "offsets": [0, 4, 8, 12, 16, 24, 32, 40, 72, 96, 128, 136, 392, 520, 904, 968],
+        "offsets": [0, 4, 8, 12, 16, 20, 24, 32, 40, 72, 96, 128, 136, 392, 520, 904, 968],
         "itemsize": 1000,
     }
 )
@@ -107,6 +107,7 @@ def read(sample) -> dict:
         objects.append(
             {
                 "track_id": int(r["track_id"]),
+                "category": header.category.decode().split(",")[int(r["category_index"])],
                 "detection_id": r["detection_id"].split(b"\0")[0].decode(),
                 "metric": int(r["metric"]),
                 "visible_mask": int(r["visible_mask"]),

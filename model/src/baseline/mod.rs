@@ -17,8 +17,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::SkeletonParams;
 use crate::error::{ModelError, Result};
+use crate::heatmap::{self, HeatmapGeometry};
 use crate::skeleton::Skeleton;
-use crate::synth::{HeatmapGeometry, heatmap};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BaselineConfig {

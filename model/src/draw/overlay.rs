@@ -7,7 +7,8 @@ use tiny_skia::{Color, Pixmap, PixmapPaint, Rect, Stroke, Transform};
 use super::{BLUE, GREY, ORANGE, PANEL, Rgba, draw_edges, draw_points, draw_skeleton_2d, paint, pixmap_from_rgb, view};
 use crate::camera::Angles;
 use crate::error::{ModelError, Result};
-use crate::image_objects::{ImageObject, RgbImage, box_to_corner};
+use crate::image_objects::{RgbImage, box_to_corner};
+use crate::lifter::LiftedObject;
 
 /// One colour per object, cycling.
 const OBJECT_COLOURS: [Rgba; 4] = [[0, 220, 90, 255], [255, 200, 0, 255], [0, 200, 255, 255], [255, 80, 200, 255]];
@@ -15,7 +16,7 @@ const KEYPOINT: Rgba = [230, 30, 30, 255];
 
 /// The image with, per object, its box and crop window (thin), the reprojected 3D wireframe
 /// (the object's colour) and the estimator's keypoints, its decoded heatmap peaks (red dots).
-pub fn prediction_overlay(image: &RgbImage, objects: &[ImageObject], edges: &[[usize; 2]]) -> Result<Pixmap> {
+pub fn prediction_overlay(image: &RgbImage, objects: &[LiftedObject], edges: &[[usize; 2]]) -> Result<Pixmap> {
     let mut pixmap = pixmap_from_rgb(&image.rgb, image.width as u32, image.height as u32)?;
     let line = (image.width.max(image.height) as f32 / 240.0).clamp(1.5, 5.0);
     for (i, o) in objects.iter().enumerate() {

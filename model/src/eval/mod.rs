@@ -7,9 +7,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::baseline::{self, BaselineConfig};
 use crate::error::Result;
+use crate::heatmap::HeatmapGeometry;
 use crate::metrics;
 use crate::skeleton::Skeleton;
-use crate::synth::{Generator, HeatmapGeometry, Sample, SynthConfig};
+use crate::synth::{Generator, Sample, SynthConfig};
 
 pub mod azimuth_confusion;
 pub mod rendered;

@@ -18,12 +18,13 @@ use crate::baseline::{self, BaselineConfig};
 use crate::contract::{MODEL_JSON, ModelJson};
 use crate::error::Result;
 use crate::eval::azimuth_confusion::AzimuthConfusion;
+use crate::heatmap;
 use crate::metrics;
 use crate::metrics::pck_of_box;
 use crate::plot::{LinePlot, Series};
 use crate::predict::{Inference, Interpreter, Predictor};
 use crate::render::{RenderConfig, RenderedSample, Renderer, render_batch};
-use crate::synth::{SynthConfig, heatmap};
+use crate::synth::SynthConfig;
 
 /// The test seed: training uses 11 (keypoints) and 7 (interpreter), validation the next ones.
 pub const TEST_SEED: u64 = 2026;
@@ -66,7 +67,7 @@ pub struct RenderedEval {
     pub samples: usize,
     /// How the test renders were drawn.
     pub render: RenderConfig,
-    /// PCK@0.1 of the keypoint estimator's answers, its heatmaps decoded by `synth::heatmap::decode`
+    /// PCK@0.1 of the keypoint estimator's answers, its heatmaps decoded by `heatmap::decode`
     /// (the 2D half of every row).
     pub estimator_pck: f64,
     pub estimator_pcp: f64,
@@ -175,7 +176,7 @@ pub fn evaluate(
         .par_iter()
         .map(|h| {
             let fit = baseline::fit_heatmaps(&skeleton, h, &geometry, &baseline_cfg).ok()?;
-            let projected = crate::synth::project_shape(&fit.keypoints_3d, &fit.params, principal_point).ok()?;
+            let projected = crate::camera::project_shape(&fit.keypoints_3d, &fit.params, principal_point).ok()?;
             Some(Lifted { shape: fit.keypoints_3d, azimuth: fit.params.angles.azimuth, projected })
         })
         .collect();

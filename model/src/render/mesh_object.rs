@@ -7,10 +7,11 @@
 use nalgebra::{Matrix2xX, Matrix3xX, Vector3};
 
 use super::raster::{Canvas, Material, Projected};
+use crate::camera::project_shape;
 use crate::camera::{self, SkeletonParams};
 use crate::meshes::library::PlacedMesh;
 use crate::skeleton::Skeleton;
-use crate::synth::{Sample, project_shape};
+use crate::synth::Sample;
 
 /// A mesh placed in a sample's object frame, and its projection.
 pub struct MeshInstance<'a> {

@@ -35,9 +35,10 @@ pub use trajectory::Trajectory;
 use crate::camera::{self, SkeletonParams};
 use crate::crop::{BoxXywh, CropWindow};
 use crate::error::Result;
+use crate::heatmap;
 use crate::meshes::{MeshLibrary, MeshSplit, library::PlacedMesh};
 use crate::skeleton::{Range, Skeleton};
-use crate::synth::{Generator, Sample, SynthConfig, heatmap};
+use crate::synth::{Generator, Sample, SynthConfig};
 
 /// How objects and scenes are drawn.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -5,8 +5,9 @@
 use std::f64::consts::TAU;
 use std::str::FromStr;
 
+use crate::camera::project_shape;
 use crate::error::{ModelError, Result};
-use crate::synth::{Sample, project_shape};
+use crate::synth::Sample;
 
 /// How the camera moves about the object.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

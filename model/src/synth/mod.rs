@@ -4,10 +4,8 @@
 //! salt-and-pepper noise. Every sample is a pure function of (seed, index), so a stream can be
 //! resumed or split across threads and stays the same.
 
-pub mod heatmap;
 mod tensors;
 
-pub use heatmap::HeatmapGeometry;
 pub use tensors::{SynthTensors, read_safetensors, write_safetensors};
 
 use nalgebra::{Matrix2xX, Matrix3xX, Vector3};
@@ -16,8 +14,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
-use crate::camera::{self, Angles, SkeletonParams};
+use crate::camera::{Angles, SkeletonParams, project_shape};
 use crate::error::{ModelError, Result};
+use crate::heatmap::{self, HeatmapGeometry};
 use crate::skeleton::{Range, Skeleton};
 
 /// What to generate. Angle ranges default to the category's own (the original generator's).
@@ -136,7 +135,7 @@ impl Generator {
             }
         };
         let mut heatmaps = heatmap::render(&keypoints_2d, &self.geometry, self.config.heatmap_sigma);
-        heatmap::add_salt_and_pepper(&mut heatmaps, self.config.salt_pepper, &mut rng);
+        add_salt_and_pepper(&mut heatmaps, self.config.salt_pepper, &mut rng);
         Ok(Sample { index, params, shape_coefficients, keypoints_3d: y, keypoints_2d, heatmaps })
     }
 
@@ -195,28 +194,14 @@ impl Generator {
     }
 }
 
-/// `points` (2×N, input pixels) about the principal point `centre`, as [`project_shape`] gives
-/// them before it adds `centre` (what the refinement fits).
-pub fn about_centre(points: &Matrix2xX<f64>, centre: [f64; 2]) -> Matrix2xX<f64> {
-    let mut about = points.clone();
-    for mut c in about.column_iter_mut() {
-        c[0] -= centre[0];
-        c[1] -= centre[1];
+/// Salt-and-pepper noise: each cell, with probability `level`, becomes 0 or 1 with equal odds.
+pub fn add_salt_and_pepper(heatmaps: &mut [f32], level: f64, rng: &mut impl Rng) {
+    if level <= 0.0 {
+        return;
     }
-    about
-}
-
-/// Projects object-frame points `y` with `params` into input pixels with the principal point at `centre`.
-pub fn project_shape(y: &Matrix3xX<f64>, params: &SkeletonParams, centre: [f64; 2]) -> Result<Matrix2xX<f64>> {
-    let q = camera::transform(y, params);
-    let mut x = Matrix2xX::zeros(q.ncols());
-    for (i, c) in q.column_iter().enumerate() {
-        if crate::camera::depth_factor(c.z, params.inv_focal) <= 0.0 {
-            return Err(ModelError::InvalidConfig(format!("keypoint {i} is behind the camera")));
+    for v in heatmaps.iter_mut() {
+        if rng.random::<f64>() < level {
+            *v = if rng.random::<bool>() { 1.0 } else { 0.0 };
         }
-        let [u, v] = camera::project_point(&c.into(), params.inv_focal);
-        x[(0, i)] = u + centre[0];
-        x[(1, i)] = v + centre[1];
     }
-    Ok(x)
 }

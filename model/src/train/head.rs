@@ -23,6 +23,7 @@ use super::learning_rate;
 use crate::backbone::EfficientNetLite0;
 use crate::backbone::efficientnet::blocks;
 use crate::error::{ModelError, Result};
+use crate::heatmap::{self, HeatmapGeometry};
 use crate::infer::{Graph, OrtGraph, Threads};
 use crate::metrics::pck_of_box;
 use crate::nn::backbone_tail::BackboneTail;
@@ -30,7 +31,7 @@ use crate::nn::keypoint_net::weighted_heatmap_l2;
 use crate::nn::{HeatmapHead, HeatmapHeadConfig, NetworkConfig, tensor_from, tensor_values};
 use crate::render::{RenderConfig, Renderer, render_batch};
 use crate::skeleton::Skeleton;
-use crate::synth::{HeatmapGeometry, SynthConfig, heatmap};
+use crate::synth::SynthConfig;
 
 /// Everything that determines a run on the backbone (a resume must present the same, except `steps`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -102,7 +103,7 @@ pub struct HeadReport {
     pub wall_time_s: f64,
     pub final_train_loss: f64,
     pub final_validation_loss: f64,
-    /// PCK@0.1 of the decoded heatmaps (`synth::heatmap::decode`) on the held-out renders.
+    /// PCK@0.1 of the decoded heatmaps (`heatmap::decode`) on the held-out renders.
     pub final_validation_pck: f64,
     /// Trainable parameters (the head's, and the fine-tuned blocks').
     pub parameters: usize,

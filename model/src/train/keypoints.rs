@@ -17,13 +17,14 @@ use super::checkpoint::{CheckpointDir, CheckpointState};
 use super::learning_rate;
 use crate::error::{ModelError, Result, io_error};
 use crate::export::import::keypoint_net_warm_start;
+use crate::heatmap::{self, HeatmapGeometry};
 use crate::metrics;
 use crate::nn::keypoint_net::heatmap_loss;
 use crate::nn::{KeypointNet, NetworkConfig, tensor_from, tensor_values};
 use crate::plot::{LinePlot, Series};
 use crate::render::{RenderConfig, RenderedSample, Renderer, render_batch};
 use crate::skeleton::Skeleton;
-use crate::synth::{HeatmapGeometry, SynthConfig, heatmap};
+use crate::synth::SynthConfig;
 
 /// Everything that determines a stage-1 run (a resume must present the same, except `steps`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -56,7 +57,7 @@ pub struct KeypointReport {
     pub final_train_loss: f64,
     pub final_validation_loss: f64,
     /// PCK@0.1 (of the keypoints' bounding box) of the refined heatmaps decoded as the estimator's
-    /// answers are (`synth::heatmap::decode`), held-out renders.
+    /// answers are (`heatmap::decode`), held-out renders.
     pub final_validation_pck: f64,
     pub parameters: usize,
 }

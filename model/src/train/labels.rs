@@ -32,11 +32,12 @@ use crate::contract::model_json::GraphIo;
 use crate::contract::{LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use crate::error::{ModelError, Result, io_error};
 use crate::export::import::interpreter_from_onnx;
+use crate::heatmap::{self, HeatmapGeometry};
 use crate::lift::{self, BoxRule, LiftOptions, Prepared};
 use crate::nn::projection::{keypoint_3d_loss, parameter_loss, reprojection_loss};
 use crate::nn::{Interpreter, NetworkConfig, ParamDecoder, ProjectionLayer, tensor_from, tensor_values};
 use crate::skeleton::Skeleton;
-use crate::synth::{Generator, HeatmapGeometry, SynthConfig, heatmap};
+use crate::synth::{Generator, SynthConfig};
 
 /// Everything that determines a run (a resume must present the same, except `steps`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use crate::error::Result;
 use crate::nn::ParamCodec;
 use crate::skeleton::Skeleton;
-use crate::synth::{Generator, Sample, heatmap};
+use crate::synth::{Generator, Sample, add_salt_and_pepper};
 
 /// Row-major buffers of one batch.
 #[derive(Debug, Clone)]
@@ -51,7 +51,7 @@ pub fn synth_batch(generator: &Generator, codec: &ParamCodec, plan: &BatchPlan) 
             let mut rng = ChaCha8Rng::seed_from_u64(plan.noise_seed ^ 0x5A17_5A17);
             rng.set_stream(flat);
             let level = if plan.salt_pepper_max > 0.0 { rng.random_range(0.0..=plan.salt_pepper_max) } else { 0.0 };
-            heatmap::add_salt_and_pepper(&mut sample.heatmaps, level, &mut rng);
+            add_salt_and_pepper(&mut sample.heatmaps, level, &mut rng);
             Ok(sample)
         })
         .collect::<Result<_>>()?;

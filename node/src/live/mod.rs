@@ -29,7 +29,7 @@ use crate::config::{self, ConfigError, NodeConfig};
 use crate::lifecycle::Step;
 use crate::node::{Inn3dNode, Params};
 use crate::pipeline::Pipeline;
-use crate::resolve_model_dir;
+use crate::resolve_model_dirs;
 use crate::ros::{self, RosError};
 use crate::shm::ShmError;
 use lifecycle::{Managed, Steps};
@@ -147,10 +147,12 @@ impl Steps for ManagedNode {
         match step {
             Step::Configure => {
                 let config = NodeConfig::from_params(&self.params)?;
-                let dir = resolve_model_dir(config.model_dir.as_deref());
                 let pipeline =
-                    Pipeline::new(&dir, config).map_err(|source| StartError::Model { dir: dir.clone(), source })?;
-                tracing::info!(model = %dir.display(), category = pipeline.category(), backend = pipeline.predictor.backend(), estimator = pipeline.predictor.estimator_graph(), "model loaded");
+                    Pipeline::from_config(config).map_err(|e| StartError::Model { dir: e.dir, source: e.source })?;
+                for (dir, predictor) in resolve_model_dirs(pipeline.config()).iter().zip(pipeline.predictors()) {
+                    let (category, backend) = (&predictor.model().category, predictor.backend());
+                    tracing::info!(model = %dir.display(), category, backend, estimator = predictor.estimator_graph(), "model loaded");
+                }
                 self.core = Some(Inn3dNode::new(&self.fqn, self.params.clone(), pipeline));
             }
             Step::Activate => {

@@ -54,7 +54,8 @@ pub struct ResultsHeader {
     pub pixels_len: u64,
     /// Keypoint estimator + interpreter time of the frame, milliseconds.
     pub inference_ms: f64,
-    /// The model's category, NUL-padded.
+    /// The model's category, NUL-padded; with several models, their categories joined by commas
+    /// (an [`ObjectRecord`]'s `category_index` picks one).
     pub category: [u8; 32],
 }
 
@@ -73,7 +74,9 @@ pub struct ObjectRecord {
     pub metric: u32,
     /// Bit k set: keypoint k's heatmap peak is above `keypoint_score_threshold`.
     pub visible_mask: u32,
-    pub _reserved: u32,
+    /// Which of the header's comma-separated categories (`models`) the object is: 0 with one
+    /// model. (This slot was reserved and zero before, so older readers still fit.)
+    pub category_index: u32,
     pub detection_score: f64,
     pub confidence: f64,
     /// The detection box: centre x, centre y, width, height (image pixels).

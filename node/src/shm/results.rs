@@ -21,6 +21,7 @@ pub fn object_record(o: &ObjectResult, keypoint_score_threshold: f64) -> ObjectR
     let n = o.keypoints_image.ncols().min(MAX_KEYPOINTS);
     let p = &o.prediction;
     r.track_id = o.track_id;
+    r.category_index = o.model_index as u32;
     r.num_keypoints = n as u32;
     r.metric = o.pose.metric as u32;
     r.detection_score = o.detection_score;

@@ -9,6 +9,7 @@ use inn3d_model::hypotheses::Hypotheses;
 use inn3d_model::image_objects::{self, ObjectReport, RgbImage};
 use inn3d_model::infer::Backend;
 use inn3d_model::lift::{self, BoxRule, LiftOptions};
+use inn3d_model::lifter::{LiftedObject, Lifter};
 use inn3d_model::predict::{Inference, Interpreter, Predictor};
 use inn3d_model::refine::Refinement;
 use inn3d_model::retrieve::{self, RetrieveBy};
@@ -340,7 +341,7 @@ fn predict_image(
     inference: Inference,
 ) -> Result<()> {
     let backend = inference.backend;
-    let mut predictor = Predictor::open(model, inference, 0)?;
+    let predictor = Predictor::open(model, inference, 0)?;
     let picture = RgbImage::read(image)?;
     let (boxes, detections): (Vec<_>, _) = match boxes {
         Boxes::Given(b) => (b.iter().map(|b| image_objects::box_from_corner(*b)).collect(), None),
@@ -375,7 +376,9 @@ fn predict_image(
             (found.iter().map(|d| d.bbox).collect(), Some(found))
         }
     };
-    let (picture, margin, results) = image_objects::predict_picture(&mut predictor, picture, &boxes, margin)?;
+    let mut lifter = Lifter::new(predictor);
+    let (picture, margin, results) = image_objects::predict_picture(&mut lifter, picture, &boxes, margin)?;
+    let predictor = lifter.predictor();
     let skeleton = predictor.skeleton().clone();
     let (mut objects, mut reports) = (Vec::new(), Vec::new());
     for (i, result) in results.into_iter().enumerate() {
@@ -436,10 +439,10 @@ fn retrieve_images(
     json: Option<&Path>,
     backend: Backend,
 ) -> Result<()> {
-    let mut predictor = Predictor::load(model, backend, 0)?;
-    let skeleton = predictor.skeleton().clone();
-    let mut one = |path: &Path| -> Result<(image_objects::RgbImage, image_objects::ImageObject)> {
-        let (picture, _, mut objects) = image_objects::predict_file(&mut predictor, path, &[], None)?;
+    let mut lifter = Lifter::new(Predictor::load(model, backend, 0)?);
+    let skeleton = lifter.predictor().skeleton().clone();
+    let mut one = |path: &Path| -> Result<(image_objects::RgbImage, LiftedObject)> {
+        let (picture, _, mut objects) = image_objects::predict_file(&mut lifter, path, &[], None)?;
         Ok((picture, objects.remove(0)?))
     };
     let (query_image, query_object) = one(query)?;
@@ -457,10 +460,10 @@ fn retrieve_images(
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let features = |o: &image_objects::ImageObject| retrieve::features(&skeleton, &o.prediction.params, by);
+    let features = |o: &LiftedObject| retrieve::features(&skeleton, &o.prediction.params, by);
     let ranked =
         retrieve::rank(&features(&query_object), &items.iter().map(|(_, (_, o))| features(o)).collect::<Vec<_>>());
-    let overlay = |image: &image_objects::RgbImage, o: &image_objects::ImageObject| {
+    let overlay = |image: &image_objects::RgbImage, o: &LiftedObject| {
         draw::prediction_overlay(image, std::slice::from_ref(o), &skeleton.edges)
     };
     let tiles = ranked

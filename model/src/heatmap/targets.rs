@@ -1,7 +1,6 @@
-//! Training targets: Gaussian heatmaps drawn at keypoints, and salt-and-pepper noise (stage 2).
+//! Heatmap targets: Gaussians drawn at keypoints (training, and the interpreter's input from labels).
 
 use nalgebra::Matrix2xX;
-use rand::Rng;
 
 use super::HeatmapGeometry;
 
@@ -39,16 +38,4 @@ pub fn render(keypoints: &Matrix2xX<f64>, geometry: &HeatmapGeometry, sigma: f64
         }
     }
     out
-}
-
-/// Salt-and-pepper noise: each cell, with probability `level`, becomes 0 or 1 with equal odds.
-pub fn add_salt_and_pepper(heatmaps: &mut [f32], level: f64, rng: &mut impl Rng) {
-    if level <= 0.0 {
-        return;
-    }
-    for v in heatmaps.iter_mut() {
-        if rng.random::<f64>() < level {
-            *v = if rng.random::<bool>() { 1.0 } else { 0.0 };
-        }
-    }
 }

@@ -1,5 +1,5 @@
-//! Keypoint heatmaps: their geometry over the input plane, the training targets drawn from
-//! keypoints (`targets.rs`: Gaussians, salt-and-pepper noise) and the run-time decoding of an
+//! Keypoint heatmaps: their geometry over the input plane, the targets drawn from keypoints
+//! (`targets.rs`: Gaussians, for training and for the interpreter's labelled input) and the run-time decoding of an
 //! estimator's heatmaps back to keypoints (`decoding.rs`: argmax, sub-cell peaks, the matched
 //! filter every estimator's answer goes through). Two concepts, one grid.
 
@@ -7,7 +7,7 @@ mod decoding;
 mod targets;
 
 pub use decoding::{argmax, decode, peaks, smooth};
-pub use targets::{add_salt_and_pepper, render, render_present};
+pub use targets::{render, render_present};
 
 /// Geometry of a stack of heatmaps over an input plane: `width × height` cells covering an input
 /// of `input_size` pixels, so a cell is `input/heatmap` pixels wide (8 in the paper: 320×240 → 40×30).
