@@ -203,6 +203,12 @@ impl Lifter {
         &mut self.predictor
     }
 
+    /// How many of `boxes` `settings` accept for a `size` (width, height) frame: the objects a
+    /// [`Lifter::lift`] of them will try (lifted, or refused by the networks).
+    pub fn accepted(&self, boxes: &[BoxInput], settings: &LiftSettings, size: [usize; 2]) -> usize {
+        accept(boxes, settings, size, self.predictor.plane_size()).filter(Result::is_ok).count()
+    }
+
     /// Lifts every box of `frame` that `settings` accept, in one batch; `intrinsics` make the
     /// poses metric.
     pub fn lift(

@@ -160,7 +160,7 @@ fn a_pedestal_whose_feet_flare_past_mid_height_is_refused_and_four_legs_are_plac
     let mut pedestal = vec![top, ([-0.05, 0.0, -0.05], [0.05, 0.70, 0.05])];
     pedestal.extend(corners.iter().map(|&(x, z)| ([x, 0.0, z], [x + 0.05, 0.2, z + 0.05])));
     pedestal.extend([([-0.48, 0.15, -0.03], [0.48, 0.2, 0.03]), ([-0.03, 0.15, -0.38], [0.03, 0.2, 0.38])]);
-    let err = place(&pedestal).unwrap_err();
+    let err = place(&pedestal).unwrap_err().to_string();
     assert!(err.contains("a pedestal, not legs") && err.contains("at height 0.225"), "{err}");
 }
 

@@ -1,6 +1,6 @@
 //! Several categories in one node (issue 37): one `inn3d_node` core serving four models
 //! (`models: [chair_photo, sofa, table, bed]`) against four single-category cores, one process
-//! each, at the same load: the same 640×480 frames at 10 Hz, each with four boxes (one of each
+//! each, at the same load: the same 960×480 frames (four rendered chairs side by side) at 10 Hz, each with four boxes (one of each
 //! COCO class: chair, couch, dining table, bed), every single-category core lifting its own
 //! class's box. The four single-category processes run at once, as four nodes on one robot
 //! would. Per process: peak resident memory (`VmHWM`), p50 and p90 of a frame's time in the core
@@ -8,7 +8,8 @@
 //! No DDS: transport costs each process the same, so it is left out of both sides (a DDS
 //! participant adds about the same memory to each of the four).
 //!
-//! `cargo bench -p inn3d-node --bench categories -- [--frames 100]`
+//! `cargo bench --workspace --bench categories -- [--frames 100] [--threads 2] [--json FILE]`;
+//! the table is `inn3d_model::eval::process_load`'s, and `docs/results/categories.md` holds it.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -16,6 +17,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use inn3d_launch::ParamValue;
 use inn3d_model::contract::{MODEL_JSON, ModelJson};
+use inn3d_model::eval::process_load::{CategoriesLoad, ProcessLoad};
 use inn3d_msgs::builtin_interfaces::Time;
 use inn3d_msgs::std_msgs::Header;
 use inn3d_node::config::NodeConfig;
@@ -25,6 +27,7 @@ use inn3d_node::pipeline::Pipeline;
 use inn3d_node::scene::SceneMaker;
 
 const RATE_HZ: f64 = 10.0;
+const SCENES: usize = 8;
 const MODELS: [(&str, &str); 4] =
     [("chair_photo", "chair"), ("sofa", "couch"), ("table", "dining table"), ("bed", "bed")];
 
@@ -59,6 +62,11 @@ fn quantile(sorted: &[f64], p: f64) -> f64 {
     sorted.get(((sorted.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN)
 }
 
+/// ONNX Runtime's intra-op threads in every process (`--threads`, default 2 as the node's).
+fn threads() -> i64 {
+    arg("--threads").map_or(2, |v| v.parse().expect("--threads N"))
+}
+
 fn bundled(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../models").join(name)
 }
@@ -68,6 +76,7 @@ fn bundled(name: &str) -> PathBuf {
 fn child(models: &[&str], frames: usize, start: f64) {
     let mut params = NodeConfig::defaults();
     params.insert("debug_image".into(), ParamValue::Bool(false));
+    params.insert("inference_threads".into(), ParamValue::Integer(threads()));
     let dirs: Vec<PathBuf> = models.iter().map(|m| bundled(m)).collect();
     if dirs.len() > 1 {
         params.insert("models".into(), ParamValue::StringArray(models.iter().map(|m| m.to_string()).collect()));
@@ -80,7 +89,7 @@ fn child(models: &[&str], frames: usize, start: f64) {
     let pipeline = Pipeline::with_models(&dirs, config).expect("models");
     let mut node = Inn3dNode::new("/inn3d_node", params, pipeline);
     let chair = ModelJson::read(&bundled("chair_photo").join(MODEL_JSON)).expect("model.json");
-    let mut scenes = SceneMaker::new(chair, 640, 480, MODELS.len(), 37).expect("scene");
+    let mut scenes = SceneMaker::new(chair, 960, 480, MODELS.len(), 37).expect("scene");
     let scene = |k: usize, scenes: &mut SceneMaker| {
         let stamp = Time::from_nanos(1_000_000_000 + (k as f64 / RATE_HZ * 1e9) as i64);
         let mut scene = scenes.next(&Header { stamp, frame_id: "camera_optical_frame".into() }).expect("render");
@@ -97,17 +106,23 @@ fn child(models: &[&str], frames: usize, start: f64) {
         let frame = node.take_frame().expect("a paired frame");
         node.on_frame(frame, &mut Discard);
     }
-    let scenes: Vec<_> = (3..3 + frames).map(|k| scene(k, &mut scenes)).collect();
+    // A few scenes, played in turn with the stamps of their frames (what they hold in memory is
+    // the bench's, not the node's).
+    let scenes: Vec<_> = (0..SCENES).map(|k| scene(k, &mut scenes)).map(|s| (s.image, s.detections)).collect();
     let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_secs_f64();
-    std::thread::sleep(Duration::from_secs_f64((start - now).max(0.0)));
+    assert!(now < start, "a process was not ready by the common start: frames would not overlap");
+    std::thread::sleep(Duration::from_secs_f64(start - now));
     let cpu_before = inn3d_node::proc_cpu::process_cpu_seconds(std::process::id());
     let began = Instant::now();
     let mut times = Vec::with_capacity(frames);
-    for (k, s) in scenes.into_iter().enumerate() {
+    for k in 0..frames {
+        let (mut image, mut detections) = scenes[k % SCENES].clone();
+        let stamp = Time::from_nanos(1_000_000_000 + ((k + 3) as f64 / RATE_HZ * 1e9) as i64);
+        (image.header.stamp, detections.header.stamp) = (stamp, stamp);
         let due = Duration::from_secs_f64(k as f64 / RATE_HZ);
         std::thread::sleep(due.saturating_sub(began.elapsed()));
-        node.on_detections(s.detections);
-        node.on_image(InputFrame::Dds(s.image, (k + 3) as u64));
+        node.on_detections(detections);
+        node.on_image(InputFrame::Dds(image, (k + 3) as u64));
         let t = Instant::now();
         if let Some(frame) = node.take_frame() {
             node.on_frame(frame, &mut Discard);
@@ -115,16 +130,22 @@ fn child(models: &[&str], frames: usize, start: f64) {
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let cpu_ms = (inn3d_node::proc_cpu::process_cpu_seconds(std::process::id()) - cpu_before) * 1e3 / frames as f64;
+    let frame_ms = times.clone();
     times.sort_by(f64::total_cmp);
-    let objects = node.stats().objects_out as f64 / (frames + 3) as f64;
-    let line = serde_json::json!({
-        "models": models, "objects_per_frame": objects, "p50_ms": quantile(&times, 0.5), "p90_ms": quantile(&times, 0.9),
-        "cpu_ms_per_frame": cpu_ms, "peak_rss_mb": status_mb("VmHWM:"),
-    });
+    let load = ProcessLoad {
+        models: models.iter().map(|m| m.to_string()).collect(),
+        objects_per_frame: node.stats().objects_out as f64 / (frames + 3) as f64,
+        peak_rss_mb: status_mb("VmHWM:"),
+        p50_ms: quantile(&times, 0.5),
+        p90_ms: quantile(&times, 0.9),
+        cpu_ms_per_frame: cpu_ms,
+        frame_ms,
+    };
+    let line = serde_json::to_string(&load).expect("json");
     println!("{line}");
 }
 
-fn run(children: &[Vec<&str>], frames: usize) -> Vec<serde_json::Value> {
+fn run(children: &[Vec<&str>], frames: usize) -> Vec<ProcessLoad> {
     let exe = std::env::current_exe().expect("own path");
     // Loading four models takes seconds: every process starts its frames at once, later.
     let start = SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_secs_f64() + 20.0;
@@ -133,6 +154,7 @@ fn run(children: &[Vec<&str>], frames: usize) -> Vec<serde_json::Value> {
         .map(|models| {
             Command::new(&exe)
                 .args(["--child", &models.join(","), "--frames", &frames.to_string(), "--start", &start.to_string()])
+                .args(["--threads", &threads().to_string()])
                 .stdout(std::process::Stdio::piped())
                 .spawn()
                 .expect("spawn a child")
@@ -157,7 +179,7 @@ fn main() {
     }
     let singles: Vec<Vec<&str>> = MODELS.iter().map(|(m, _)| vec![*m]).collect();
     let single = run(&singles, frames);
-    let multi = run(&[MODELS.iter().map(|(m, _)| *m).collect()], frames);
+    let multi = run(&[MODELS.iter().map(|(m, _)| *m).collect()], frames).remove(0);
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {
@@ -166,45 +188,17 @@ fn main() {
                 .map(|v| v.trim_start_matches([' ', '\t', ':']).to_string())
         })
         .unwrap_or_default();
-    println!(
-        "one node for four categories against four nodes, {frames} frames at {RATE_HZ} Hz, 4 boxes per frame, {cpu}, {} CPUs",
-        std::thread::available_parallelism().map_or(0, |n| n.get())
-    );
-    println!("| process | models | objects per frame | peak RSS MB | p50 ms | p90 ms | CPU ms per frame |");
-    println!("|---|---|---|---|---|---|---|");
-    let row = |what: &str, v: &serde_json::Value| {
-        println!(
-            "| {what} | {} | {:.1} | {:.0} | {:.1} | {:.1} | {:.1} |",
-            v["models"]
-                .as_array()
-                .map(|m| m.iter().filter_map(|m| m.as_str()).collect::<Vec<_>>().join(", "))
-                .unwrap_or_default(),
-            v["objects_per_frame"].as_f64().unwrap_or(f64::NAN),
-            v["peak_rss_mb"].as_f64().unwrap_or(f64::NAN),
-            v["p50_ms"].as_f64().unwrap_or(f64::NAN),
-            v["p90_ms"].as_f64().unwrap_or(f64::NAN),
-            v["cpu_ms_per_frame"].as_f64().unwrap_or(f64::NAN),
-        )
+    let cpus = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let load = CategoriesLoad {
+        rate_hz: RATE_HZ,
+        frames,
+        threads: threads() as usize,
+        cpu: format!("{cpu}, {cpus} CPUs; 960×480 frames of 4 boxes (chair, couch, dining table, bed)"),
+        single,
+        multi,
     };
-    for v in &single {
-        row("single-category node (4 at once)", v);
-    }
-    row("four-category node", &multi[0]);
-    let sum = |key: &str| single.iter().filter_map(|v| v[key].as_f64()).sum::<f64>();
-    let slowest = single.iter().filter_map(|v| v["p50_ms"].as_f64()).fold(f64::NAN, f64::max);
-    println!(
-        "memory: {:.0} MB in one node against {:.0} MB in four ({:.2}×); p50: {:.1} ms against the slowest single node's {:.1} ms; CPU per frame: {:.1} ms against {:.1} ms in all",
-        multi[0]["peak_rss_mb"].as_f64().unwrap_or(f64::NAN),
-        sum("peak_rss_mb"),
-        multi[0]["peak_rss_mb"].as_f64().unwrap_or(f64::NAN) / sum("peak_rss_mb"),
-        multi[0]["p50_ms"].as_f64().unwrap_or(f64::NAN),
-        slowest,
-        multi[0]["cpu_ms_per_frame"].as_f64().unwrap_or(f64::NAN),
-        sum("cpu_ms_per_frame"),
-    );
+    print!("{}", load.format_table());
     if let Some(path) = arg("--json") {
-        let json =
-            serde_json::json!({"rate_hz": RATE_HZ, "frames": frames, "cpu": cpu, "single": single, "multi": multi});
-        std::fs::write(&path, serde_json::to_string_pretty(&json).unwrap()).expect("write --json");
+        std::fs::write(&path, serde_json::to_string_pretty(&load).expect("json")).expect("write --json");
     }
 }

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use inn3d_model::crop::{BoxXywh, CropWindow, Interleaved8};
 use inn3d_model::detect::coco_classes;
 use inn3d_model::infer::Threads;
-use inn3d_model::lifter::{BoxInput, LiftSettings, LiftedObject, Lifter, SkipReason};
+use inn3d_model::lifter::{BoxInput, LiftSettings, Lifted, LiftedObject, Lifter, SkipReason};
 use inn3d_model::metric_pose::{CameraPose, Intrinsics, typical_diagonal};
 use inn3d_model::predict::{Inference, Prediction, Predictor};
 use inn3d_model::refine::Refinement;
@@ -93,6 +93,15 @@ pub struct ModelLoadError {
     pub dir: PathBuf,
     #[source]
     pub source: inn3d_model::ModelError,
+}
+
+/// One model's boxes of a frame: their indices among the frame's inputs, and the settings they
+/// are lifted with.
+struct Batch {
+    lane: usize,
+    indices: Vec<usize>,
+    boxes: Vec<BoxInput>,
+    settings: LiftSettings,
 }
 
 /// One model the pipeline serves, and the detection classes routed to it.
@@ -269,7 +278,10 @@ impl Pipeline {
 
     /// Lifts every acceptable detection of `frame`, one batch per model; the refused ones are
     /// counted. The objects keep the order of `inputs`; the `max_objects` budget is spent in
-    /// the order of the models.
+    /// the order of the models. With boxes for several models, each model's batch runs on a
+    /// thread of its own beside the others (`benches/categories.rs`: one after another, a
+    /// four-category frame took 30 ms at p50 where the slowest of four single-category nodes
+    /// took 21 ms; the graphs of one object use less than two cores).
     pub fn process(
         &mut self,
         frame: &Interleaved8<'_>,
@@ -282,17 +294,11 @@ impl Pipeline {
         if unrouted > 0 {
             result.skipped.insert(SkipReason::UnknownClass, unrouted);
         }
-        let mut lifted: Vec<(usize, ObjectResult)> = Vec::with_capacity(inputs.len());
+        let batches = self.batches(frame, inputs, &routes);
+        let lifted = self.lift_batches(frame, &batches, intrinsics);
+        let mut objects: Vec<(usize, ObjectResult)> = Vec::with_capacity(inputs.len());
         let mut stage_ms = [None; LIFT_STAGES.len()];
-        let mut budget = self.config.max_objects;
-        for (lane_index, lane) in self.lanes.iter_mut().enumerate() {
-            let indices: Vec<usize> = (0..inputs.len()).filter(|&i| routes[i] == Some(lane_index)).collect();
-            if indices.is_empty() {
-                continue;
-            }
-            let boxes: Vec<BoxInput> = indices.iter().map(|&i| inputs[i].clone()).collect();
-            let settings = LiftSettings { max_objects: budget, ..lane.settings.clone() };
-            let out = lane.lifter.lift(frame, &boxes, &settings, intrinsics);
+        for (batch, out) in batches.iter().zip(lifted) {
             let t = out.times;
             result.inference_ms += t.inference_ms.unwrap_or(0.0);
             for (sum, ms) in stage_ms.iter_mut().zip([t.crop_ms, t.estimator_ms, t.lift_ms, t.pose_ms]) {
@@ -300,27 +306,68 @@ impl Pipeline {
                     *sum = Some(sum.unwrap_or(0.0) + ms);
                 }
             }
-            for ((i, input), object) in indices.into_iter().zip(&boxes).zip(out.objects) {
-                let reason = match object {
-                    Ok(o) => {
-                        lifted.push((i, ObjectResult::new(input, o, lane, lane_index)));
-                        None
-                    }
-                    Err(skipped) => Some(skipped.reason),
-                };
-                if let Some(reason) = reason {
-                    *result.skipped.entry(reason).or_default() += 1;
-                }
-                // A box the lifter accepted spends the budget, whatever the networks made of it.
-                if matches!(reason, None | Some(SkipReason::InferenceError | SkipReason::NonFiniteOutput)) {
-                    budget = budget.saturating_sub(1);
+            let lane = &self.lanes[batch.lane];
+            for ((&i, input), object) in batch.indices.iter().zip(&batch.boxes).zip(out.objects) {
+                match object {
+                    Ok(o) => objects.push((i, ObjectResult::new(input, o, lane, batch.lane))),
+                    Err(skipped) => *result.skipped.entry(skipped.reason).or_default() += 1,
                 }
             }
         }
-        lifted.sort_by_key(|(i, _)| *i);
-        result.objects = lifted.into_iter().map(|(_, o)| o).collect();
+        objects.sort_by_key(|(i, _)| *i);
+        result.objects = objects.into_iter().map(|(_, o)| o).collect();
         result.stages = LIFT_STAGES.into_iter().zip(stage_ms).filter_map(|(stage, ms)| Some((stage, ms?))).collect();
         result
+    }
+
+    /// Each model's boxes, with its share of the `max_objects` budget: what the models before it
+    /// accept is spent first.
+    fn batches(&self, frame: &Interleaved8<'_>, inputs: &[BoxInput], routes: &[Option<usize>]) -> Vec<Batch> {
+        let mut budget = self.config.max_objects;
+        let mut batches = Vec::new();
+        for (lane_index, lane) in self.lanes.iter().enumerate() {
+            let indices: Vec<usize> = (0..inputs.len()).filter(|&i| routes[i] == Some(lane_index)).collect();
+            if indices.is_empty() {
+                continue;
+            }
+            let boxes: Vec<BoxInput> = indices.iter().map(|&i| inputs[i].clone()).collect();
+            let settings = LiftSettings { max_objects: budget, ..lane.settings.clone() };
+            budget -= lane.lifter.accepted(&boxes, &settings, [frame.width, frame.height]);
+            batches.push(Batch { lane: lane_index, indices, boxes, settings });
+        }
+        batches
+    }
+
+    /// Every batch through its model: one here, several on scoped threads (one each; if a
+    /// thread cannot be had, here).
+    fn lift_batches(
+        &mut self,
+        frame: &Interleaved8<'_>,
+        batches: &[Batch],
+        intrinsics: Option<Intrinsics>,
+    ) -> Vec<Lifted> {
+        let mut lanes: Vec<Option<&mut Lane>> = self.lanes.iter_mut().map(Some).collect();
+        let mut work: Vec<(&mut Lane, &Batch)> =
+            batches.iter().map(|b| (lanes[b.lane].take().expect("one batch per model"), b)).collect();
+        let lift = |lane: &mut Lane, batch: &Batch| lane.lifter.lift(frame, &batch.boxes, &batch.settings, intrinsics);
+        if work.len() < 2 {
+            return work.into_iter().map(|(lane, batch)| lift(lane, batch)).collect();
+        }
+        let lifted: Vec<Option<Lifted>> = std::thread::scope(|scope| {
+            let (here, beside) = work.split_first_mut().expect("two or more");
+            let spawned: Vec<_> = beside
+                .iter_mut()
+                .map(|(lane, batch)| {
+                    let (lane, batch): (&mut Lane, &Batch) = (lane, batch);
+                    let builder = std::thread::Builder::new().name("inn3d-model".into());
+                    builder.spawn_scoped(scope, move || lift(lane, batch)).ok()
+                })
+                .collect();
+            let first = lift(here.0, here.1);
+            let joined = spawned.into_iter().map(|h| h.map(|h| h.join().expect("a lift does not panic")));
+            std::iter::once(Some(first)).chain(joined).collect()
+        });
+        lifted.into_iter().zip(work).map(|(out, (lane, batch))| out.unwrap_or_else(|| lift(lane, batch))).collect()
     }
 
     /// The model a detection of `class_id` goes to: the only one, or the first whose classes

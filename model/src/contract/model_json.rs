@@ -347,14 +347,15 @@ impl ModelJson {
                 reason: format!("format {} v{}, expected {FORMAT} v{FORMAT_VERSION}", m.format, m.format_version),
             });
         }
-        m.validate().map_err(|reason| ModelError::MalformedAsset { asset: path.display().to_string(), reason })?;
+        m.validate()
+            .map_err(|e| ModelError::MalformedAsset { asset: path.display().to_string(), reason: e.to_string() })?;
         Ok(m)
     }
 
     /// The whole contract checked before anything is built from it: array shapes against the
     /// keypoint count K and the number of bases, finite and bounded numbers, ordered ranges. The
     /// error names the field.
-    pub fn validate(&self) -> std::result::Result<(), String> {
+    pub fn validate(&self) -> std::result::Result<(), ContractViolation> {
         let k = self.keypoint_names.len();
         check(k > 0 && k <= MAX_KEYPOINTS, "keypoint_names", format!("{k} names, expected 1 to {MAX_KEYPOINTS}"))?;
         for (e, edge) in self.edges.iter().enumerate() {
@@ -434,7 +435,7 @@ const MAX_SIDE: usize = 8_192;
 
 /// Ranges with one shape range per deformation basis, each finite and ordered, scale and focal
 /// positive.
-fn check_ranges(r: &ParamRanges, bases: usize, at: &str) -> std::result::Result<(), String> {
+fn check_ranges(r: &ParamRanges, bases: usize, at: &str) -> std::result::Result<(), ContractViolation> {
     check(r.shape.len() + 1 == bases, &format!("{at}.shape"), format!("{} ranges for {bases} bases", r.shape.len()))?;
     let named: Vec<(String, [f64; 2])> = [("scale", r.scale), ("elevation", r.elevation), ("azimuth", r.azimuth)]
         .into_iter()
@@ -451,6 +452,14 @@ fn check_ranges(r: &ParamRanges, bases: usize, at: &str) -> std::result::Result<
     check(r.focal[0] > 0.0, &format!("{at}.focal"), "must be positive".into())
 }
 
-fn check(ok: bool, field: &str, reason: String) -> std::result::Result<(), String> {
-    if ok { Ok(()) } else { Err(format!("{field}: {reason}")) }
+/// A model.json field that breaks the contract, and how.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct ContractViolation {
+    pub field: String,
+    pub reason: String,
+}
+
+fn check(ok: bool, field: &str, reason: String) -> std::result::Result<(), ContractViolation> {
+    if ok { Ok(()) } else { Err(ContractViolation { field: field.into(), reason }) }
 }

@@ -203,7 +203,8 @@ impl LibraryMesh {
             }
             return Ok(PlacedMesh { id: self.id.clone(), mesh, keypoints: stored });
         }
-        let placement = place(skeleton, &mut mesh).map_err(|reason| ModelError::Mesh { path: path.clone(), reason })?;
+        let placement =
+            place(skeleton, &mut mesh).map_err(|e| ModelError::Mesh { path: path.clone(), reason: e.to_string() })?;
         let tolerance = 1e-6 * Skeleton::diagonal(&placement.keypoints);
         if stored.shape() != placement.keypoints.shape() || (&stored - &placement.keypoints).amax() > tolerance {
             return Err(ModelError::Mesh {

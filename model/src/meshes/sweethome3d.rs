@@ -165,7 +165,7 @@ pub fn import(root: &Path, out: &Path, mut progress: impl FnMut(&str)) -> Result
                         creator: piece.creator.clone(),
                     });
                 }
-                Err(reason) => library.refuse(refuse(reason)),
+                Err(e) => library.refuse(refuse(e.to_string())),
             }
         }
     }

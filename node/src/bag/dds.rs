@@ -45,7 +45,7 @@ macro_rules! dispatch {
             t if t == ObjectKeypointsArray::TYPE_NAME => $f::<ObjectKeypointsArray>($node, $topic),
             t if t == Skeleton3DArray::TYPE_NAME => $f::<Skeleton3DArray>($node, $topic),
             t if t == Clock::TYPE_NAME => $f::<Clock>($node, $topic),
-            other => Err(format!("{}: type {other} is not one inn3d records or plays", $topic)),
+            other => Err(TopicError::UnknownType { topic: $topic.to_string(), type_name: other.to_string() }),
         }
     };
 }
@@ -55,7 +55,24 @@ pub type Received = (String, &'static str, Vec<u8>);
 /// Appends a topic's waiting messages; returns how many could not be read.
 type TakeFn = dyn FnMut(&mut Vec<Received>) -> u64;
 /// Decodes and publishes one stored message.
-type PublishFn = dyn Fn(&[u8]) -> Result<(), String>;
+type PublishFn = dyn Fn(&[u8]) -> Result<(), TopicError>;
+
+/// A topic could not be recorded or played, or one message not published.
+#[derive(Debug, thiserror::Error)]
+pub enum TopicError {
+    #[error("{topic}: type {type_name} is not one inn3d records or plays")]
+    UnknownType { topic: String, type_name: String },
+    #[error("{topic}: creating its DDS endpoint")]
+    Endpoint {
+        topic: String,
+        #[source]
+        source: ros::RosError,
+    },
+    #[error("a stored message does not decode")]
+    Decode(#[source] inn3d_msgs::MsgError),
+    #[error("publish failed: the send window is full")]
+    SendWindowFull,
+}
 
 /// Takes every waiting message of one topic; errors (undecodable samples) are counted.
 pub struct TopicReader {
@@ -65,10 +82,10 @@ pub struct TopicReader {
 
 impl TopicReader {
     /// Subscribes `topic` as `type_name` (best effort, so it matches every publisher).
-    pub fn new(node: &mut Node, topic: &str, type_name: &str) -> Result<TopicReader, String> {
-        fn typed<M: RosMessage + 'static>(node: &mut Node, topic: &str) -> Result<TopicReader, String> {
-            let sub: Subscription<M> =
-                ros::subscribe::<M>(node, topic, ros::input_qos(false, 100)).map_err(|e| e.to_string())?;
+    pub fn new(node: &mut Node, topic: &str, type_name: &str) -> Result<TopicReader, TopicError> {
+        fn typed<M: RosMessage + 'static>(node: &mut Node, topic: &str) -> Result<TopicReader, TopicError> {
+            let sub: Subscription<M> = ros::subscribe::<M>(node, topic, ros::input_qos(false, 100))
+                .map_err(|source| TopicError::Endpoint { topic: topic.into(), source })?;
             let name = topic.to_string();
             let take = Box::new(move |out: &mut Vec<Received>| {
                 let mut errors = 0;
@@ -102,13 +119,13 @@ pub struct TopicWriter {
 
 impl TopicWriter {
     /// A publisher of `topic` as `type_name`: reliable, keep last 10 (matches every subscriber).
-    pub fn new(node: &mut Node, topic: &str, type_name: &str) -> Result<TopicWriter, String> {
-        fn typed<M: RosMessage + 'static>(node: &mut Node, topic: &str) -> Result<TopicWriter, String> {
-            let publisher: Publisher<M> =
-                ros::publisher::<M>(node, topic, ros::output_qos(10)).map_err(|e| e.to_string())?;
+    pub fn new(node: &mut Node, topic: &str, type_name: &str) -> Result<TopicWriter, TopicError> {
+        fn typed<M: RosMessage + 'static>(node: &mut Node, topic: &str) -> Result<TopicWriter, TopicError> {
+            let publisher: Publisher<M> = ros::publisher::<M>(node, topic, ros::output_qos(10))
+                .map_err(|source| TopicError::Endpoint { topic: topic.into(), source })?;
             let publish = Box::new(move |data: &[u8]| {
-                let m = M::from_cdr(data).map_err(|e| e.to_string())?;
-                publisher.publish(m).map(|_| ()).map_err(|_| "publish failed: the send window is full".to_string())
+                let m = M::from_cdr(data).map_err(TopicError::Decode)?;
+                publisher.publish(m).map(|_| ()).map_err(|_| TopicError::SendWindowFull)
             });
             Ok(TopicWriter { topic: topic.into(), publish })
         }
@@ -116,7 +133,7 @@ impl TopicWriter {
     }
 
     /// Decodes and publishes one stored message.
-    pub fn publish(&self, data: &[u8]) -> Result<(), String> {
+    pub fn publish(&self, data: &[u8]) -> Result<(), TopicError> {
         (self.publish)(data)
     }
 }

@@ -214,7 +214,7 @@ fn record(out: &std::path::Path, topics: &[String], duration: Option<f64>) -> Re
         context.new_node(ros2_client::NodeName::new("/", "inn3d_bag_record")?, ros2_client::NodeOptions::new())?;
     let mut readers = wanted
         .iter()
-        .map(|(t, ty)| TopicReader::new(&mut node, t, ty).map_err(anyhow::Error::msg))
+        .map(|(t, ty)| TopicReader::new(&mut node, t, ty).map_err(anyhow::Error::from))
         .collect::<Result<Vec<_>>>()?;
     smol::spawn(node.spinner()?.spin()).detach();
     let mut writer = BagWriter::create(out)?;
@@ -263,11 +263,8 @@ fn play(path: &std::path::Path, rate: f64, clock: bool, start_delay: f64) -> Res
             Err(e) => tracing::warn!(error = %e, "topic not played"),
         }
     }
-    let clock_writer = if clock {
-        Some(TopicWriter::new(&mut node, "/clock", "rosgraph_msgs/msg/Clock").map_err(anyhow::Error::msg)?)
-    } else {
-        None
-    };
+    let clock_writer =
+        if clock { Some(TopicWriter::new(&mut node, "/clock", "rosgraph_msgs/msg/Clock")?) } else { None };
     smol::spawn(node.spinner()?.spin()).detach();
     std::thread::sleep(std::time::Duration::from_secs_f64(start_delay.max(0.0)));
 
