@@ -2,7 +2,9 @@
 //! them: started with `autostart: false` each is unconfigured and answers nothing; the lifecycle
 //! services refuse a transition the state does not have, configure (the model loads), activate
 //! (answers flow), deactivate (they stop, and the node uses next to no CPU) and shut down (the
-//! process ends); `~/transition_event` carries two events per transition.
+//! process ends); `~/transition_event` carries two events per transition. A client on Cyclone
+//! DDS with rmw_cyclonedds' request layout (`tests/peers/lifecycle_client.py`) drives a node
+//! started with `service_mapping: cyclone`.
 
 mod common;
 
@@ -165,4 +167,39 @@ fn the_detector_is_driven_through_its_lifecycle_over_the_wire() {
         &remap,
         "/detector/detections",
     );
+}
+
+/// Cyclone DDS on loopback only (the test's namespace has nothing else).
+const CYCLONEDDS_URI: &str = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces></General></Domain></CycloneDDS>";
+
+#[test]
+fn a_cyclone_client_drives_the_node_as_ros2_lifecycle_set_does_on_rmw_cyclonedds() {
+    let domain = 80;
+    let model = format!("model_dir:={}", bundled_model().display());
+    let args = ["-p", &model, "-p", "autostart:=false", "-p", "service_mapping:=cyclone"];
+    let _node = spawn("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), domain, &args);
+    let python = repo().join(".venv/bin/python3");
+    assert!(python.exists(), "{} is missing: scripts/test-all creates it", python.display());
+    // get_state; configure; get_state; activate; get_state; configure again (not a transition of
+    // active: refused); get_state.
+    let peer = std::process::Command::new(python)
+        .arg(repo().join("tests/peers/lifecycle_client.py"))
+        .args(["--domain", &domain.to_string(), "--node", "/inn3d_node", "--steps", "get,1,get,3,get,1,get"])
+        .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
+        .stderr(std::process::Stdio::inherit())
+        .output()
+        .expect("running lifecycle_client.py");
+    let replies: Vec<serde_json::Value> = String::from_utf8_lossy(&peer.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line from the client"))
+        .collect();
+    assert!(peer.status.success(), "lifecycle_client.py failed after {replies:?}");
+    let said: Vec<String> = replies
+        .iter()
+        .map(|r| match r["service"].as_str() {
+            Some("get_state") => r["reply"]["label"].as_str().unwrap_or("?").to_string(),
+            _ => r["reply"]["success"].to_string(),
+        })
+        .collect();
+    assert_eq!(said, ["unconfigured", "true", "inactive", "true", "active", "false", "active"]);
 }

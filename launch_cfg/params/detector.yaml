@@ -8,6 +8,9 @@
     # A managed node (lifecycle_msgs services, as inn3d_node): true configures (loads the detector)
     # and activates (subscribes and publishes) at start; false waits unconfigured.
     autostart: true
+    # The lifecycle services' DDS layout: enhanced (rmw_fastrtps_cpp, rmw_connextdds) or cyclone
+    # (rmw_cyclonedds_cpp), as inn3d_node's.
+    service_mapping: enhanced
     # (R) COCO class names published (empty: all 80). inn3d_node lifts those of its class_ids:
     # a sofa model wants "couch", a table model "dining table", a swivel chair model "chair".
     classes: ["chair", "couch", "bed", "dining table", "car"]

@@ -18,6 +18,9 @@
     # (loads the model) and activates (subscribes and publishes) at start; false starts
     # unconfigured, for a lifecycle manager or `ros2 lifecycle set` to drive.
     autostart: true
+    # How the lifecycle services are laid out on DDS, as the RMW of whoever calls them has it:
+    # enhanced (rmw_fastrtps_cpp, rmw_connextdds: ROS 2's default) or cyclone (rmw_cyclonedds_cpp).
+    service_mapping: enhanced
     # Inference backend: auto (ONNX Runtime from the PyPI onnxruntime wheel, else tract), ort, tract.
     backend: auto
     # Threads ONNX Runtime may use.

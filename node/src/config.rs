@@ -10,6 +10,7 @@ use inn3d_model::infer::int8::Int8Mode;
 use inn3d_model::pose_filter::FilterSettings;
 
 use crate::qos::QosOverrides;
+use crate::ros::ServiceWire;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -80,6 +81,8 @@ pub struct NodeConfig {
     /// Configure and activate at start (the lifecycle's first two transitions); false: start
     /// unconfigured and wait for `~/change_state`.
     pub autostart: bool,
+    /// The lifecycle services' wire layout, as the callers' RMW has it (start-up only).
+    pub service_mapping: ServiceWire,
     /// `auto` (ONNX Runtime, else tract), `ort` or `tract`.
     pub backend: Backend,
     pub inference_threads: usize,
@@ -148,6 +151,7 @@ impl NodeConfig {
             ("models", StringArray(vec![])),
             ("object_sizes", DoubleArray(vec![])),
             ("autostart", Bool(true)),
+            ("service_mapping", String("enhanced".into())),
             ("backend", String("auto".into())),
             ("inference_threads", Integer(2)),
             ("inference_spinning", Bool(false)),
@@ -204,6 +208,7 @@ impl NodeConfig {
             models: r.strings("models")?.into_iter().filter(|m| !m.is_empty()).collect(),
             object_sizes: r.doubles("object_sizes")?,
             autostart: r.bool("autostart")?,
+            service_mapping: r.choice("service_mapping", &ServiceWire::CHOICES)?,
             backend: r
                 .choice("backend", &[("auto", Backend::Auto), ("ort", Backend::Ort), ("tract", Backend::Tract)])?,
             inference_threads: r.positive("inference_threads")?,

@@ -4,7 +4,7 @@
 use inn3d_msgs::RosMessage;
 use ros2_client::dds::{Context, ContextOptions, Node, Publisher, Subscription};
 use ros2_client::qos::{History, Reliability};
-use ros2_client::{MessageTypeName, Name, QosProfile};
+use ros2_client::{MessageTypeName, Name, QosProfile, ServiceMapping};
 
 #[derive(Debug, thiserror::Error)]
 pub enum RosError {
@@ -14,6 +14,29 @@ pub enum RosError {
     Name { name: String, reason: String },
     #[error("{what}: {reason}")]
     Dds { what: String, reason: String },
+}
+
+/// How the lifecycle services' requests and replies are laid out on DDS, which differs by the
+/// caller's RMW: `enhanced` (DDS-RPC's enhanced mapping: rmw_fastrtps, rmw_connextdds, and
+/// ros2-client) or `cyclone` (rmw_cyclonedds_cpp's own: a client id and sequence number before
+/// each request). One server cannot answer both (the same topics, different payloads).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ServiceWire {
+    Enhanced,
+    Cyclone,
+}
+
+impl ServiceWire {
+    /// The `service_mapping` parameter's values.
+    pub const CHOICES: [(&'static str, ServiceWire); 2] =
+        [("enhanced", ServiceWire::Enhanced), ("cyclone", ServiceWire::Cyclone)];
+
+    pub fn mapping(self) -> ServiceMapping {
+        match self {
+            ServiceWire::Enhanced => ServiceMapping::Enhanced,
+            ServiceWire::Cyclone => ServiceMapping::Cyclone,
+        }
+    }
 }
 
 /// The domain id from `ROS_DOMAIN_ID` (0 when unset or empty), as rcl reads it.

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use inn3d_launch::ParamValue;
 
 use crate::config::{ConfigError, ImageTransport, Reader, updated};
+use crate::ros::ServiceWire;
 
 /// Read per frame; the others choose the graph and its threads at start-up.
 pub const RUNTIME_PARAMETERS: &[&str] =
@@ -17,6 +18,8 @@ pub struct DetectorConfig {
     pub detector_dir: Option<PathBuf>,
     /// Configure and activate at start (a managed node, as `inn3d_node`).
     pub autostart: bool,
+    /// The lifecycle services' wire layout (`inn3d_node`'s `service_mapping`).
+    pub service_mapping: ServiceWire,
     /// COCO class names to publish (empty: all 80).
     pub classes: Vec<String>,
     pub score_threshold: f64,
@@ -40,6 +43,7 @@ impl DetectorConfig {
         [
             ("detector_dir", String("".into())),
             ("autostart", Bool(true)),
+            ("service_mapping", String("enhanced".into())),
             ("classes", StringArray(furniture)),
             ("score_threshold", Double(0.4)),
             ("iou_threshold", Double(0.6)),
@@ -63,6 +67,7 @@ impl DetectorConfig {
         let config = DetectorConfig {
             detector_dir: (!dir.is_empty()).then(|| PathBuf::from(dir)),
             autostart: r.bool("autostart")?,
+            service_mapping: r.choice("service_mapping", &ServiceWire::CHOICES)?,
             classes: r.strings("classes")?.into_iter().filter(|c| !c.is_empty()).collect(),
             score_threshold: r.double("score_threshold")?,
             iou_threshold: r.double("iou_threshold")?,

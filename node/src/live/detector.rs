@@ -68,7 +68,8 @@ impl LiveDetector {
         let fqn = args.fully_qualified_name(DETECTOR_NODE_NAME);
         let params = args.resolve_parameters(&fqn, DetectorConfig::defaults())?;
         let config = DetectorConfig::from_params(&params)?;
-        let Joined { ros_node, wakeup, parameter_changes, managed } = join(&fqn, &params, config::check_update)?;
+        let Joined { ros_node, wakeup, parameter_changes, managed } =
+            join(&fqn, &params, config.service_mapping, config::check_update)?;
         let node = ManagedDetector {
             fqn,
             args: args.clone(),

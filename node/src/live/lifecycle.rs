@@ -9,7 +9,7 @@ use inn3d_msgs::lifecycle_msgs::{
     GetStateResponse, Transition, TransitionEvent,
 };
 use ros2_client::dds::{Node, Publisher, Server};
-use ros2_client::{Message, Name, QosProfile, RmwRequestId, ServiceMapping, ServiceTypeName};
+use ros2_client::{Message, Name, QosProfile, RmwRequestId, ServiceTypeName};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -19,7 +19,7 @@ use super::{StartError, Wakeup, dds_error};
 /// response and transition events needs the writers alive for a heartbeat round or two.
 const FINAL_LINGER: std::time::Duration = std::time::Duration::from_millis(500);
 use crate::lifecycle::{Lifecycle, Outcome, Primary, Step, all_states};
-use crate::ros;
+use crate::ros::{self, ServiceWire};
 
 /// A request or response of ours as ros2-client's `Message` (the orphan rule keeps the impl off
 /// the msgs crate's types): the same CDR.
@@ -39,7 +39,12 @@ struct LifecycleServices {
     events: Publisher<TransitionEvent>,
 }
 
-fn server<Req, Resp>(node: &mut Node, fqn: &str, name: &str, srv: &str) -> Result<ServerOf<Req, Resp>, StartError>
+fn server<Req, Resp>(
+    node: &mut Node,
+    fqn: &str,
+    (name, srv): (&str, &str),
+    wire: ServiceWire,
+) -> Result<ServerOf<Req, Resp>, StartError>
 where
     Req: Serialize + DeserializeOwned + Clone + 'static,
     Resp: Serialize + DeserializeOwned + 'static,
@@ -47,7 +52,7 @@ where
     let service = Name::new(fqn, name).map_err(|e| dds_error(&format!("service name {fqn}/{name}"), e))?;
     let qos = QosProfile::publisher_default();
     node.create_server::<Wire<Req>, Wire<Resp>>(
-        ServiceMapping::Enhanced,
+        wire.mapping(),
         &service,
         &ServiceTypeName::new("lifecycle_msgs", srv),
         qos.clone(),
@@ -58,12 +63,22 @@ where
 
 impl LifecycleServices {
     /// The services of the node named `fqn` (fully qualified), each waking `wakeup` on a request.
-    pub fn new(node: &mut Node, fqn: &str, wakeup: &mut Wakeup) -> Result<LifecycleServices, StartError> {
+    pub fn new(
+        node: &mut Node,
+        fqn: &str,
+        wire: ServiceWire,
+        wakeup: &mut Wakeup,
+    ) -> Result<LifecycleServices, StartError> {
         let mut services = LifecycleServices {
-            change_state: server(node, fqn, "change_state", "ChangeState")?,
-            get_state: server(node, fqn, "get_state", "GetState")?,
-            get_available_states: server(node, fqn, "get_available_states", "GetAvailableStates")?,
-            get_available_transitions: server(node, fqn, "get_available_transitions", "GetAvailableTransitions")?,
+            change_state: server(node, fqn, ("change_state", "ChangeState"), wire)?,
+            get_state: server(node, fqn, ("get_state", "GetState"), wire)?,
+            get_available_states: server(node, fqn, ("get_available_states", "GetAvailableStates"), wire)?,
+            get_available_transitions: server(
+                node,
+                fqn,
+                ("get_available_transitions", "GetAvailableTransitions"),
+                wire,
+            )?,
             events: ros::publisher(node, &format!("{fqn}/transition_event"), ros::output_qos(10))?,
         };
         let watch = |e| StartError::Wakeup(e);
@@ -145,9 +160,10 @@ pub struct Managed {
 }
 
 impl Managed {
-    /// Unconfigured, with the services of the node `fqn` (each waking `wakeup` on a request).
-    pub fn new(node: &mut Node, fqn: &str, wakeup: &mut Wakeup) -> Result<Managed, StartError> {
-        let services = LifecycleServices::new(node, fqn, wakeup)?;
+    /// Unconfigured, with the services of the node `fqn` laid out as `wire` (each waking
+    /// `wakeup` on a request).
+    pub fn new(node: &mut Node, fqn: &str, wire: ServiceWire, wakeup: &mut Wakeup) -> Result<Managed, StartError> {
+        let services = LifecycleServices::new(node, fqn, wire, wakeup)?;
         Ok(Managed { fqn: fqn.into(), lifecycle: Lifecycle::default(), services })
     }
 

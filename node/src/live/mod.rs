@@ -30,7 +30,7 @@ use crate::lifecycle::Step;
 use crate::node::{Inn3dNode, Params};
 use crate::pipeline::Pipeline;
 use crate::resolve_model_dirs;
-use crate::ros::{self, RosError};
+use crate::ros::{self, RosError, ServiceWire};
 use crate::shm::ShmError;
 use lifecycle::{Managed, Steps};
 
@@ -94,7 +94,8 @@ impl LiveNode {
         let fqn = args.fully_qualified_name(NODE_NAME);
         let params = args.resolve_parameters(&fqn, NodeConfig::defaults())?;
         let config = NodeConfig::from_params(&params)?;
-        let Joined { ros_node, wakeup, parameter_changes, managed } = join(&fqn, &params, config::check_update)?;
+        let Joined { ros_node, wakeup, parameter_changes, managed } =
+            join(&fqn, &params, config.service_mapping, config::check_update)?;
         let node =
             ManagedNode { fqn, args: args.clone(), params, ros_node, parameter_changes, wakeup, core: None, io: None };
         let mut live = LiveNode { managed, node };
@@ -189,13 +190,14 @@ pub(crate) struct Joined {
 pub(crate) fn join<T>(
     fqn: &str,
     params: &Params,
+    wire: ServiceWire,
     check: impl Fn(&Params, &str, &ParamValue) -> Result<T, ConfigError> + Send + Sync + 'static,
 ) -> Result<Joined, StartError> {
     let context = ros::context_from_env()?;
     let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;
     let (options, parameter_changes) = params::declare(params, check, wakeup.waker());
     let mut ros_node = context.new_node(ros::node_name(fqn)?, options).map_err(|e| dds_error("node", e))?;
-    let managed = Managed::new(&mut ros_node, fqn, &mut wakeup)?;
+    let managed = Managed::new(&mut ros_node, fqn, wire, &mut wakeup)?;
     let spinner = ros_node.spinner().map_err(|e| dds_error("the node's spinner", e))?;
     smol::spawn(spinner.spin()).detach();
     tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
