@@ -51,6 +51,9 @@ proptest! {
     #[test]
     fn jacobian_wrt_angles_matches_central_differences(cat in 0usize..BUILTIN.len(), seed in 0u64..10_000, roll in -0.5f64..0.5, inv_f in 0.0f64..(1.0 / 150.0)) {
         let (s, p) = params(BUILTIN[cat], seed, roll, inv_f);
+        // The overrides can put a keypoint at or behind the camera, where the projection is
+        // refused (not the Jacobian's concern): keep a margin of depth.
+        prop_assume!(camera::project(&s, &SkeletonParams { inv_focal: 1.1 * p.inv_focal, ..p.clone() }).is_ok());
         let (_, analytic) = camera::projection_jacobian_angles(&s, &p).unwrap();
         let k = s.num_bases();
         let numeric = finite_difference(
@@ -63,6 +66,9 @@ proptest! {
     #[test]
     fn jacobian_wrt_sin_cos_outputs_matches_central_differences(cat in 0usize..BUILTIN.len(), seed in 0u64..10_000, roll in -0.5f64..0.5, inv_f in 0.0f64..(1.0 / 150.0), gain in 0.3f64..3.0) {
         let (s, p) = params(BUILTIN[cat], seed, roll, inv_f);
+        // The overrides can put a keypoint at or behind the camera, where the projection is
+        // refused (not the Jacobian's concern): keep a margin of depth.
+        prop_assume!(camera::project(&s, &SkeletonParams { inv_focal: 1.1 * p.inv_focal, ..p.clone() }).is_ok());
         // The network's (sin, cos) pairs need not have unit norm: scale one to check the atan2 chain.
         let mut v = p.to_vector();
         let k = s.num_bases();

@@ -1,11 +1,13 @@
 //! Files from outside on arbitrary input (issue 22, fuzzing): COCO keypoint files for `inn3d
 //! lift`, and ONNX graphs for the inference backends. The invariants: no panic; a file is read
 //! and used, or refused with a typed error. `PROPTEST_CASES` sets the cases (`scripts/fuzz`
-//! runs 100,000 per target; CI proptest's default 256).
+//! runs 100,000 per target; CI proptest's default 256). The lift and graph targets say how many
+//! inputs were accepted, and fail when none was.
 
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, OnceLock};
 
+use fuzz_runner::fuzz;
 use inn3d_model::coco::CocoFile;
 use inn3d_model::contract::model_json::KeypointNaming;
 use inn3d_model::export::graph::{Attr, Dim, GraphBuilder};
@@ -15,6 +17,9 @@ use inn3d_model::predict::Interpreter;
 use inn3d_model::skeleton::Skeleton;
 use proptest::prelude::*;
 use serde_json::{Value, json};
+
+#[path = "../../tests/common/fuzz_runner.rs"]
+mod fuzz_runner;
 
 fn chair_model() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair")
@@ -80,8 +85,8 @@ fn small_graph() -> Vec<u8> {
 }
 
 /// Loads `bytes` in both backends and, where a graph loads, runs it on an input of the size it
-/// declares: an error either way is fine, a panic is not.
-fn load_and_run(bytes: &[u8]) {
+/// declares: an error either way is fine, a panic is not. Whether either backend loaded it.
+fn load_and_run(bytes: &[u8]) -> bool {
     let graphs: Vec<Box<dyn Graph>> = [
         OrtGraph::from_bytes(bytes, 1.into(), "fuzzed").map(|g| Box::new(g) as Box<dyn Graph>),
         TractGraph::from_bytes(bytes.to_vec()).map(|g| Box::new(g) as Box<dyn Graph>),
@@ -89,6 +94,7 @@ fn load_and_run(bytes: &[u8]) {
     .into_iter()
     .flatten()
     .collect();
+    let loaded = !graphs.is_empty();
     for mut graph in graphs {
         let n = graph.input_values();
         if n == 0 || n > 1 << 16 {
@@ -102,6 +108,7 @@ fn load_and_run(bytes: &[u8]) {
             }
         }
     }
+    loaded
 }
 
 #[test]
@@ -116,12 +123,10 @@ fn the_fixtures_are_valid() {
     assert_eq!(out[0].len(), 90);
 }
 
-proptest! {
-    #[test]
-    fn a_changed_coco_file_lifts_or_is_refused(
-        changes in proptest::collection::vec((any::<prop::sample::Index>(), hostile_value()), 1..5),
-        rule in 0usize..3,
-    ) {
+#[test]
+fn a_changed_coco_file_lifts_or_is_refused() {
+    let changes = proptest::collection::vec((any::<prop::sample::Index>(), hostile_value()), 1..5);
+    fuzz(("changed COCO file", file!()), (changes, 0usize..3), |(changes, rule)| {
         let mut file = coco_fixture();
         for (index, value) in changes {
             let mut at = Vec::new();
@@ -130,18 +135,36 @@ proptest! {
                 *slot = value;
             }
         }
-        if let Ok(coco) = CocoFile::parse(&file.to_string(), "fuzzed") {
-            let box_rule = [BoxRule::Tight, BoxRule::Loose, BoxRule::Keypoints][rule];
-            let options = LiftOptions { box_rule, ..LiftOptions::default() };
-            let mut interpreter = lifter().lock().unwrap_or_else(|e| e.into_inner());
-            if let Ok(report) = lift::lift_coco(&mut interpreter, &coco, &options) {
-                for a in &report.annotations {
-                    prop_assert!(a.skeleton.keypoints_3d.iter().all(|q| q.x.is_finite() && q.y.is_finite() && q.z.is_finite()));
-                }
-            }
+        let Ok(coco) = CocoFile::parse(&file.to_string(), "fuzzed") else { return Ok(false) };
+        let box_rule = [BoxRule::Tight, BoxRule::Loose, BoxRule::Keypoints][rule];
+        let options = LiftOptions { box_rule, ..LiftOptions::default() };
+        let mut interpreter = lifter().lock().unwrap_or_else(|e| e.into_inner());
+        let Ok(report) = lift::lift_coco(&mut interpreter, &coco, &options) else { return Ok(false) };
+        for a in &report.annotations {
+            prop_assert!(a.skeleton.keypoints_3d.iter().all(|q| q.x.is_finite() && q.y.is_finite() && q.z.is_finite()));
         }
-    }
+        Ok(true)
+    });
+}
 
+#[test]
+fn a_damaged_onnx_graph_loads_or_is_refused() {
+    let flips = proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..6);
+    let damage = (flips, proptest::option::weighted(0.2, any::<prop::sample::Index>()));
+    fuzz(("damaged ONNX graph", file!()), damage, |(flips, truncate)| {
+        let mut bytes = small_graph();
+        for (at, value) in flips {
+            let i = at.index(bytes.len());
+            bytes[i] = value;
+        }
+        if let Some(at) = truncate {
+            bytes.truncate(at.index(bytes.len()));
+        }
+        Ok(load_and_run(&bytes))
+    });
+}
+
+proptest! {
     #[test]
     fn coco_text_of_any_bytes_is_refused_or_read(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
         let mut text = coco_fixture().to_string();
@@ -157,21 +180,5 @@ proptest! {
             }
             Err(e) => prop_assert!(e.to_string().contains("fuzzed: not a COCO keypoint file"), "{}", e),
         }
-    }
-
-    #[test]
-    fn a_damaged_onnx_graph_loads_or_is_refused(
-        flips in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..6),
-        truncate in proptest::option::weighted(0.2, any::<prop::sample::Index>()),
-    ) {
-        let mut bytes = small_graph();
-        for (at, value) in flips {
-            let i = at.index(bytes.len());
-            bytes[i] = value;
-        }
-        if let Some(at) = truncate {
-            bytes.truncate(at.index(bytes.len()));
-        }
-        load_and_run(&bytes);
     }
 }

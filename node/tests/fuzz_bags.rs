@@ -2,14 +2,19 @@
 //! changed or cut, and `metadata.yaml` with its text changed. The invariants: no panic; a bag
 //! opens and reads (possibly stopping early, `ReadSummary::stopped`), or is refused with a
 //! `BagError`; a read never yields more messages than the file could hold; what a read yields
-//! round-trips through our writer.
+//! round-trips through our writer. Each target says how many of its inputs were accepted, and
+//! fails when none was.
 //! `PROPTEST_CASES` sets the cases (`scripts/fuzz` runs 100,000 per target).
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use fuzz_runner::fuzz;
 use inn3d_node::bag::{Bag, BagMetadata, BagWriter};
 use proptest::prelude::*;
+
+#[path = "../../tests/common/fuzz_runner.rs"]
+mod fuzz_runner;
 
 const TYPE: &str = "vision_msgs/msg/Detection2DArray";
 
@@ -140,38 +145,42 @@ fn metadata_naming_files_outside_the_bag_is_refused() {
     }
 }
 
-proptest! {
-    #[test]
-    fn a_damaged_mcap_file_reads_or_is_refused(
-        flips in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..8),
-        truncate in proptest::option::weighted(0.3, any::<prop::sample::Index>()),
-    ) {
-        let path = scratch("fuzz.mcap");
-        let bytes = damaged(&mcap_bag().1, &flips, truncate);
-        std::fs::write(&path, &bytes).unwrap();
-        if let Some(n) = read(&path) {
-            prop_assert!(n as usize <= bytes.len() / 8, "{n} messages from {} bytes", bytes.len());
-        }
-    }
+fn flips() -> impl Strategy<Value = Vec<(prop::sample::Index, u8)>> {
+    proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..8)
+}
 
-    #[test]
-    fn a_damaged_sqlite3_file_reads_or_is_refused(
-        flips in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..8),
-        truncate in proptest::option::weighted(0.3, any::<prop::sample::Index>()),
-    ) {
-        let path = scratch("fuzz.db3");
-        let bytes = damaged(sqlite_bag(), &flips, truncate);
-        std::fs::write(&path, &bytes).unwrap();
-        if let Some(n) = read(&path) {
-            prop_assert!(n as usize <= bytes.len() / 8, "{n} messages from {} bytes", bytes.len());
-        }
-    }
+/// A damaged copy of `bytes` in a file `name`: it reads (no more messages than its bytes can hold,
+/// what it read round-trips) or is refused.
+fn damaged_file_reads_or_is_refused(
+    name: &str,
+    bytes: &[u8],
+    (flips, truncate): (Vec<(prop::sample::Index, u8)>, Option<prop::sample::Index>),
+) -> Result<bool, TestCaseError> {
+    let path = scratch(name);
+    let bytes = damaged(bytes, &flips, truncate);
+    std::fs::write(&path, &bytes).unwrap();
+    let Some(n) = read(&path) else { return Ok(false) };
+    prop_assert!(n as usize <= bytes.len() / 8, "{n} messages from {} bytes", bytes.len());
+    Ok(true)
+}
 
-    #[test]
-    fn a_changed_metadata_yaml_reads_or_is_refused(
-        edits in proptest::collection::vec((any::<prop::sample::Index>(), "[ -~\n]{0,6}"), 1..5),
-        truncate in proptest::option::weighted(0.2, any::<prop::sample::Index>()),
-    ) {
+#[test]
+fn a_damaged_mcap_file_reads_or_is_refused() {
+    let damage = (flips(), proptest::option::weighted(0.3, any::<prop::sample::Index>()));
+    fuzz(("damaged mcap", file!()), damage, |d| damaged_file_reads_or_is_refused("fuzz.mcap", &mcap_bag().1, d));
+}
+
+#[test]
+fn a_damaged_sqlite3_file_reads_or_is_refused() {
+    let damage = (flips(), proptest::option::weighted(0.3, any::<prop::sample::Index>()));
+    fuzz(("damaged sqlite3", file!()), damage, |d| damaged_file_reads_or_is_refused("fuzz.db3", sqlite_bag(), d));
+}
+
+#[test]
+fn a_changed_metadata_yaml_reads_or_is_refused() {
+    let edits = proptest::collection::vec((any::<prop::sample::Index>(), "[ -~\n]{0,6}"), 1..5);
+    let changes = (edits, proptest::option::weighted(0.2, any::<prop::sample::Index>()));
+    fuzz(("changed metadata.yaml", file!()), changes, |(edits, truncate)| {
         let (file, mcap, yaml) = mcap_bag();
         let dir = scratch("yaml-bag");
         std::fs::create_dir_all(&dir).unwrap();
@@ -188,8 +197,8 @@ proptest! {
         if let Ok(metadata) = BagMetadata::read(&dir) {
             prop_assert!(metadata.relative_file_paths.iter().all(|f| !f.is_empty()));
         }
-        if let Some(n) = read(&dir) {
-            prop_assert!(n <= 3, "{n} messages from a bag of three");
-        }
-    }
+        let Some(n) = read(&dir) else { return Ok(false) };
+        prop_assert!(n <= 3, "{n} messages from a bag of three");
+        Ok(true)
+    });
 }
