@@ -23,46 +23,75 @@ fn room_photos() -> PathBuf {
     dir
 }
 
+/// One run of a photo folder on the wire: mock_camera plays it (960 px at most, one a second,
+/// after `start_delay` seconds) to `inn3d_detector` and `inn3d_node` on `domain`.
+struct Photos {
+    domain: u16,
+    listener: &'static str,
+    start_delay: f64,
+    timeout_s: u64,
+}
+
+impl Photos {
+    /// Plays `photos` with these detector and node parameters; every photo must be answered.
+    /// Returns each answer with the detections it came from (the same header).
+    fn play(
+        &self,
+        photos: &[&str],
+        detector: &[(&str, String)],
+        node: &[(&str, String)],
+    ) -> Vec<(Skeleton3DArray, Detection2DArray)> {
+        let folder = tempfile::tempdir().unwrap();
+        for photo in photos {
+            std::fs::copy(room_photos().join(photo), folder.path().join(photo)).unwrap();
+        }
+        let (_ctx, mut listener) = test_node(self.domain, self.listener);
+        let detections = reliable_sub::<Detection2DArray>(&mut listener, "/detections");
+        let skeletons = reliable_sub::<Skeleton3DArray>(&mut listener, "/skeletons");
+        spin(&mut listener);
+        let _detector = spawn_with("inn3d_detector", env!("CARGO_BIN_EXE_inn3d_detector"), self.domain, detector);
+        let _node = spawn_with("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), self.domain, node);
+        let camera = [
+            ("image_dir", folder.path().display().to_string()),
+            ("image_max_side", "960".into()),
+            ("frames", photos.len().to_string()),
+            ("rate", "1.0".into()),
+            ("start_delay", format!("{:.1}", self.start_delay)),
+        ];
+        let _camera = spawn_with("mock_camera", env!("CARGO_BIN_EXE_mock_camera"), self.domain, &camera);
+        let (mut found, mut lifted) = (Vec::new(), Vec::new());
+        poll_until(Duration::from_secs(self.timeout_s), || {
+            drain(&detections, &mut found);
+            drain(&skeletons, &mut lifted);
+            lifted.len() >= photos.len()
+        });
+        assert_eq!(lifted.len(), photos.len(), "answered {} of {} photos", lifted.len(), photos.len());
+        lifted
+            .into_iter()
+            .map(|answer| {
+                let source = found.iter().find(|d| d.header == answer.header).cloned();
+                let source =
+                    source.unwrap_or_else(|| panic!("no detections with the answer's header {:?}", answer.header));
+                (answer, source)
+            })
+            .collect()
+    }
+}
+
 #[test]
 fn a_photo_folder_goes_through_the_detector_and_the_node_with_its_stamps() {
-    let domain = 132;
-    let folder = tempfile::tempdir().unwrap();
-    for photo in PHOTOS {
-        std::fs::copy(room_photos().join(photo), folder.path().join(photo)).unwrap();
-    }
-    let (_ctx, mut listener) = test_node(domain, "inn3d_test_photos");
-    let detections = reliable_sub::<Detection2DArray>(&mut listener, "/detections");
-    let skeletons = reliable_sub::<Skeleton3DArray>(&mut listener, "/skeletons");
-    spin(&mut listener);
     let chair = ("classes", "[chair]".to_string());
-    let _detector = spawn_with("inn3d_detector", env!("CARGO_BIN_EXE_inn3d_detector"), domain, &[chair]);
     let node_params =
         [("model_dir", repo().join("models/chair_photo").display().to_string()), ("class_ids", "[chair]".into())];
-    let _node = spawn_with("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), domain, &node_params);
-    let camera = [
-        ("image_dir", folder.path().display().to_string()),
-        ("image_max_side", "960".into()),
-        ("frames", PHOTOS.len().to_string()),
-        ("rate", "1.0".into()),
-        ("start_delay", "4.0".into()),
-    ];
-    let _camera = spawn_with("mock_camera", env!("CARGO_BIN_EXE_mock_camera"), domain, &camera);
-    let (mut found, mut lifted) = (Vec::new(), Vec::new());
-    poll_until(Duration::from_secs(60), || {
-        drain(&detections, &mut found);
-        drain(&skeletons, &mut lifted);
-        lifted.len() >= PHOTOS.len()
-    });
-    assert_eq!(lifted.len(), PHOTOS.len(), "answered {} of {} photos", lifted.len(), PHOTOS.len());
-    for answer in &lifted {
-        let source = found.iter().find(|d| d.header == answer.header);
-        let source = source.unwrap_or_else(|| panic!("no detections with the answer's header {:?}", answer.header));
+    let photos = Photos { domain: 132, listener: "inn3d_test_photos", start_delay: 4.0, timeout_s: 60 };
+    let answers = photos.play(&PHOTOS, &[chair], &node_params);
+    for (answer, source) in &answers {
         assert_eq!(answer.skeletons.len(), source.detections.len(), "every chair found is lifted");
         assert!(!answer.skeletons.is_empty());
         assert!(answer.skeletons.iter().all(|s| s.header == answer.header && s.category == "chair"));
     }
     // The two wooden chairs of the last photo.
-    assert_eq!(lifted.iter().map(|a| a.skeletons.len()).max(), Some(2));
+    assert_eq!(answers.iter().map(|(a, _)| a.skeletons.len()).max(), Some(2));
 }
 
 /// Room photos with a chair, a sofa, a dining table and a bed (what the detector finds in them
@@ -82,38 +111,12 @@ fn category_of(class: &str) -> &'static str {
 
 #[test]
 fn one_node_lifts_the_chairs_sofas_tables_and_beds_the_detector_finds_each_with_its_model() {
-    let domain = 133;
-    let folder = tempfile::tempdir().unwrap();
-    for photo in ROOMS {
-        std::fs::copy(room_photos().join(photo), folder.path().join(photo)).unwrap();
-    }
-    let (_ctx, mut listener) = test_node(domain, "inn3d_test_rooms");
-    let detections = reliable_sub::<Detection2DArray>(&mut listener, "/detections");
-    let skeletons = reliable_sub::<Skeleton3DArray>(&mut listener, "/skeletons");
-    spin(&mut listener);
     let classes = ("classes", "[chair, couch, dining table, bed]".to_string());
-    let _detector = spawn_with("inn3d_detector", env!("CARGO_BIN_EXE_inn3d_detector"), domain, &[classes]);
     let models = ("models", "[chair_photo, sofa, table, bed]".to_string());
-    let _node = spawn_with("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), domain, &[models]);
-    let camera = [
-        ("image_dir", folder.path().display().to_string()),
-        ("image_max_side", "960".into()),
-        ("frames", ROOMS.len().to_string()),
-        ("rate", "1.0".into()),
-        ("start_delay", "5.0".into()),
-    ];
-    let _camera = spawn_with("mock_camera", env!("CARGO_BIN_EXE_mock_camera"), domain, &camera);
-    let (mut found, mut lifted) = (Vec::new(), Vec::new());
-    poll_until(Duration::from_secs(90), || {
-        drain(&detections, &mut found);
-        drain(&skeletons, &mut lifted);
-        lifted.len() >= ROOMS.len()
-    });
-    assert_eq!(lifted.len(), ROOMS.len(), "answered {} of {} photos", lifted.len(), ROOMS.len());
+    let photos = Photos { domain: 133, listener: "inn3d_test_rooms", start_delay: 5.0, timeout_s: 90 };
+    let answers = photos.play(&ROOMS, &[classes], &[models]);
     let mut answered = std::collections::BTreeSet::new();
-    for answer in &lifted {
-        let source = found.iter().find(|d| d.header == answer.header);
-        let source = source.unwrap_or_else(|| panic!("no detections with the answer's header {:?}", answer.header));
+    for (answer, source) in &answers {
         assert_eq!(answer.skeletons.len(), source.detections.len(), "every object found is lifted by some model");
         for skeleton in &answer.skeletons {
             let detection = source.detections.iter().find(|d| d.id == skeleton.detection_id).expect("its detection");

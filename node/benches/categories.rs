@@ -180,14 +180,7 @@ fn main() {
     let singles: Vec<Vec<&str>> = MODELS.iter().map(|(m, _)| vec![*m]).collect();
     let single = run(&singles, frames);
     let multi = run(&[MODELS.iter().map(|(m, _)| *m).collect()], frames).remove(0);
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find_map(|l| l.strip_prefix("model name"))
-                .map(|v| v.trim_start_matches([' ', '\t', ':']).to_string())
-        })
-        .unwrap_or_default();
+    let cpu = inn3d_model::infer::cpu::CpuInt8::detect().model_name;
     let cpus = std::thread::available_parallelism().map_or(0, |n| n.get());
     let load = CategoriesLoad {
         rate_hz: RATE_HZ,

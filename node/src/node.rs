@@ -114,7 +114,7 @@ impl Inn3dNode {
             name: name.into(),
             tracker: Tracker::new(config.track_min_iou, config.track_timeout),
             smoother: TrackSmoother::new(config.filter),
-            stats: Stats::new(pipeline.predictor().backend(), &pipeline.categories().join(","))
+            stats: Stats::new(pipeline.predictor().backend(), pipeline.category_list())
                 .with_estimator(pipeline.predictor().estimator_choice()),
             diagnostics_period: Duration::from_secs_f64(config.diagnostics_period),
             last_diagnostics: Instant::now(),
@@ -292,7 +292,7 @@ impl Inn3dNode {
                 .then(|| TFMessage { transforms: outputs::transforms(&header, objects, &config.tf_child_prefix) }),
             debug_image,
             records: objects.iter().map(|o| shm::results::object_record(o, threshold)).collect(),
-            category: self.pipeline.categories().join(","),
+            category: self.pipeline.category_list().to_string(),
             inference_ms: result.inference_ms,
             header,
         };

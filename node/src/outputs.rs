@@ -54,14 +54,13 @@ pub fn keypoints(header: &Header, objects: &[ObjectResult], threshold: f64) -> O
 pub fn skeletons(header: &Header, objects: &[ObjectResult]) -> Skeleton3DArray {
     let skeletons = objects
         .iter()
-        .map(|o| (o, &o.skeleton))
-        .map(|(o, skeleton)| Skeleton3D {
+        .map(|o| Skeleton3D {
             header: header.clone(),
             detection_id: o.detection_id.clone(),
-            category: skeleton.category.clone(),
-            names: skeleton.keypoint_names.clone(),
+            category: o.skeleton.category.clone(),
+            names: o.skeleton.keypoint_names.clone(),
             points: o.pose.points.column_iter().map(|c| Point { x: c[0], y: c[1], z: c[2] }).collect(),
-            edges: skeleton.edges.iter().flat_map(|&[a, b]| [a as u32, b as u32]).collect(),
+            edges: o.skeleton.edges.iter().flat_map(|&[a, b]| [a as u32, b as u32]).collect(),
             alpha: o.prediction.params.alpha.iter().copied().collect(),
             pose: PoseWithCovariance { pose: pose_msg(o), covariance: o.pose.covariance },
             inv_focal: o.prediction.params.inv_focal,

@@ -106,6 +106,8 @@ struct Batch {
 
 /// One model the pipeline serves, and the detection classes routed to it.
 struct Lane {
+    /// The model directory it was loaded from.
+    dir: PathBuf,
     lifter: Lifter,
     skeleton: Arc<Skeleton>,
     /// The detection classes it lifts: its category's COCO classes and its category's name.
@@ -116,6 +118,8 @@ struct Lane {
 
 pub struct Pipeline {
     lanes: Vec<Lane>,
+    /// The models' categories joined by commas, as every frame's output names them.
+    category_list: String,
     /// Changed through [`Pipeline::set_config`] only, which applies it to the predictors and to
     /// the lifts' settings.
     config: NodeConfig,
@@ -170,13 +174,15 @@ impl Pipeline {
                 _ => lane_classes(&skeleton.category),
             };
             lanes.push(Lane {
+                dir: dir.clone(),
                 lifter: Lifter::new(predictor),
                 skeleton,
                 classes,
                 settings: LiftSettings::every_box(1.0),
             });
         }
-        let mut pipeline = Pipeline { lanes, config: config.clone() };
+        let category_list = lanes.iter().map(|lane| lane.skeleton.category.as_str()).collect::<Vec<_>>().join(",");
+        let mut pipeline = Pipeline { lanes, category_list, config };
         pipeline.apply_settings();
         Ok(pipeline)
     }
@@ -232,8 +238,9 @@ impl Pipeline {
         self.lanes[0].lifter.predictor()
     }
 
-    pub fn predictors(&self) -> impl Iterator<Item = &Predictor> {
-        self.lanes.iter().map(|lane| lane.lifter.predictor())
+    /// Every model: its directory and its predictor, in the order of `models`.
+    pub fn models(&self) -> impl Iterator<Item = (&Path, &Predictor)> {
+        self.lanes.iter().map(|lane| (lane.dir.as_path(), lane.lifter.predictor()))
     }
 
     /// The first model's category (the only one, unless `models` names several).
@@ -244,6 +251,11 @@ impl Pipeline {
     /// Every model's category, in the order of `models`.
     pub fn categories(&self) -> Vec<&str> {
         self.lanes.iter().map(|lane| lane.skeleton.category.as_str()).collect()
+    }
+
+    /// [`Pipeline::categories`] joined by commas (one model: its category).
+    pub fn category_list(&self) -> &str {
+        &self.category_list
     }
 
     /// A received image (with its detections; none: the whole image is the object) through the
@@ -321,19 +333,27 @@ impl Pipeline {
     }
 
     /// Each model's boxes, with its share of the `max_objects` budget: what the models before it
-    /// accept is spent first.
+    /// accept is spent first (the last batch, often the only one, needs no count).
     fn batches(&self, frame: &Interleaved8<'_>, inputs: &[BoxInput], routes: &[Option<usize>]) -> Vec<Batch> {
+        let mut batches: Vec<Batch> = self
+            .lanes
+            .iter()
+            .enumerate()
+            .filter_map(|(lane_index, lane)| {
+                let indices: Vec<usize> = (0..inputs.len()).filter(|&i| routes[i] == Some(lane_index)).collect();
+                let boxes: Vec<BoxInput> = indices.iter().map(|&i| inputs[i].clone()).collect();
+                let settings = lane.settings.clone();
+                (!indices.is_empty()).then_some(Batch { lane: lane_index, indices, boxes, settings })
+            })
+            .collect();
         let mut budget = self.config.max_objects;
-        let mut batches = Vec::new();
-        for (lane_index, lane) in self.lanes.iter().enumerate() {
-            let indices: Vec<usize> = (0..inputs.len()).filter(|&i| routes[i] == Some(lane_index)).collect();
-            if indices.is_empty() {
-                continue;
+        let last = batches.len().saturating_sub(1);
+        for (k, batch) in batches.iter_mut().enumerate() {
+            batch.settings.max_objects = budget;
+            if k < last {
+                budget -=
+                    self.lanes[batch.lane].lifter.accepted(&batch.boxes, &batch.settings, [frame.width, frame.height]);
             }
-            let boxes: Vec<BoxInput> = indices.iter().map(|&i| inputs[i].clone()).collect();
-            let settings = LiftSettings { max_objects: budget, ..lane.settings.clone() };
-            budget -= lane.lifter.accepted(&boxes, &settings, [frame.width, frame.height]);
-            batches.push(Batch { lane: lane_index, indices, boxes, settings });
         }
         batches
     }

@@ -29,7 +29,6 @@ use crate::config::{self, ConfigError, NodeConfig};
 use crate::lifecycle::Step;
 use crate::node::{Inn3dNode, Params};
 use crate::pipeline::Pipeline;
-use crate::resolve_model_dirs;
 use crate::ros::{self, RosError, ServiceWire};
 use crate::shm::ShmError;
 use lifecycle::{Managed, Steps};
@@ -150,7 +149,7 @@ impl Steps for ManagedNode {
                 let config = NodeConfig::from_params(&self.params)?;
                 let pipeline =
                     Pipeline::from_config(config).map_err(|e| StartError::Model { dir: e.dir, source: e.source })?;
-                for (dir, predictor) in resolve_model_dirs(pipeline.config()).iter().zip(pipeline.predictors()) {
+                for (dir, predictor) in pipeline.models() {
                     let (category, backend) = (&predictor.model().category, predictor.backend());
                     tracing::info!(model = %dir.display(), category, backend, estimator = predictor.estimator_graph(), "model loaded");
                 }
