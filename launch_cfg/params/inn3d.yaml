@@ -25,8 +25,9 @@
     backend: auto
     # Threads ONNX Runtime may use.
     inference_threads: 2
-    # ONNX Runtime's idle threads spin-wait between frames when true: a little lower latency for
-    # a core kept busy. false suits a robot whose other nodes share the CPU.
+    # ONNX Runtime's idle threads spin-wait: false (never; suits a robot whose other nodes share
+    # the CPU), during_run (between a graph's ops, asleep between frames), true (always: a core
+    # kept busy). docs/benchmarks.md, "The graphs at a camera's rate", measures all three.
     inference_spinning: false
     # When the keypoint estimator runs its int8 graph (keypoints_int8.onnx,
     # scripts/quantize-estimator). auto: only where it is safe on this CPU (VNNI, or weights
@@ -38,6 +39,10 @@
     # Pair images with vision_msgs/Detection2DArray on `detections` by header.stamp. false: every
     # image is one centred object (the paper's setting).
     use_detections: true
+    # Subscribe to `depth` (sensor_msgs/Image registered to the colour camera: 16UC1 in mm or
+    # 32FC1 in m), paired with each frame by header.stamp within sync_slop: each metric pose is
+    # scaled to the robust depth at its visible keypoints. Without depth, the object_size prior.
+    use_depth: false
     # Detection class ids this node lifts; empty: every detection.
     class_ids: [""]
     # Detections scored below this are skipped.

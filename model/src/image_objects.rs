@@ -133,7 +133,7 @@ pub fn predict_boxes(
         .enumerate()
         .map(|(i, b)| BoxInput { id: i.to_string(), class_id: class_id.clone(), score: 1.0, bbox: *b })
         .collect();
-    let lifted = lifter.lift(image, &inputs, &LiftSettings::every_box(margin), None);
+    let lifted = lifter.lift(image, &inputs, &LiftSettings::every_box(margin), None, None);
     match lifted.inference_error {
         Some(e) => Err(e),
         None => Ok(lifted.objects),

@@ -22,6 +22,7 @@ pub mod camera;
 pub mod coco;
 pub mod contract;
 pub mod crop;
+pub mod depth;
 pub mod detect;
 pub mod draw;
 pub mod error;

@@ -9,6 +9,7 @@ use std::time::Instant;
 use nalgebra::Matrix2xX;
 
 use crate::crop::{BoxXywh, CropWindow, Interleaved8};
+use crate::depth::{DepthFit, DepthImage, NoDepthFit, fit_depth_scale};
 use crate::error::ModelError;
 use crate::metric_pose::{CameraPose, Intrinsics, camera_pose};
 use crate::predict::{Prediction, Predictor};
@@ -49,6 +50,9 @@ pub struct LiftSettings {
     /// ([`crate::metric_pose`]).
     pub object_size: f64,
     pub object_size_rel_std: f64,
+    /// With aligned depth, the keypoints whose heatmap score is at least this give their depth
+    /// to the fit ([`crate::depth`]).
+    pub depth_min_score: f32,
 }
 
 impl LiftSettings {
@@ -62,6 +66,7 @@ impl LiftSettings {
             crop_margin,
             object_size: 1.0,
             object_size_rel_std: 0.25,
+            depth_min_score: 0.2,
         }
     }
 }
@@ -142,8 +147,13 @@ pub struct LiftedObject {
     pub keypoints: Matrix2xX<f64>,
     /// The 3D skeleton projected into the image (2×N): the wireframe.
     pub reprojected: Matrix2xX<f64>,
-    /// In the camera's optical frame: metric with intrinsics, else crop-plane units.
+    /// In the camera's optical frame: metric with intrinsics, else crop-plane units; with
+    /// aligned depth, scaled to it where the fit succeeded.
     pub pose: CameraPose,
+    /// What the frame's depth said (`None`: no depth came with the frame).
+    pub depth_fit: Option<Result<DepthFit, NoDepthFit>>,
+    /// The skeleton's diagonal in metres as placed: the size prior, or what depth measured.
+    pub object_size: f64,
 }
 
 /// Milliseconds of one lift's steps; `None` for a step that did not run.
@@ -210,13 +220,14 @@ impl Lifter {
     }
 
     /// Lifts every box of `frame` that `settings` accept, in one batch; `intrinsics` make the
-    /// poses metric.
+    /// poses metric, and `depth` (registered to `frame`) scales them to what it measured.
     pub fn lift(
         &mut self,
         frame: &Interleaved8<'_>,
         boxes: &[BoxInput],
         settings: &LiftSettings,
         intrinsics: Option<Intrinsics>,
+        depth: Option<&DepthImage<'_>>,
     ) -> Lifted {
         let started = Instant::now();
         let plane = self.predictor.plane_size();
@@ -254,7 +265,7 @@ impl Lifter {
                     tracing::debug!(id = %b.id, error = %e, "model output rejected");
                     Skipped { reason: SkipReason::NonFiniteOutput, cause: Some(e) }
                 })?;
-                Ok(place(b.bbox, window, prediction, settings, intrinsics))
+                Ok(place(b.bbox, window, prediction, settings, intrinsics, depth))
             })
             .collect();
         times.pose_ms = Some(ms(posed.elapsed()));
@@ -311,22 +322,33 @@ fn accept<'a>(
     })
 }
 
-/// A prediction mapped back to image pixels and placed in the camera frame.
+/// A prediction mapped back to image pixels and placed in the camera frame: at the size prior,
+/// then scaled to the depth where there is some.
 fn place(
     detection: BoxXywh,
     window: CropWindow,
     prediction: Prediction,
     settings: &LiftSettings,
     intrinsics: Option<Intrinsics>,
+    depth: Option<&DepthImage<'_>>,
 ) -> LiftedObject {
-    let pose = camera_pose(&prediction, &window, intrinsics, settings.object_size, settings.object_size_rel_std);
+    let mut pose = camera_pose(&prediction, &window, intrinsics, settings.object_size, settings.object_size_rel_std);
+    let keypoints = window.plane_to_image(&prediction.keypoints_2d);
+    let depth_fit = depth.map(|d| fit_depth_scale(d, &pose, &keypoints, &prediction.scores, settings.depth_min_score));
+    let mut object_size = settings.object_size;
+    if let Some(Ok(fit)) = &depth_fit {
+        pose = pose.scaled(fit.scale, fit.rel_std);
+        object_size *= fit.scale;
+    }
     LiftedObject {
         detection,
-        keypoints: window.plane_to_image(&prediction.keypoints_2d),
+        keypoints,
         reprojected: window.plane_to_image(&prediction.projected),
         window,
         prediction,
         pose,
+        depth_fit,
+        object_size,
     }
 }
 

@@ -122,20 +122,52 @@ pub fn camera_pose(
             metric: false,
         };
     };
-    // Where the centroid appears in the image, and how many image pixels the diagonal spans there.
-    let plane_centre = window.plane_size.map(|v| v as f64 / 2.0);
-    let d = crate::camera::depth_factor(centroid.z, p.params.inv_focal);
-    let uv_plane = Matrix2xX::from_column_slice(&[plane_centre[0] + centroid.x / d, plane_centre[1] + centroid.y / d]);
-    let uv = window.plane_to_image(&uv_plane);
-    let diagonal_px = diagonal / d * window.scale();
-    let z = k.fx * object_size / diagonal_px.max(1e-9);
-    let position = Vector3::new((uv[(0, 0)] - k.cx) * z / k.fx, (uv[(1, 0)] - k.cy) * z / k.fy, z);
-    let metres_per_unit = object_size / diagonal;
+    let (position, metres_per_unit) = metric_placement(&centroid, p.params.inv_focal, diagonal, window, k, object_size);
     let mut points = Matrix3xX::zeros(q.ncols());
     for (i, c) in q.column_iter().enumerate() {
         points.set_column(i, &(position + (c - centroid) * metres_per_unit));
     }
+    let z = position.z;
     CameraPose { points, position, orientation, covariance: covariance(z, object_size_rel_std, 0.1), metric: true }
+}
+
+/// Where an object of `object_size` metres (its skeleton's diagonal, `diagonal` interpreter
+/// units) lies in the camera frame when the interpreter puts its centroid at `centroid` (crop
+/// units, camera-aligned, with `inv_focal`) in `window`: the centroid's position in metres and
+/// the metres per interpreter unit. The centroid's pixel and the diagonal's span in image pixels
+/// give the depth by the pinhole model, Z = f_x · size / (diagonal in image pixels).
+pub fn metric_placement(
+    centroid: &Vector3<f64>,
+    inv_focal: f64,
+    diagonal: f64,
+    window: &CropWindow,
+    k: Intrinsics,
+    object_size: f64,
+) -> (Vector3<f64>, f64) {
+    let plane_centre = window.plane_size.map(|v| v as f64 / 2.0);
+    let d = crate::camera::depth_factor(centroid.z, inv_focal);
+    let uv_plane = Matrix2xX::from_column_slice(&[plane_centre[0] + centroid.x / d, plane_centre[1] + centroid.y / d]);
+    let uv = window.plane_to_image(&uv_plane);
+    let diagonal_px = diagonal.max(1e-9) / d * window.scale();
+    let z = k.fx * object_size / diagonal_px.max(1e-9);
+    let position = Vector3::new((uv[(0, 0)] - k.cx) * z / k.fx, (uv[(1, 0)] - k.cy) * z / k.fy, z);
+    (position, object_size / diagonal.max(1e-9))
+}
+
+impl CameraPose {
+    /// This metric pose scaled by `scale` about the camera centre (the same pixels, `scale`
+    /// times as far and as large: what aligned depth measured, [`crate::depth`]), its depth
+    /// deviation `rel_std` of the new depth.
+    pub fn scaled(&self, scale: f64, rel_std: f64) -> CameraPose {
+        let position = self.position * scale;
+        CameraPose {
+            points: &self.points * scale,
+            position,
+            orientation: self.orientation,
+            covariance: covariance(position.z, rel_std, 0.1),
+            metric: self.metric,
+        }
+    }
 }
 
 /// Depth deviation `rel_std · z` along the ray (here: z), a tenth of it across; `angle_std`

@@ -17,7 +17,7 @@
 //! (`+ other.json label => page label`). Kinds:
 //! `rendered` (`inn3d eval rendered --json`), `confusion` (its azimuth confusion of the 3D-INN row), `synthetic` (`inn3d eval synthetic`'s `eval.json`),
 //! `steadiness` (the node's `benches/pose_filter.rs --json`), `categories` (its
-//! `benches/categories.rs --json`)
+//! `benches/categories.rs --json`), `depth` (its `benches/depth.rs --json`)
 //! and `baseline` (`inn3d eval baseline --json`), each printed as its command prints it; and
 //! `models DIR`, the shipped models' summary from what their model.json recorded, one row per
 //! `directory => label` line.
@@ -28,6 +28,7 @@ use std::path::{Path, PathBuf};
 use serde_json::Value;
 
 use crate::error::{ModelError, Result, io_error};
+use crate::eval::depth_placement::DepthPlacement;
 use crate::eval::process_load::CategoriesLoad;
 use crate::eval::rendered::{RenderedEval, format_row, format_table};
 use crate::eval::steadiness::{PathRow, format_path_table};
@@ -109,13 +110,16 @@ impl Block {
             "categories" => serde_json::from_value::<CategoriesLoad>(value)
                 .map_err(|e| format!("{}: not a categories bench's JSON: {e}", file.display()))?
                 .format_table(),
+            "depth" => serde_json::from_value::<DepthPlacement>(value)
+                .map_err(|e| format!("{}: not a depth bench's JSON: {e}", file.display()))?
+                .format_table(),
             "baseline" => format_baseline_table(
                 &field::<String>(&value, "category", file)?,
                 &field::<Vec<BaselineRow>>(&value, "rows", file)?,
             ),
             other => {
                 return Err(format!(
-                    "unknown kind {other:?} (rendered, confusion, synthetic, steadiness, categories, baseline, models)"
+                    "unknown kind {other:?} (rendered, confusion, synthetic, steadiness, categories, depth, baseline, models)"
                 ));
             }
         };

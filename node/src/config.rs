@@ -5,8 +5,8 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use inn3d_launch::ParamValue;
-use inn3d_model::infer::Backend;
 use inn3d_model::infer::int8::Int8Mode;
+use inn3d_model::infer::{Backend, Spinning};
 use inn3d_model::pose_filter::FilterSettings;
 
 use crate::qos::QosOverrides;
@@ -86,13 +86,18 @@ pub struct NodeConfig {
     /// `auto` (ONNX Runtime, else tract), `ort` or `tract`.
     pub backend: Backend,
     pub inference_threads: usize,
-    /// Whether ONNX Runtime's idle threads spin-wait between frames (lower latency, a busy core).
-    pub inference_spinning: bool,
+    /// When ONNX Runtime's idle threads spin-wait: `false` (never), `during_run` (between a
+    /// graph's ops only, asleep between frames), `true` (always: a busy core).
+    pub inference_spinning: Spinning,
     /// When the keypoint estimator runs its int8 graph: `auto` (where it is safe, no less
     /// accurate and faster on this CPU), `true` or `false` (`inn3d_model::infer::int8`).
     pub int8_estimator: Int8Mode,
     /// Pair images with `detections`; false: the whole image is one centred object (the paper's setting).
     pub use_detections: bool,
+    /// Subscribe to `depth` (sensor_msgs/Image, 16UC1 millimetres or 32FC1 metres, registered
+    /// to the colour camera) and scale each metric pose to the depth at its visible keypoints
+    /// (`inn3d_model::depth`); a frame with no depth within `sync_slop` keeps the size prior.
+    pub use_depth: bool,
     /// Detection class ids this node lifts (empty, or only empty strings: all; a YAML file cannot
     /// type an empty list, so `[""]` is the way to say none).
     pub class_ids: Vec<String>,
@@ -157,6 +162,7 @@ impl NodeConfig {
             ("inference_spinning", Bool(false)),
             ("int8_estimator", String("auto".into())),
             ("use_detections", Bool(true)),
+            ("use_depth", Bool(false)),
             ("class_ids", StringArray(vec![])),
             ("min_detection_score", Double(0.0)),
             ("crop_margin", Double(1.0)),
@@ -212,9 +218,10 @@ impl NodeConfig {
             backend: r
                 .choice("backend", &[("auto", Backend::Auto), ("ort", Backend::Ort), ("tract", Backend::Tract)])?,
             inference_threads: r.positive("inference_threads")?,
-            inference_spinning: r.bool("inference_spinning")?,
+            inference_spinning: r.spinning("inference_spinning")?,
             int8_estimator: r.int8_mode("int8_estimator")?,
             use_detections: r.bool("use_detections")?,
+            use_depth: r.bool("use_depth")?,
             class_ids: r.strings("class_ids")?.into_iter().filter(|c| !c.is_empty()).collect(),
             min_detection_score: r.double("min_detection_score")?,
             crop_margin: r.double("crop_margin")?,
@@ -361,6 +368,18 @@ impl Reader<'_> {
                 .parse()
                 .map_err(|e: inn3d_model::ModelError| ConfigError::Value { name: name.into(), reason: e.to_string() }),
             _ => Err(self.wrong(name, "auto, true or false")),
+        }
+    }
+
+    /// `during_run`, or a bool (also written as the string `true` or `false`).
+    pub(crate) fn spinning(&self, name: &str) -> Result<Spinning, ConfigError> {
+        match self.get(name) {
+            ParamValue::Bool(true) => Ok(Spinning::Always),
+            ParamValue::Bool(false) => Ok(Spinning::Off),
+            ParamValue::String(text) => text
+                .parse()
+                .map_err(|e: inn3d_model::ModelError| ConfigError::Value { name: name.into(), reason: e.to_string() }),
+            _ => Err(self.wrong(name, "false, during_run or true")),
         }
     }
 

@@ -18,6 +18,9 @@ pub struct Stats {
     window_start: Instant,
     pub images_in: u64,
     pub detections_in: u64,
+    /// Depth images received (`use_depth`), and objects whose pose was scaled to depth.
+    pub depth_in: u64,
+    pub objects_depth_fitted: u64,
     pub frames_out: u64,
     pub objects_out: u64,
     window_images: u64,
@@ -60,6 +63,8 @@ impl Stats {
             window_start: Instant::now(),
             images_in: 0,
             detections_in: 0,
+            depth_in: 0,
+            objects_depth_fitted: 0,
             frames_out: 0,
             objects_out: 0,
             window_images: 0,
@@ -137,7 +142,6 @@ impl Stats {
         self.window_dropped += 1;
     }
 
-    /// Adds to a counter without logging.
     /// Counts what a track filter did with an object (`track_smoothing`): only the gates'
     /// work, the steps that are not a plain start or follow.
     pub fn filter_step(&mut self, step: FilterStep) {
@@ -146,6 +150,7 @@ impl Stats {
         }
     }
 
+    /// Adds to a counter without logging.
     pub fn count(&mut self, kind: &str, n: u64) {
         *self.errors.entry(kind.to_string()).or_default() += n;
     }
@@ -177,6 +182,8 @@ impl Stats {
             kv("stamp_lag_ms_max", format!("{:.2}", max(&self.stamp_lag_ms))),
             kv("images_in", self.images_in.to_string()),
             kv("detections_in", self.detections_in.to_string()),
+            kv("depth_in", self.depth_in.to_string()),
+            kv("objects_depth_fitted", self.objects_depth_fitted.to_string()),
             kv("frames_out", self.frames_out.to_string()),
             kv("objects_out", self.objects_out.to_string()),
             kv("backend", self.backend.clone()),

@@ -23,6 +23,7 @@ pub const ROS_DISTRO: &str = if cfg!(feature = "humble") { "humble" } else { "ja
 pub mod bag;
 pub mod bag_eval;
 pub mod config;
+pub mod depth_queue;
 pub mod detector;
 pub mod diagnostics;
 pub mod frame_input;
@@ -39,6 +40,7 @@ pub mod proc_cpu;
 pub mod qos;
 pub mod ros;
 pub mod scene;
+pub mod scene_depth;
 pub mod shm;
 pub mod stage;
 pub mod sync;

@@ -19,6 +19,7 @@ use inn3d_msgs::vision_msgs::{Detection2DArray, Detection3DArray};
 use inn3d_msgs::visualization_msgs::MarkerArray;
 
 use crate::config::{self, ImageTransport, NodeConfig};
+use crate::depth_queue::{DepthQueue, depth_view};
 use crate::diagnostics::Stats;
 use crate::frame_input::InputFrame;
 use crate::image::encode_rgb8;
@@ -92,6 +93,8 @@ pub struct Inn3dNode {
     events: Vec<SyncEvent<(InputFrame, Instant), Detection2DArray>>,
     /// The newest frame ready since the last `take_frame`.
     ready: Option<Frame>,
+    /// With `use_depth`: the depth images waiting for their frames.
+    depths: DepthQueue,
     intrinsics: Option<Intrinsics>,
     stats: Stats,
     diagnostics_period: Duration,
@@ -121,6 +124,7 @@ impl Inn3dNode {
             sync,
             events: Vec::new(),
             ready: None,
+            depths: DepthQueue::new(config.sync_queue_size, config.sync_slop),
             intrinsics: None,
             params,
             pipeline,
@@ -180,6 +184,20 @@ impl Inn3dNode {
         if self.config().use_detections {
             self.sync.push_detections(detections.header.stamp.as_nanos(), detections, &mut self.events);
             self.collect_pairs();
+        }
+    }
+
+    /// A `depth` image (with `use_depth`): checked and queued for its frame; a malformed one is
+    /// counted by kind and skipped.
+    pub fn on_depth(&mut self, depth: Image) {
+        if self.stats.depth_in == 0 {
+            tracing::info!(width = depth.width, height = depth.height, encoding = depth.encoding, "first depth image");
+        }
+        self.stats.depth_in += 1;
+        match self.depths.push(depth) {
+            Ok(true) => self.stats.count("depth_without_image", 1),
+            Ok(false) => {}
+            Err(e) => self.stats.error(e.kind(), &e),
         }
     }
 
@@ -256,7 +274,10 @@ impl Inn3dNode {
             return self.stats.error("frame_id_too_long", &detail);
         }
         let stamp_ns = header.stamp.as_nanos();
-        let mut result = self.pipeline.process_frame(&view, frame.detections.as_ref(), self.intrinsics);
+        let depth_message = self.paired_depth(stamp_ns, [view.width, view.height]);
+        let depth = depth_message.as_ref().and_then(|d| depth_view(d).ok());
+        let mut result = self.pipeline.process_frame(&view, frame.detections.as_ref(), self.intrinsics, depth.as_ref());
+        self.count_depth_fits(&result.objects);
         let boxes: Vec<(&str, _)> = result.objects.iter().map(|o| (o.class_id.as_str(), o.bbox)).collect();
         let stamp_s = header.stamp.as_nanos() as f64 * 1e-9;
         let track_ids = self.tracker.assign(stamp_s, &boxes);
@@ -312,6 +333,41 @@ impl Inn3dNode {
         // On /clock the stamps are the bag's: no wall-clock lag to speak of.
         if !self.pipeline.config().use_sim_time {
             self.stats.stamp_lag((crate::ros::now().as_nanos() - stamp_ns) as f64 * 1e-6);
+        }
+    }
+
+    /// With `use_depth`: the depth image of the frame stamped `stamp_ns` of `size` (width,
+    /// height), or none (counted: none within `sync_slop`, or another size than the frame's).
+    fn paired_depth(&mut self, stamp_ns: i64, size: [usize; 2]) -> Option<Image> {
+        if !self.config().use_depth {
+            return None;
+        }
+        let mut passed = 0;
+        let depth = self.depths.take_for(stamp_ns, &mut passed);
+        if passed > 0 {
+            self.stats.count("depth_without_image", passed);
+        }
+        let Some(depth) = depth else {
+            self.stats.error("depth_unpaired", &"no depth image within sync_slop of the frame: size prior");
+            return None;
+        };
+        if [depth.width as usize, depth.height as usize] != size {
+            let detail =
+                format!("depth {}x{} for a {}x{} frame: size prior", depth.width, depth.height, size[0], size[1]);
+            self.stats.error("depth_size_mismatch", &detail);
+            return None;
+        }
+        Some(depth)
+    }
+
+    /// How many objects depth placed, and how many kept the size prior for lack of readings.
+    fn count_depth_fits(&mut self, objects: &[crate::pipeline::ObjectResult]) {
+        for o in objects {
+            match &o.depth_fit {
+                Some(Ok(_)) => self.stats.objects_depth_fitted += 1,
+                Some(Err(reason)) => self.stats.error("depth_too_few_readings", reason),
+                None => {}
+            }
         }
     }
 

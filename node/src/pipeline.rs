@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use inn3d_model::crop::{BoxXywh, CropWindow, Interleaved8};
+use inn3d_model::depth::{DepthFit, DepthImage, NoDepthFit};
 use inn3d_model::detect::coco_classes;
 use inn3d_model::infer::Threads;
 use inn3d_model::lifter::{BoxInput, LiftSettings, Lifted, LiftedObject, Lifter, SkipReason};
@@ -45,8 +46,10 @@ pub struct ObjectResult {
     pub skeleton: Arc<Skeleton>,
     /// That model's index among the pipeline's ([`Pipeline::categories`]).
     pub model_index: usize,
-    /// The size prior its metric pose was placed with, metres.
+    /// Its skeleton's diagonal in metres as placed: the size prior, or what depth measured.
     pub object_size: f64,
+    /// What the frame's depth said (`None`: no depth came with the frame).
+    pub depth_fit: Option<Result<DepthFit, NoDepthFit>>,
 }
 
 impl ObjectResult {
@@ -64,7 +67,8 @@ impl ObjectResult {
             pose: lifted.pose,
             skeleton: lane.skeleton.clone(),
             model_index,
-            object_size: lane.settings.object_size,
+            object_size: lifted.object_size,
+            depth_fit: lifted.depth_fit,
         }
     }
 
@@ -225,6 +229,7 @@ impl Pipeline {
                 crop_margin: c.crop_margin,
                 object_size,
                 object_size_rel_std: c.object_size_rel_std,
+                depth_min_score: c.keypoint_score_threshold as f32,
             };
         }
     }
@@ -266,16 +271,18 @@ impl Pipeline {
         detections: Option<&Detection2DArray>,
         intrinsics: Option<Intrinsics>,
     ) -> Result<FrameResult, ImageError> {
-        Ok(self.process_frame(&view(image)?, detections, intrinsics))
+        Ok(self.process_frame(&view(image)?, detections, intrinsics, None))
     }
 
-    /// A frame read in place (a message's data or a shared-memory sample) with its detections;
-    /// without detections, the whole image is one object of every model.
+    /// A frame read in place (a message's data or a shared-memory sample) with its detections
+    /// and, where there is one, its aligned depth image; without detections, the whole image is
+    /// one object of every model.
     pub fn process_frame(
         &mut self,
         frame: &Interleaved8<'_>,
         detections: Option<&Detection2DArray>,
         intrinsics: Option<Intrinsics>,
+        depth: Option<&DepthImage<'_>>,
     ) -> FrameResult {
         let inputs: Vec<BoxInput> = match detections {
             Some(d) => d.detections.iter().map(box_input).collect(),
@@ -285,7 +292,7 @@ impl Pipeline {
                 .map(|lane| BoxInput::whole_image([frame.width, frame.height], &lane.skeleton.category))
                 .collect(),
         };
-        self.process(frame, &inputs, intrinsics)
+        self.process(frame, &inputs, intrinsics, depth)
     }
 
     /// Lifts every acceptable detection of `frame`, one batch per model; the refused ones are
@@ -299,6 +306,7 @@ impl Pipeline {
         frame: &Interleaved8<'_>,
         inputs: &[BoxInput],
         intrinsics: Option<Intrinsics>,
+        depth: Option<&DepthImage<'_>>,
     ) -> FrameResult {
         let mut result = FrameResult::default();
         let routes: Vec<Option<usize>> = inputs.iter().map(|b| self.route(&b.class_id)).collect();
@@ -307,7 +315,7 @@ impl Pipeline {
             result.skipped.insert(SkipReason::UnknownClass, unrouted);
         }
         let batches = self.batches(frame, inputs, &routes);
-        let lifted = self.lift_batches(frame, &batches, intrinsics);
+        let lifted = self.lift_batches(frame, &batches, intrinsics, depth);
         let mut objects: Vec<(usize, ObjectResult)> = Vec::with_capacity(inputs.len());
         let mut stage_ms = [None; LIFT_STAGES.len()];
         for (batch, out) in batches.iter().zip(lifted) {
@@ -365,11 +373,13 @@ impl Pipeline {
         frame: &Interleaved8<'_>,
         batches: &[Batch],
         intrinsics: Option<Intrinsics>,
+        depth: Option<&DepthImage<'_>>,
     ) -> Vec<Lifted> {
         let mut lanes: Vec<Option<&mut Lane>> = self.lanes.iter_mut().map(Some).collect();
         let mut work: Vec<(&mut Lane, &Batch)> =
             batches.iter().map(|b| (lanes[b.lane].take().expect("one batch per model"), b)).collect();
-        let lift = |lane: &mut Lane, batch: &Batch| lane.lifter.lift(frame, &batch.boxes, &batch.settings, intrinsics);
+        let lift =
+            |lane: &mut Lane, batch: &Batch| lane.lifter.lift(frame, &batch.boxes, &batch.settings, intrinsics, depth);
         if work.len() < 2 {
             return work.into_iter().map(|(lane, batch)| lift(lane, batch)).collect();
         }

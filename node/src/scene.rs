@@ -18,6 +18,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::image::encode_rgb8;
+use crate::scene_depth::{MetricTruth, PastedDepth, SceneDepth};
 use inn3d_model::metric_pose::quaternion_xyzw;
 
 #[derive(Debug, thiserror::Error)]
@@ -35,6 +36,9 @@ pub struct Scene {
     pub detections: Detection2DArray,
     pub keypoints: ObjectKeypointsArray,
     pub skeletons: Skeleton3DArray,
+    /// With [`SceneMaker::with_depth`]: the aligned depth image, and where each object truly is.
+    pub depth: Option<Image>,
+    pub metric_truth: Vec<MetricTruth>,
 }
 
 /// Draws scenes of a model's category: object `k` of the stream is render index `k` of a
@@ -51,6 +55,9 @@ pub struct SceneMaker {
     /// When set, object `k` is render `k` seen along the path, frame `n` at `n / rate` seconds,
     /// each in the middle of its slot; otherwise every frame draws new objects at random places.
     trajectory: Option<(Trajectory, f64)>,
+    /// How depth images are made, and the draws of their noise.
+    depth: Option<(SceneDepth, ChaCha8Rng)>,
+    seed: u64,
 }
 
 impl SceneMaker {
@@ -74,13 +81,32 @@ impl SceneMaker {
         }
         let renderer = Renderer::new(model.skeleton(), SynthConfig::default(), render, seed)?;
         let rng = ChaCha8Rng::seed_from_u64(seed ^ 0xCA3E);
-        Ok(Self { model, renderer, rng, next_index: 0, frames: 0, width, height, objects, trajectory: None })
+        Ok(Self {
+            model,
+            renderer,
+            rng,
+            next_index: 0,
+            frames: 0,
+            width,
+            height,
+            objects,
+            trajectory: None,
+            depth: None,
+            seed,
+        })
     }
 
     /// Frames along `trajectory` at `rate` frames a second (the stamps' rate) instead of new
     /// objects every frame.
     pub fn with_trajectory(mut self, trajectory: Trajectory, rate: f64) -> Self {
         self.trajectory = Some((trajectory, rate));
+        self
+    }
+
+    /// Every frame also gets an aligned depth image and the objects' metric truth
+    /// (`scene_depth`); the colour frames stay as they were.
+    pub fn with_depth(mut self, depth: SceneDepth) -> Self {
+        self.depth = Some((depth, ChaCha8Rng::seed_from_u64(self.seed ^ 0xDE97)));
         self
     }
 
@@ -96,16 +122,18 @@ impl SceneMaker {
         paint_background(&mut canvas, &mut self.rng);
         let (mut detections, mut keypoints, mut skeletons) = (Vec::new(), Vec::new(), Vec::new());
         let slot = width / self.objects;
+        let mut pasted = Vec::new();
         for o in 0..self.objects {
-            let (r, ox, oy) = match self.trajectory {
+            let (index, (r, depth), ox, oy) = match self.trajectory {
                 Some((path, rate)) => {
-                    let r = self.renderer.render_trajectory(o as u64, path, self.frames as f64 / rate)?;
-                    (r, o * slot + (slot - pw) / 2, (height - ph) / 2)
+                    let r = self.renderer.render_trajectory_with_depth(o as u64, path, self.frames as f64 / rate)?;
+                    (o as u64, r, o * slot + (slot - pw) / 2, (height - ph) / 2)
                 }
                 None => {
-                    let r = self.renderer.render(self.next_index)?;
+                    let index = self.next_index;
+                    let r = self.renderer.render_with_depth(index)?;
                     self.next_index += 1;
-                    (r, o * slot + self.rng.random_range(0..=slot - pw), self.rng.random_range(0..=height - ph))
+                    (index, r, o * slot + self.rng.random_range(0..=slot - pw), self.rng.random_range(0..=height - ph))
                 }
             };
             for row in 0..ph {
@@ -162,9 +190,25 @@ impl SceneMaker {
                 confidence: 1.0,
                 metric: false,
             });
+            if self.depth.is_some() {
+                pasted.push((r, depth, [ox, oy], index));
+            }
         }
         self.frames += 1;
+        let (depth, metric_truth) = match &mut self.depth {
+            Some((config, noise)) => {
+                let pasted: Vec<PastedDepth<'_>> = pasted
+                    .iter()
+                    .map(|(render, depth, origin, index)| PastedDepth { render, depth, origin: *origin, index: *index })
+                    .collect();
+                let (frame, truth) = config.frame([width, height], &pasted, self.seed);
+                (Some(frame.to_image(header.clone(), config, noise)), truth)
+            }
+            None => (None, Vec::new()),
+        };
         Ok(Scene {
+            depth,
+            metric_truth,
             image: encode_rgb8(header.clone(), width, height, canvas.rgb),
             detections: Detection2DArray { header: header.clone(), detections },
             keypoints: ObjectKeypointsArray { header: header.clone(), objects: keypoints },

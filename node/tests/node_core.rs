@@ -1,15 +1,18 @@
 //! `Inn3dNode`, the node's loop without its transport, fed in process: what a frame publishes,
-//! load shedding, a poisoned stamp, runtime parameters and the debug overlay's rule.
+//! load shedding, a poisoned stamp, runtime parameters, the debug overlay's rule, several
+//! models, and aligned depth.
 
 use inn3d_launch::ParamValue;
 use inn3d_model::contract::{MODEL_JSON, ModelJson};
+use inn3d_model::depth::DepthEncoding;
 use inn3d_msgs::builtin_interfaces::Time;
 use inn3d_msgs::std_msgs::Header;
 use inn3d_node::config::NodeConfig;
 use inn3d_node::frame_input::InputFrame;
 use inn3d_node::node::{Frame, FrameOutput, FrameSink, Inn3dNode, SendError};
 use inn3d_node::pipeline::Pipeline;
-use inn3d_node::scene::{Scene, SceneMaker};
+use inn3d_node::scene::{Scene, SceneMaker, camera_info};
+use inn3d_node::scene_depth::SceneDepth;
 
 /// Keeps what the node sends.
 #[derive(Default)]
@@ -234,4 +237,72 @@ fn one_node_lifts_each_detection_with_the_model_of_its_class() {
     let indices: Vec<u32> = out.records.iter().map(|r| r.category_index).collect();
     assert_eq!(indices, [1, 0], "the shared-memory records name their category");
     assert_eq!(node.stats().errors.get("unknown_class"), Some(&1));
+}
+
+/// A node with `use_depth`, its camera_info, and scenes whose objects are all `true_size`
+/// metres (the prior is 1.1 m), each frame with its depth image.
+fn depth_node(true_size: f64, encoding: DepthEncoding) -> (Inn3dNode, SceneMaker) {
+    let (mut node, scenes) =
+        node_with(&[("use_depth", ParamValue::Bool(true)), ("smoothing", ParamValue::Bool(false))]);
+    node.on_camera_info(&camera_info(Header::default(), 640, 480, 525.0));
+    let depth = SceneDepth { size_spread: 0.0, ..SceneDepth::new(525.0, true_size, encoding) };
+    (node, scenes.with_depth(depth))
+}
+
+/// The published depth of the frame's only object, and its true depth.
+fn served_depth(node: &mut Inn3dNode, scene: Scene) -> (f64, f64) {
+    let truth = scene.metric_truth[0].position.z;
+    feed(node, scene);
+    let mut sink = Collect::default();
+    assert!(serve(node, &mut sink), "the frame is answered");
+    (sink.sent[0].skeletons.skeletons[0].pose.pose.position.z, truth)
+}
+
+#[test]
+fn depth_paired_by_stamp_places_the_pose_and_bad_depth_falls_back_to_the_size_prior() {
+    for encoding in [DepthEncoding::Millimetres16, DepthEncoding::Metres32] {
+        let (mut node, mut scenes) = depth_node(1.6, encoding);
+        // Each frame: the depth as it came (paired), and then without it.
+        let mut scene = scene_at(&mut scenes, 1, "cam");
+        node.on_depth(scene.depth.take().unwrap());
+        let (with_depth, truth) = served_depth(&mut node, scene);
+        let with_error = (with_depth / truth - 1.0).abs();
+        assert!(with_error < 0.15, "{encoding:?}: depth places the object at {with_depth:.2} m, truly {truth:.2} m");
+        assert_eq!(node.stats().objects_depth_fitted, 1);
+
+        let mut scene = scene_at(&mut scenes, 2, "cam");
+        let mut late = scene.depth.take().unwrap();
+        late.header.stamp.sec += 1; // a second off: outside sync_slop
+        node.on_depth(late);
+        let (prior, truth) = served_depth(&mut node, scene);
+        let prior_error = (prior / truth - 1.0).abs();
+        assert!(prior_error > 2.0 * with_error, "the size prior ({prior:.2} m for {truth:.2} m) is further off");
+        assert_eq!(node.stats().errors.get("depth_unpaired"), Some(&1), "a frame with no depth is counted");
+    }
+}
+
+#[test]
+fn malformed_or_misaligned_depth_is_counted_and_the_frame_still_answered() {
+    let (mut node, mut scenes) = depth_node(1.1, DepthEncoding::Millimetres16);
+    let mut scene = scene_at(&mut scenes, 1, "cam");
+    let good = scene.depth.take().unwrap();
+    let mut colour = good.clone();
+    colour.encoding = "rgb8".into();
+    node.on_depth(colour);
+    assert_eq!(node.stats().errors.get("depth_encoding"), Some(&1));
+    let mut truncated = good;
+    truncated.data.truncate(100);
+    node.on_depth(truncated);
+    assert_eq!(node.stats().errors.get("depth_size"), Some(&1));
+    served_depth(&mut node, scene);
+    assert_eq!(node.stats().errors.get("depth_unpaired"), Some(&1));
+
+    let mut scene = scene_at(&mut scenes, 2, "cam");
+    let mut small = scene.depth.take().unwrap();
+    (small.width, small.height, small.step) = (320, 240, 640);
+    node.on_depth(small);
+    served_depth(&mut node, scene);
+    assert_eq!(node.stats().errors.get("depth_size_mismatch"), Some(&1), "depth of another size than the frame");
+    assert_eq!(node.stats().objects_depth_fitted, 0);
+    assert_eq!(node.stats().frames_out, 2);
 }

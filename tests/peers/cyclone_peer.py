@@ -13,6 +13,11 @@ it receives on `rt/skeletons` and `rt/markers` as one JSON line {"topic": ..., "
 --timeout seconds.
 
     cyclone_peer.py --domain 63 --distro jazzy --frames DIR
+
+With --stream it is a camera that is already running: it sends the frames over and over at
+--rate from the start, matched or not, and prints one JSON line {"streaming": unix time} when
+it starts and {"first_answer": unix time} at the first Skeleton3DArray it receives (the
+start-up bench measures a node started in between), then exits.
 """
 import argparse
 import dataclasses
@@ -96,6 +101,7 @@ def main():
     ap.add_argument("--frames", type=pathlib.Path, required=True)
     ap.add_argument("--rate", type=float, default=2.0)
     ap.add_argument("--timeout", type=float, default=60.0)
+    ap.add_argument("--stream", action="store_true")
     args = ap.parse_args()
     types = IdlTypes(typestore(args.distro))
     frames = json.loads((args.frames / "frames.json").read_text())
@@ -115,6 +121,8 @@ def main():
         "markers": DataReader(dp, topic("markers", "visualization_msgs/msg/MarkerArray"), results),
     }
     deadline = time.monotonic() + args.timeout
+    if args.stream:
+        return stream(args, types, frames, image_w, det_w, readers["skeletons"], deadline)
     ends = [image_w, det_w, *readers.values()]
     while time.monotonic() < deadline and not all(
             (e.get_matched_subscriptions() if isinstance(e, DataWriter) else e.get_matched_publications())
@@ -150,6 +158,31 @@ def main():
     poll()
     print(f"cyclone_peer: answered {[len(a & stamps) for a in answered.values()]} of {len(stamps)}",
           file=sys.stderr, flush=True)
+
+
+def stream(args, types, frames, image_w, det_w, skeletons, deadline):
+    """Sends the frames in a loop until the first answer (or the deadline)."""
+    samples = []
+    for frame in frames:
+        image = dict(frame["image"])
+        image["data"] = list((args.frames / frame["data_file"]).read_bytes())
+        samples.append((types.build("vision_msgs/msg/Detection2DArray", frame["detections"]),
+                        types.build("sensor_msgs/msg/Image", image)))
+    print(json.dumps({"streaming": time.time()}), flush=True)
+    next_frame, k = time.monotonic(), 0
+    while time.monotonic() < deadline:
+        if time.monotonic() >= next_frame:
+            det, image = samples[k % len(samples)]
+            det_w.write(det)
+            image_w.write(image)
+            k += 1
+            next_frame += 1.0 / args.rate
+        if skeletons.take(N=10):
+            print(json.dumps({"first_answer": time.time(), "frames_sent": k}), flush=True)
+            return
+        time.sleep(0.002)
+    print("cyclone_peer: no answer before the deadline", file=sys.stderr, flush=True)
+    sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ use crate::skeleton::Skeleton;
 use crate::synth::{Generator, Sample, SynthConfig};
 
 pub mod azimuth_confusion;
+pub mod depth_placement;
 pub mod process_load;
 pub mod rendered;
 pub mod steadiness;

@@ -82,21 +82,60 @@ pub fn load(path: &Path, backend: Backend, threads: impl Into<Threads>) -> Resul
     }
 }
 
+/// When ONNX Runtime's idle intra-op threads spin-wait instead of sleeping.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Spinning {
+    /// Never: a worker sleeps as soon as it has nothing to do, and each of a graph's parallel
+    /// ops wakes it again (the wake-ups cost latency: `node/benches/graph_duty.rs`).
+    #[default]
+    Off,
+    /// Within a run only: workers spin between a graph's ops and stop when its run returns
+    /// (`session.force_spinning_stop`), so they sleep between frames.
+    DuringRun,
+    /// Always: workers keep spinning after a run, a busy core between frames that other
+    /// processes on a robot need.
+    Always,
+}
+
+impl Spinning {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Spinning::Off => "false",
+            Spinning::DuringRun => "during_run",
+            Spinning::Always => "true",
+        }
+    }
+}
+
+impl std::str::FromStr for Spinning {
+    type Err = ModelError;
+
+    /// `false`, `during_run` or `true`, as the node's `inference_spinning` parameter says it.
+    fn from_str(s: &str) -> Result<Spinning> {
+        match s {
+            "false" | "off" => Ok(Spinning::Off),
+            "during_run" => Ok(Spinning::DuringRun),
+            "true" | "always" => Ok(Spinning::Always),
+            other => Err(ModelError::InvalidConfig(format!(
+                "inference spinning {other:?}: expected false, during_run or true"
+            ))),
+        }
+    }
+}
+
 /// How ONNX Runtime runs a graph (tract runs on the calling thread).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Threads {
     /// Intra-op threads; 0: ONNX Runtime's default (one per core).
     pub intra_op: usize,
-    /// Whether idle intra-op threads spin-wait for the next run (`session.intra_op.allow_spinning`).
-    /// Off by default: spinning burns a core between frames that other processes on a robot need
-    /// (`cargo bench --bench dds_latency` measures both).
-    pub spinning: bool,
+    /// When idle intra-op threads spin-wait ([`Spinning`]).
+    pub spinning: Spinning,
 }
 
 impl From<usize> for Threads {
     /// `intra_op` threads, without spinning.
     fn from(intra_op: usize) -> Threads {
-        Threads { intra_op, spinning: false }
+        Threads { intra_op, spinning: Spinning::Off }
     }
 }
 

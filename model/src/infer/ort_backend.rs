@@ -92,7 +92,7 @@ pub struct OrtGraph {
 
 impl OrtGraph {
     /// Loads `path`, running ops on `threads.intra_op` intra-op threads (0: ONNX Runtime's
-    /// default), spinning between runs only when `threads.spinning`.
+    /// default), idle threads spinning as `threads.spinning` says.
     pub fn load(path: &Path, threads: super::Threads) -> Result<OrtGraph> {
         let bytes = std::fs::read(path).map_err(crate::error::io_error(path))?;
         Self::from_bytes(&bytes, threads, &path.display().to_string())
@@ -109,7 +109,13 @@ impl OrtGraph {
         if threads.intra_op > 0 {
             builder = builder.with_intra_threads(threads.intra_op).map_err(|e| ort_error(e.to_string()))?;
         }
-        builder = builder.with_intra_op_spinning(threads.spinning).map_err(|e| ort_error(e.to_string()))?;
+        let spin = threads.spinning != super::Spinning::Off;
+        builder = builder.with_intra_op_spinning(spin).map_err(|e| ort_error(e.to_string()))?;
+        if threads.spinning == super::Spinning::DuringRun {
+            // Applies to this session's own thread pool (not a global one, which we do not use).
+            builder =
+                builder.with_config_entry("session.force_spinning_stop", "1").map_err(|e| ort_error(e.to_string()))?;
+        }
         // Our own reading first: it refuses what the graphs of this crate never hold.
         let signature = GraphSignature::read(bytes)?;
         // The ort crate unwraps some of ONNX Runtime's answers about a graph's inputs and

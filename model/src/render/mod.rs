@@ -254,20 +254,38 @@ impl Renderer {
 
     /// Renders sample `index` at the skeleton's input size.
     pub fn render(&self, index: u64) -> Result<RenderedSample> {
+        Ok(self.render_with_depth(index)?.0)
+    }
+
+    /// [`Renderer::render`] and its depth buffer: per pixel (row-major) the camera-aligned `z`
+    /// (the interpreter's units, Eq. 3) of the nearest surface drawn with depth (the object, an
+    /// occluder), infinite where only background and distractors are.
+    pub fn render_with_depth(&self, index: u64) -> Result<(RenderedSample, Vec<f32>)> {
         self.render_sample(index, self.generator.sample(index)?)
     }
 
     /// Renders sample `index` seen `time` seconds along `trajectory`: the same object, background
     /// and material in every frame of the path, the viewpoint moving smoothly.
     pub fn render_trajectory(&self, index: u64, trajectory: Trajectory, time: f64) -> Result<RenderedSample> {
+        Ok(self.render_trajectory_with_depth(index, trajectory, time)?.0)
+    }
+
+    /// [`Renderer::render_trajectory`] and its depth buffer (as [`Renderer::render_with_depth`]).
+    pub fn render_trajectory_with_depth(
+        &self,
+        index: u64,
+        trajectory: Trajectory,
+        time: f64,
+    ) -> Result<(RenderedSample, Vec<f32>)> {
         let mut sample = trajectory.at(&self.generator.sample(index)?, self.skeleton().image_size, time)?;
         sample.heatmaps =
             heatmap::render(&sample.keypoints_2d, &self.generator.geometry(), self.generator.config.heatmap_sigma);
         self.render_sample(index, sample)
     }
 
-    /// Renders `sample` with the draws (background, material, distractors) of render `index`.
-    fn render_sample(&self, index: u64, mut sample: Sample) -> Result<RenderedSample> {
+    /// Renders `sample` with the draws (background, material, distractors) of render `index`,
+    /// and its depth buffer.
+    fn render_sample(&self, index: u64, mut sample: Sample) -> Result<(RenderedSample, Vec<f32>)> {
         let [w, h] = self.skeleton().image_size;
         let (w, h) = (w as usize, h as usize);
         let plane = [w as f64, h as f64];
@@ -326,7 +344,7 @@ impl Renderer {
             })
             .collect();
         background::degrade(&mut canvas, &self.config.degradation, &mut rng);
-        Ok(RenderedSample { sample, width: w, height: h, rgb: canvas.rgb, visible })
+        Ok((RenderedSample { sample, width: w, height: h, rgb: canvas.rgb, visible }, canvas.depth))
     }
 
     /// One of the library's meshes, with the source's probability (none without a library).

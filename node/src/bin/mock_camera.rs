@@ -17,6 +17,10 @@
 //! (service `iceoryx2_service`, default `inn3d/<image topic>`); the rest stays on DDS.
 //! `-p bag:=DIR` also writes everything it sends, ground truth included, to an MCAP bag
 //! (`inn3d_bag eval DIR` scores a model on it).
+//! `-p depth:=true` (rendered scenes) also publishes `depth`, registered to `image`, from the
+//! renderer's depth buffer (`depth_encoding`: `16UC1` millimetres or `32FC1` metres), each
+//! object at a true size within ±30 % of `object_size` (0: the category's typical size) and a
+//! wall behind (`inn3d_node::scene_depth`).
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -24,7 +28,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, Result, bail};
 use inn3d_launch::{ParamValue, RosArgs};
 use inn3d_model::contract::{MODEL_JSON, ModelJson};
+use inn3d_model::depth::DepthEncoding;
 use inn3d_model::meshes::MeshSplit;
+use inn3d_model::metric_pose::typical_diagonal;
 use inn3d_model::render::{MeshSource, RenderConfig};
 use inn3d_msgs::RosMessage;
 use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
@@ -34,6 +40,7 @@ use inn3d_msgs::vision_msgs::Detection2DArray;
 use inn3d_node::bag::BagWriter;
 use inn3d_node::image_folder::ImageFolder;
 use inn3d_node::scene::{SceneMaker, camera_info};
+use inn3d_node::scene_depth::SceneDepth;
 use inn3d_node::shm::{self, frames::FramePublisher};
 use inn3d_node::{resolve_model_dir, ros};
 use ros2_client::NodeOptions;
@@ -42,6 +49,7 @@ use ros2_client::NodeOptions;
 struct Frame {
     image: Image,
     detections: Option<Detection2DArray>,
+    depth: Option<Image>,
     ground_truth: Option<(ObjectKeypointsArray, Skeleton3DArray)>,
 }
 
@@ -66,12 +74,13 @@ impl Source {
                 Some(Frame {
                     image: s.image,
                     detections: Some(s.detections),
+                    depth: s.depth,
                     ground_truth: Some((s.keypoints, s.skeletons)),
                 })
             }
             Source::Folder(folder) if repeat || i < folder.len() => {
                 let (image, detections) = folder.frame(i % folder.len(), header)?;
-                Some(Frame { image, detections, ground_truth: None })
+                Some(Frame { image, detections, depth: None, ground_truth: None })
             }
             Source::Folder(_) => None,
         })
@@ -102,6 +111,25 @@ fn scene_render(p: &BTreeMap<String, ParamValue>) -> Result<RenderConfig> {
     Ok(RenderConfig { meshes: Some(meshes), ..RenderConfig::default() })
 }
 
+/// The depth images `-p depth:=true` asks for (none for a folder of photos, which has no depth).
+fn scene_depth(p: &BTreeMap<String, ParamValue>, model: &ModelJson, focal: f64) -> Result<Option<SceneDepth>> {
+    if !p["depth"].as_bool().context("parameter depth must be true or false")? {
+        return Ok(None);
+    }
+    if p["image_dir"].as_str().is_some_and(|s| !s.is_empty()) {
+        bail!("parameter depth: photos from image_dir have no depth");
+    }
+    let encoding = p["depth_encoding"].as_str().unwrap_or_default();
+    let encoding = DepthEncoding::from_ros(encoding)
+        .with_context(|| format!("parameter depth_encoding must be 16UC1 or 32FC1 (got {encoding:?})"))?;
+    let size = p["object_size"].as_f64().context("parameter object_size must be a number")?;
+    let size = match size {
+        s if s > 0.0 && s.is_finite() => s,
+        _ => typical_diagonal(&model.category).unwrap_or(1.0),
+    };
+    Ok(Some(SceneDepth::new(focal, size, encoding)))
+}
+
 fn defaults() -> BTreeMap<String, ParamValue> {
     use ParamValue::*;
     [
@@ -123,6 +151,9 @@ fn defaults() -> BTreeMap<String, ParamValue> {
         ("transport", String("dds".into())),
         ("iceoryx2_service", String("".into())),
         ("bag", String("".into())),
+        ("depth", Bool(false)),
+        ("depth_encoding", String("16UC1".into())),
+        ("object_size", Double(0.0)),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))
@@ -151,7 +182,8 @@ fn main() -> Result<()> {
     let context = ros::context_from_env()?;
     let mut node = context.new_node(ros::node_name(&fqn)?, NodeOptions::new())?;
     let topic = |name: &str| ros::absolute_name(node.namespace(), args.remap(name));
-    let topics = ["image", "detections", "camera_info", "ground_truth/keypoints", "ground_truth/skeletons"].map(topic);
+    let topics =
+        ["image", "detections", "camera_info", "ground_truth/keypoints", "ground_truth/skeletons", "depth"].map(topic);
     let mut recorder = Recorder(match p["bag"].as_str().unwrap_or_default() {
         "" => None,
         dir => Some(BagWriter::create(std::path::Path::new(dir))?),
@@ -180,7 +212,12 @@ fn main() -> Result<()> {
         other => bail!("parameter transport must be dds or iceoryx2 (got {other:?})"),
     };
     let det_pub = ros::publisher::<Detection2DArray>(&mut node, args.remap("detections"), sensor.clone())?;
-    let info_pub = ros::publisher::<CameraInfo>(&mut node, args.remap("camera_info"), sensor)?;
+    let info_pub = ros::publisher::<CameraInfo>(&mut node, args.remap("camera_info"), sensor.clone())?;
+    let depth = scene_depth(&p, &model, focal)?;
+    let depth_pub = match depth {
+        Some(_) => Some(ros::publisher::<Image>(&mut node, args.remap("depth"), sensor)?),
+        None => None,
+    };
     let gt_kp_pub =
         ros::publisher::<ObjectKeypointsArray>(&mut node, args.remap("ground_truth/keypoints"), ros::output_qos(50))?;
     let gt_sk_pub =
@@ -195,7 +232,10 @@ fn main() -> Result<()> {
         }
         None => {
             let render = scene_render(&p)?;
-            let maker = SceneMaker::with_render(model, width, height, objects as usize, seed, render)?;
+            let mut maker = SceneMaker::with_render(model, width, height, objects as usize, seed, render)?;
+            if let Some(depth) = depth {
+                maker = maker.with_depth(depth);
+            }
             Source::Scenes(Box::new(match p["trajectory"].as_str().unwrap_or_default() {
                 "random" => maker,
                 path => maker.with_trajectory(path.parse().context("parameter trajectory (or random)")?, rate),
@@ -221,6 +261,10 @@ fn main() -> Result<()> {
         let info = camera_info(header.clone(), w, h, focal);
         recorder.record(&topics[2], stamp, &info)?;
         let _ = info_pub.publish(info);
+        if let (Some(depth), Some(publisher)) = (frame.depth, &depth_pub) {
+            recorder.record(&topics[5], stamp, &depth)?;
+            let _ = publisher.publish(depth);
+        }
         if let Some(detections) = frame.detections {
             recorder.record(&topics[1], stamp, &detections)?;
             let _ = det_pub.publish(detections);

@@ -4,6 +4,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use inn3d_launch::ParamValue;
+use inn3d_model::infer::Spinning;
 
 use crate::config::{ConfigError, ImageTransport, Reader, updated};
 use crate::ros::ServiceWire;
@@ -27,7 +28,7 @@ pub struct DetectorConfig {
     pub max_detections: usize,
     pub backend: String,
     pub inference_threads: usize,
-    pub inference_spinning: bool,
+    pub inference_spinning: Spinning,
     pub input_depth: usize,
     pub diagnostics_period: f64,
     /// Where frames come from: the `image` topic, or an iceoryx2 service on this host.
@@ -74,7 +75,7 @@ impl DetectorConfig {
             max_detections: r.positive("max_detections")?,
             backend: r.string("backend")?,
             inference_threads: r.positive("inference_threads")?,
-            inference_spinning: r.bool("inference_spinning")?,
+            inference_spinning: r.spinning("inference_spinning")?,
             input_depth: r.positive("input_depth")?,
             diagnostics_period: r.double("diagnostics_period")?,
             image_transport: r

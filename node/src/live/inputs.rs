@@ -1,5 +1,5 @@
 //! The node's subscriptions: `image` (over DDS, or iceoryx2 shared memory), `detections`,
-//! `camera_info` and, with `use_sim_time`, `/clock`. Each poll hands everything waiting to the
+//! `camera_info`, with `use_depth` `depth`, and with `use_sim_time` `/clock`. Each poll hands everything waiting to the
 //! node, bounded per input so a reader that keeps failing cannot starve the others.
 
 use inn3d_launch::RosArgs;
@@ -27,6 +27,7 @@ pub struct Inputs {
     shm_frames: Option<FrameSubscriber>,
     detections: Subscription<Detection2DArray>,
     camera_info: Subscription<CameraInfo>,
+    depth: Option<Subscription<Image>>,
     clock: Option<Subscription<Clock>>,
     /// The latest /clock (use_sim_time).
     pub sim_now: Option<Time>,
@@ -50,7 +51,12 @@ impl Inputs {
             false => None,
         };
         let (detections, camera_info) = (args.remap("detections"), args.remap("camera_info"));
+        let depth = match config.use_depth {
+            true => Some(ros::subscribe::<Image>(node, args.remap("depth"), qos_of(args.remap("depth"), qos.clone()))?),
+            false => None,
+        };
         Ok(Inputs {
+            depth,
             images,
             shm_frames,
             detections: ros::subscribe(node, detections, qos_of(detections, qos.clone()))?,
@@ -66,17 +72,23 @@ impl Inputs {
         watch_image_source(wakeup, &mut self.images, &self.shm_frames)?;
         wakeup.watch(&mut self.detections)?;
         wakeup.watch(&mut self.camera_info)?;
+        if let Some(depth) = &mut self.depth {
+            wakeup.watch(depth)?;
+        }
         if let Some(clock) = &mut self.clock {
             wakeup.watch(clock)?;
         }
         Ok(())
     }
 
-    /// Hands every waiting message to `node`, camera_info and detections before images (a frame
-    /// and its detections that arrive together pair in one pass). True when anything arrived.
+    /// Hands every waiting message to `node`, camera_info, detections and depth before images (a
+    /// frame and its detections and depth that arrive together pair in one pass). True when anything arrived.
     pub fn poll(&mut self, node: &mut Inn3dNode) -> bool {
         let mut busy = take_all(&self.camera_info, node, "camera_info_decode", |n, info| n.on_camera_info(&info));
         busy |= take_all(&self.detections, node, "detections_decode", Inn3dNode::on_detections);
+        if let Some(depth) = &self.depth {
+            busy |= take_all(depth, node, "depth_decode", Inn3dNode::on_depth);
+        }
         if let Some(images) = &self.images {
             busy |= take_all(images, node, "image_decode", |n, image| {
                 let sequence = n.images_received();
