@@ -3,7 +3,9 @@
 //! the ROS 2 type names; `inn3d_node` answers; the peer decodes our Skeleton3DArray and
 //! MarkerArray. What Cyclone decoded must equal what ros2-client decodes from the same samples,
 //! and the skeletons must match the rendered ground truth. Runs for the distribution this build
-//! speaks (`--no-default-features --features humble` gives the Humble run).
+//! speaks (`--no-default-features --features humble` gives the Humble run). And a node started
+//! while a Cyclone camera is already streaming answers at once (the patched rustdds,
+//! `vendor/rustdds/PATCHED.md`).
 
 mod common;
 
@@ -129,6 +131,45 @@ fn cyclone_dds_peer_and_node_understand_each_other() {
     );
     // The bound of mock_camera_to_node (the shipped chair model measures 0.098 there).
     assert!(rmse <= 0.15, "mean similarity-aligned 3D RMSE {rmse:.4} against the ground truth");
+}
+
+#[test]
+fn a_node_started_beside_a_streaming_cyclone_camera_answers_within_seconds() {
+    let domain = 64;
+    let model_dir = bundled_model();
+    let frames_dir = std::env::temp_dir().join(format!("inn3d-cyclone-stream-{}", std::process::id()));
+    std::fs::create_dir_all(&frames_dir).unwrap();
+    write_frames(&frames_dir, ModelJson::read(&model_dir.join(MODEL_JSON)).unwrap());
+    let mut peer = Command::new(repo().join(".venv/bin/python3"))
+        .arg(repo().join("tests/peers/cyclone_peer.py"))
+        .args(["--domain", &domain.to_string(), "--distro", inn3d_node::ROS_DISTRO, "--stream", "--rate", "10"])
+        .args(["--timeout", "30", "--frames"])
+        .arg(&frames_dir)
+        .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("running cyclone_peer.py --stream");
+    let mut lines = std::io::BufReader::new(peer.stdout.take().unwrap()).lines();
+    let mut time_of =
+        |key: &str| lines.find_map(|l| serde_json::from_str::<serde_json::Value>(&l.ok()?).ok()?.get(key)?.as_f64());
+    time_of("streaming").expect("the peer streams");
+    // Cyclone announces itself at its start and then every 8 s: a node started a second later
+    // that could only hear those announcements would wait about 7 s (rustdds from crates.io did).
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    let started = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs_f64();
+    let model_arg = format!("model_dir:={}", model_dir.display());
+    let node = spawn("inn3d_node", env!("CARGO_BIN_EXE_inn3d_node"), domain, &["-p", &model_arg]);
+    let first = time_of("first_answer").expect("an answer before the peer's deadline");
+    drop(node);
+    let _ = peer.wait();
+    std::fs::remove_dir_all(&frames_dir).ok();
+    let seconds = first - started;
+    eprintln!("first answer {seconds:.2} s after the node's start");
+    assert!(
+        seconds < 3.0,
+        "the first answer came {seconds:.2} s after the node started (Cyclone camera already running)"
+    );
 }
 
 /// Renders the frames, writes `frames.json` (serde JSON of our messages: the peer builds its

@@ -7,6 +7,7 @@
 //!
 //! Run inside a loopback-only namespace (DDS multicasts):
 //! `unshare -n bash -c 'ip link set lo up && cargo bench --workspace --bench startup --offline -- [--runs 3]'`
+//! (`--frames-dir DIR` writes the peer's frames there and keeps them, to run it by hand).
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -92,7 +93,9 @@ fn main() {
         return;
     }
     let model_dir = repo().join("models/chair_photo");
-    let frames = std::env::temp_dir().join(format!("inn3d-startup-{}", std::process::id()));
+    let kept = arg("--frames-dir").map(PathBuf::from);
+    let frames =
+        kept.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("inn3d-startup-{}", std::process::id())));
     std::fs::create_dir_all(&frames).expect("a temp dir");
     write_frames(&frames, ModelJson::read(&model_dir.join(MODEL_JSON)).expect("the bundled model"));
     let cpu = inn3d_model::infer::cpu::CpuInt8::detect().model_name;
@@ -130,5 +133,7 @@ fn main() {
             }
         }
     }
-    std::fs::remove_dir_all(&frames).ok();
+    if kept.is_none() {
+        std::fs::remove_dir_all(&frames).ok();
+    }
 }
