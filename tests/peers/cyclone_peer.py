@@ -17,7 +17,9 @@ it receives on `rt/skeletons` and `rt/markers` as one JSON line {"topic": ..., "
 With --stream it is a camera that is already running: it sends the frames over and over at
 --rate from the start, matched or not, and prints one JSON line {"streaming": unix time} when
 it starts and {"first_answer": unix time} at the first Skeleton3DArray it receives (the
-start-up bench measures a node started in between), then exits.
+start-up bench measures a node started in between), then exits. With --duration S it goes on
+streaming for S seconds and then prints {"answers": N} (a node under a steady camera, for a
+profile).
 """
 import argparse
 import dataclasses
@@ -102,6 +104,7 @@ def main():
     ap.add_argument("--rate", type=float, default=2.0)
     ap.add_argument("--timeout", type=float, default=60.0)
     ap.add_argument("--stream", action="store_true")
+    ap.add_argument("--duration", type=float, default=0.0)
     args = ap.parse_args()
     types = IdlTypes(typestore(args.distro))
     frames = json.loads((args.frames / "frames.json").read_text())
@@ -169,18 +172,29 @@ def stream(args, types, frames, image_w, det_w, skeletons, deadline):
         samples.append((types.build("vision_msgs/msg/Detection2DArray", frame["detections"]),
                         types.build("sensor_msgs/msg/Image", image)))
     print(json.dumps({"streaming": time.time()}), flush=True)
-    next_frame, k = time.monotonic(), 0
-    while time.monotonic() < deadline:
+    next_frame, k, answers = time.monotonic(), 0, 0
+    until = time.monotonic() + args.duration if args.duration > 0 else deadline
+    while time.monotonic() < until:
         if time.monotonic() >= next_frame:
             det, image = samples[k % len(samples)]
+            # Stamped now, as a camera does: the same few frames, sent over and over.
+            now = time.time()
+            for header in [det.header, image.header, *(d.header for d in det.detections)]:
+                header.stamp.sec, header.stamp.nanosec = int(now), int((now % 1) * 1e9)
             det_w.write(det)
             image_w.write(image)
             k += 1
             next_frame += 1.0 / args.rate
-        if skeletons.take(N=10):
+        got = len(skeletons.take(N=10))
+        if got and answers == 0:
             print(json.dumps({"first_answer": time.time(), "frames_sent": k}), flush=True)
-            return
+            if args.duration <= 0:
+                return
+        answers += got
         time.sleep(0.002)
+    if args.duration > 0:
+        print(json.dumps({"answers": answers, "frames_sent": k}), flush=True)
+        return
     print("cyclone_peer: no answer before the deadline", file=sys.stderr, flush=True)
     sys.exit(1)
 
