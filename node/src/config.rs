@@ -361,25 +361,29 @@ impl Reader<'_> {
 
     /// `auto`, or a bool (also written as the string `true` or `false`).
     pub(crate) fn int8_mode(&self, name: &str) -> Result<Int8Mode, ConfigError> {
-        match self.get(name) {
-            ParamValue::Bool(true) => Ok(Int8Mode::On),
-            ParamValue::Bool(false) => Ok(Int8Mode::Off),
-            ParamValue::String(text) => text
-                .parse()
-                .map_err(|e: inn3d_model::ModelError| ConfigError::Value { name: name.into(), reason: e.to_string() }),
-            _ => Err(self.wrong(name, "auto, true or false")),
-        }
+        self.bool_or_named(name, Int8Mode::On, Int8Mode::Off, "auto, true or false")
     }
 
     /// `during_run`, or a bool (also written as the string `true` or `false`).
     pub(crate) fn spinning(&self, name: &str) -> Result<Spinning, ConfigError> {
+        self.bool_or_named(name, Spinning::Always, Spinning::Off, "false, during_run or true")
+    }
+
+    /// A bool (`on` or `off`), or a string that `T` parses.
+    fn bool_or_named<T: std::str::FromStr<Err = inn3d_model::ModelError>>(
+        &self,
+        name: &str,
+        on: T,
+        off: T,
+        expected: &'static str,
+    ) -> Result<T, ConfigError> {
         match self.get(name) {
-            ParamValue::Bool(true) => Ok(Spinning::Always),
-            ParamValue::Bool(false) => Ok(Spinning::Off),
+            ParamValue::Bool(true) => Ok(on),
+            ParamValue::Bool(false) => Ok(off),
             ParamValue::String(text) => text
                 .parse()
                 .map_err(|e: inn3d_model::ModelError| ConfigError::Value { name: name.into(), reason: e.to_string() }),
-            _ => Err(self.wrong(name, "false, during_run or true")),
+            _ => Err(self.wrong(name, expected)),
         }
     }
 
@@ -442,6 +446,21 @@ mod tests {
         p.insert("use_detections".into(), ParamValue::String("yes".into()));
         let e = NodeConfig::from_params(&p).unwrap_err().to_string();
         assert!(e.contains("expected boolean, got string"), "{e}");
+    }
+
+    #[test]
+    fn inference_spinning_is_a_bool_or_during_run() {
+        let spinning = |v: ParamValue| {
+            let mut p = NodeConfig::defaults();
+            p.insert("inference_spinning".into(), v);
+            NodeConfig::from_params(&p).map(|c| c.inference_spinning).map_err(|e| e.to_string())
+        };
+        assert_eq!(spinning(ParamValue::Bool(false)), Ok(Spinning::Off));
+        assert_eq!(spinning(ParamValue::Bool(true)), Ok(Spinning::Always));
+        assert_eq!(spinning(ParamValue::String("during_run".into())), Ok(Spinning::DuringRun));
+        let e = spinning(ParamValue::String("sometimes".into())).unwrap_err();
+        assert!(e.contains("inference_spinning") && e.contains("during_run"), "{e}");
+        assert!(spinning(ParamValue::Integer(1)).is_err());
     }
 
     #[test]

@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """Where a profiled node's CPU goes, per frame: folded stacks (inferno-collapse-perf of `perf
 script`) sorted into the stages of a frame by the functions on each stack, the first rule that
-matches a stack (leaf first) naming its stage; samples at `--hz` over `--seconds` of a camera at
-`--rate` give CPU milliseconds per frame. Copies (memcpy/memmove leaves) are also counted apart,
-by the stage they happen in.
+matches a stack (leaf first) naming its stage. perf's cpu-clock event weighs each sample by
+the nanoseconds it stands for, and the folded counts are those weights, so over `--seconds` of a
+camera at `--rate` they give CPU milliseconds per frame. Copies (memcpy/memmove leaves) are also
+counted apart, by the stage they happen in; page faults (the kernel handing out fresh pages)
+too.
 
-    where_cpu_goes.py runs/profile/folded.txt --hz 499 --seconds 12 --rate 10 [--json FILE]
+    where_cpu_goes.py runs/profile/folded.txt --seconds 12 --rate 10 [--json FILE]
 """
 import argparse
 import json
@@ -29,6 +31,7 @@ RULES = [
     ("allocator", r"mi_|mimalloc|malloc|free"),
 ]
 COPY = re.compile(r"memcpy|memmove")
+FAULT = re.compile(r"asm_exc_page_fault|do_user_addr_fault|handle_mm_fault")
 
 
 def stage_of(frames):
@@ -42,12 +45,11 @@ def stage_of(frames):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("folded")
-    ap.add_argument("--hz", type=float, required=True)
     ap.add_argument("--seconds", type=float, required=True)
     ap.add_argument("--rate", type=float, required=True)
     ap.add_argument("--json")
     args = ap.parse_args()
-    stages, copies, threads = Counter(), Counter(), Counter()
+    stages, copies, faults, threads = Counter(), Counter(), Counter(), Counter()
     for line in open(args.folded):
         stack, _, count = line.rstrip("\n").rpartition(" ")
         if not stack:
@@ -59,24 +61,27 @@ def main():
         threads[frames[0]] += n
         if COPY.search(frames[-1]):
             copies[stage] += n
+        if any(FAULT.search(f) for f in frames):
+            faults[stage] += n
     frames = args.seconds * args.rate
-    per_frame = lambda n: n / args.hz * 1e3 / frames
+    per_frame = lambda n: n / 1e6 / frames
     total = sum(stages.values())
-    print(f"{total} samples at {args.hz:g} Hz over {args.seconds:g} s at {args.rate:g} frames/s: "
-          f"{per_frame(total):.1f} ms of CPU per frame\n")
-    print("| stage | CPU ms per frame | share | of which memcpy/memmove |")
-    print("|---|---|---|---|")
+    print(f"{args.seconds:g} s at {args.rate:g} frames/s: {per_frame(total):.1f} ms of CPU per frame\n")
+    print("| stage | CPU ms per frame | share | of which memcpy/memmove | of which page faults |")
+    print("|---|---|---|---|---|")
     for stage, n in stages.most_common():
-        print(f"| {stage} | {per_frame(n):.2f} | {100 * n / total:.1f} % | {per_frame(copies[stage]):.2f} |")
+        print(f"| {stage} | {per_frame(n):.2f} | {100 * n / total:.1f} % | {per_frame(copies[stage]):.2f} "
+              f"| {per_frame(faults[stage]):.2f} |")
     print("\n| thread | CPU ms per frame |")
     print("|---|---|")
     for thread, n in threads.most_common():
         print(f"| {thread} | {per_frame(n):.2f} |")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"hz": args.hz, "seconds": args.seconds, "rate": args.rate,
+            json.dump({"seconds": args.seconds, "rate": args.rate,
                        "stages_ms_per_frame": {s: per_frame(n) for s, n in stages.items()},
                        "copies_ms_per_frame": {s: per_frame(n) for s, n in copies.items()},
+                       "page_faults_ms_per_frame": {s: per_frame(n) for s, n in faults.items()},
                        "threads_ms_per_frame": {t: per_frame(n) for t, n in threads.items()}}, f, indent=1)
 
 
