@@ -84,8 +84,12 @@ pub enum ModelError {
     Plot { path: PathBuf, reason: String },
 
     /// A generated block of a results page (`report`) that cannot be made.
-    #[error("results page {page}: {reason}")]
-    Report { page: PathBuf, reason: String },
+    #[error("results page {}: {source}", page.display())]
+    Report {
+        page: PathBuf,
+        #[source]
+        source: crate::report::ReportError,
+    },
 }
 
 pub type Result<T> = std::result::Result<T, ModelError>;

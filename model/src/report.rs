@@ -37,6 +37,52 @@ use crate::eval::{BaselineRow, format_baseline_table};
 
 const START: &str = "<!-- generated:";
 const END: &str = "<!-- end generated -->";
+/// The kinds a marker may name.
+const KINDS: &str = "rendered, confusion, synthetic, steadiness, categories, depth, baseline, models";
+
+/// Why a generated block of a results page cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("a marker never closed")]
+    UnclosedMarker,
+    #[error("no {END:?} after the block of {}", .0.display())]
+    NoEndMarker(PathBuf),
+    #[error("an empty marker")]
+    EmptyMarker,
+    #[error("{line:?}: expected {expected}")]
+    MarkerLine { line: String, expected: &'static str },
+    #[error("rows of other files are appended to `rendered` tables only, not {0:?}")]
+    AppendedToOther(String),
+    #[error("unknown kind {0:?} ({KINDS})")]
+    UnknownKind(String),
+    #[error("{}: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: {source}", path.display())]
+    Json {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error("{}: no {field:?}", file.display())]
+    NoField { file: PathBuf, field: String },
+    #[error("{}: {what}: {source}", file.display())]
+    Shape {
+        file: PathBuf,
+        what: String,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error("{}: no row labelled {label:?}", file.display())]
+    NoRow { file: PathBuf, label: String },
+    #[error("{}: {what}", file.display())]
+    Missing { file: PathBuf, what: &'static str },
+}
+
+type Made<T> = std::result::Result<T, ReportError>;
 
 /// One marked block: what to generate and how to label its rows.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,48 +95,52 @@ struct Block {
 }
 
 /// The value of a JSON file (relative to `dir`).
-fn read_json(dir: &Path, file: &Path) -> std::result::Result<Value, String> {
+fn read_json(dir: &Path, file: &Path) -> Made<Value> {
     let path = dir.join(file);
-    let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    let text = fs::read_to_string(&path).map_err(|source| ReportError::Read { path: path.clone(), source })?;
+    serde_json::from_str(&text).map_err(|source| ReportError::Json { path, source })
+}
+
+/// `value` as `T`; `what` names it in the error.
+fn shaped<T: serde::de::DeserializeOwned>(value: Value, file: &Path, what: &str) -> Made<T> {
+    serde_json::from_value(value).map_err(|source| ReportError::Shape { file: file.into(), what: what.into(), source })
 }
 
 /// The `field` of a JSON value read from `file`, as `T`.
-fn field<T: serde::de::DeserializeOwned>(value: &Value, name: &str, file: &Path) -> std::result::Result<T, String> {
-    let v = value.get(name).cloned().ok_or_else(|| format!("{}: no {name:?}", file.display()))?;
-    serde_json::from_value(v).map_err(|e| format!("{}: {name}: {e}", file.display()))
+fn field<T: serde::de::DeserializeOwned>(value: &Value, name: &str, file: &Path) -> Made<T> {
+    let v = value.get(name).cloned().ok_or_else(|| ReportError::NoField { file: file.into(), field: name.into() })?;
+    shaped(v, file, name)
 }
 
 impl Block {
     /// The start marker's text between `<!-- generated:` and `-->`.
-    fn parse(spec: &str) -> std::result::Result<Block, String> {
+    fn parse(spec: &str) -> Made<Block> {
         let mut lines = spec.lines().map(str::trim).filter(|l| !l.is_empty());
-        let first = lines.next().ok_or("an empty marker")?;
-        let (kind, json) = first.split_once(' ').ok_or_else(|| format!("{first:?}: expected `KIND FILE.json`"))?;
+        let first = lines.next().ok_or(ReportError::EmptyMarker)?;
+        let bad = |line: &str, expected| ReportError::MarkerLine { line: line.into(), expected };
+        let (kind, json) = first.split_once(' ').ok_or_else(|| bad(first, "`KIND FILE.json`"))?;
         let (mut renames, mut appended) = (Vec::new(), Vec::new());
         for l in lines {
-            let (from, to) = l.split_once("=>").ok_or_else(|| format!("{l:?}: expected `label => page label`"))?;
+            let (from, to) = l.split_once("=>").ok_or_else(|| bad(l, "`label => page label`"))?;
             let to = to.trim().to_string();
             match from.trim().strip_prefix('+') {
                 Some(other) => {
-                    let (file, label) = other
-                        .trim()
-                        .split_once(' ')
-                        .ok_or_else(|| format!("{l:?}: expected `+ FILE.json label => page label`"))?;
+                    let (file, label) =
+                        other.trim().split_once(' ').ok_or_else(|| bad(l, "`+ FILE.json label => page label`"))?;
                     appended.push((PathBuf::from(file), label.trim().to_string(), to));
                 }
                 None => renames.push((from.trim().to_string(), to)),
             }
         }
         if !appended.is_empty() && kind != "rendered" {
-            return Err(format!("rows of other files are appended to `rendered` tables only, not {kind:?}"));
+            return Err(ReportError::AppendedToOther(kind.into()));
         }
         Ok(Block { kind: kind.to_string(), json: PathBuf::from(json.trim()), renames, appended })
     }
 
     /// The table from the JSON file (relative to `dir`), rows renamed and appended; its title
     /// line apart from the table by a blank line.
-    fn generate(&self, dir: &Path) -> std::result::Result<String, String> {
+    fn generate(&self, dir: &Path) -> Made<String> {
         if self.kind == "models" {
             return models_table(&dir.join(&self.json), &self.renames);
         }
@@ -100,33 +150,26 @@ impl Block {
             "rendered" => format_table(&field(&value, "evaluation", file)?),
             "confusion" => {
                 let eval: RenderedEval = field(&value, "evaluation", file)?;
-                let first = eval.azimuth_confusion.first().ok_or_else(|| {
-                    format!("{}: no azimuth_confusion (inn3d eval rendered writes it)", file.display())
+                let first = eval.azimuth_confusion.first().ok_or_else(|| ReportError::Missing {
+                    file: file.clone(),
+                    what: "no azimuth_confusion (inn3d eval rendered writes it)",
                 })?;
                 first.format_table()
             }
             "synthetic" => format_comparison(&field::<Comparison>(&value, "comparison", file)?),
             "steadiness" => format_path_table(&field::<Vec<PathRow>>(&value, "rows", file)?),
-            "categories" => serde_json::from_value::<CategoriesLoad>(value)
-                .map_err(|e| format!("{}: not a categories bench's JSON: {e}", file.display()))?
-                .format_table(),
-            "depth" => serde_json::from_value::<DepthPlacement>(value)
-                .map_err(|e| format!("{}: not a depth bench's JSON: {e}", file.display()))?
-                .format_table(),
+            "categories" => shaped::<CategoriesLoad>(value, file, "not a categories bench's JSON")?.format_table(),
+            "depth" => shaped::<DepthPlacement>(value, file, "not a depth bench's JSON")?.format_table(),
             "baseline" => format_baseline_table(
                 &field::<String>(&value, "category", file)?,
                 &field::<Vec<BaselineRow>>(&value, "rows", file)?,
             ),
-            other => {
-                return Err(format!(
-                    "unknown kind {other:?} (rendered, confusion, synthetic, steadiness, categories, depth, baseline, models)"
-                ));
-            }
+            other => return Err(ReportError::UnknownKind(other.into())),
         };
         let label_cell = |label: &str| format!("\n| {label} |");
         for (from, to) in &self.renames {
             if !table.contains(&label_cell(from)) {
-                return Err(format!("{}: no row labelled {from:?} to rename", file.display()));
+                return Err(ReportError::NoRow { file: file.clone(), label: from.clone() });
             }
             table = table.replacen(&label_cell(from), &label_cell(to), 1);
         }
@@ -136,7 +179,7 @@ impl Block {
                 .rows
                 .iter()
                 .find(|r| r.method == *label)
-                .ok_or_else(|| format!("{}: no row labelled {label:?}", other.display()))?;
+                .ok_or_else(|| ReportError::NoRow { file: other.clone(), label: label.clone() })?;
             table += &format_row(&crate::eval::rendered::RenderedRow { method: to.clone(), ..row.clone() });
         }
         Ok(table.replacen('\n', "\n\n", 1))
@@ -146,25 +189,27 @@ impl Block {
 /// The shipped models' summary: per `(directory, label)` of `rows`, the held-out rendered test
 /// set its model.json recorded (`inn3d eval rendered --record-metrics`: the estimator's PCK@0.1,
 /// the 3D-INN row's azimuth within 30° and 3D average recall) and the directory's size.
-fn models_table(models: &Path, rows: &[(String, String)]) -> std::result::Result<String, String> {
+fn models_table(models: &Path, rows: &[(String, String)]) -> Made<String> {
     let mut table = String::from(
         "| category | estimator PCK@0.1 | azimuth within 30° | 3D average recall | size |\n|---|---|---|---|---|\n",
     );
     for (name, label) in rows {
         let dir = models.join(name);
         let json = read_json(&dir, Path::new(crate::contract::MODEL_JSON))?;
-        let metrics = json.pointer("/metrics/rendered_test_set/evaluation").cloned().ok_or_else(|| {
-            format!("{}: no metrics.rendered_test_set (inn3d eval rendered --record-metrics)", dir.display())
+        let metrics =
+            json.pointer("/metrics/rendered_test_set/evaluation").cloned().ok_or_else(|| ReportError::Missing {
+                file: dir.clone(),
+                what: "no metrics.rendered_test_set (inn3d eval rendered --record-metrics)",
+            })?;
+        let eval: RenderedEval = shaped(metrics, &dir, "metrics.rendered_test_set")?;
+        let row = eval.rows.iter().find(|r| r.method == "3D-INN").ok_or_else(|| ReportError::Missing {
+            file: dir.clone(),
+            what: "its recorded evaluation has no 3D-INN row",
         })?;
-        let eval: RenderedEval = serde_json::from_value(metrics).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let row = eval
-            .rows
-            .iter()
-            .find(|r| r.method == "3D-INN")
-            .ok_or_else(|| format!("{}: its recorded evaluation has no 3D-INN row", dir.display()))?;
         let mut bytes = 0;
-        for entry in fs::read_dir(&dir).map_err(|e| format!("{}: {e}", dir.display()))? {
-            let meta = entry.and_then(|e| e.metadata()).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let unreadable = |source| ReportError::Read { path: dir.clone(), source };
+        for entry in fs::read_dir(&dir).map_err(unreadable)? {
+            let meta = entry.and_then(|e| e.metadata()).map_err(unreadable)?;
             bytes += if meta.is_file() { meta.len() } else { 0 };
         }
         table += &format!(
@@ -181,19 +226,18 @@ fn models_table(models: &Path, rows: &[(String, String)]) -> std::result::Result
 /// `page` (the text of a Markdown file in `dir`) with every generated block made anew, and the
 /// number of blocks.
 pub fn regenerate(page: &str, dir: &Path, name: &Path) -> Result<(String, usize)> {
-    let bad = |reason: String| ModelError::Report { page: name.to_path_buf(), reason };
+    let bad = |source: ReportError| ModelError::Report { page: name.to_path_buf(), source };
     let mut out = String::with_capacity(page.len());
     let mut rest = page;
     let mut blocks = 0;
     while let Some(start) = rest.find(START) {
-        let spec_end =
-            rest[start..].find("-->").map(|i| start + i).ok_or_else(|| bad("a marker never closed".into()))?;
+        let spec_end = rest[start..].find("-->").map(|i| start + i).ok_or_else(|| bad(ReportError::UnclosedMarker))?;
         let block = Block::parse(&rest[start + START.len()..spec_end]).map_err(bad)?;
         let body_start = spec_end + "-->".len();
         let end = rest[body_start..]
             .find(END)
             .map(|i| body_start + i)
-            .ok_or_else(|| bad(format!("no {END:?} after the block of {}", block.json.display())))?;
+            .ok_or_else(|| bad(ReportError::NoEndMarker(block.json.clone())))?;
         out.push_str(&rest[..body_start]);
         out.push('\n');
         out.push_str(&block.generate(dir).map_err(bad)?);
