@@ -2,6 +2,8 @@
 //! domain 0), topics named after our message types, and the QoS profiles we use.
 
 use inn3d_msgs::RosMessage;
+use ros2_client::dds::rustdds::policy::ResourceLimits;
+use ros2_client::dds::rustdds::{DomainParticipant, QosPolicies, QosPolicyBuilder, TopicKind};
 use ros2_client::dds::{Context, ContextOptions, Node, Publisher, Subscription};
 use ros2_client::qos::{History, Reliability};
 use ros2_client::{MessageTypeName, Name, QosProfile, ServiceMapping};
@@ -113,6 +115,36 @@ pub fn subscribe<M: RosMessage + 'static>(
     let t = topic::<M>(node, name, &qos)?;
     node.create_subscription::<M>(&t, Some(qos))
         .map_err(|e| RosError::Dds { what: format!("subscription {name}"), reason: e.to_string() })
+}
+
+/// [`subscribe`] for large messages (camera frames, depth): the topic's cache in this process
+/// holds at most the history's depth. rustdds keeps every topic's samples in one cache per
+/// participant up to the topic's ResourceLimits (64 samples without one), whatever the readers'
+/// KeepLast depth, and copies the ones older than 5 s there to new buffers: for a 640×480 rgb8
+/// camera that was 59 MB held and one more frame copy per frame (`docs/benchmarks.md`, "Where
+/// the node's CPU goes"). ros2-client's QoS profile has no resource limits, so the topic is
+/// made here, on the node's `participant`, with them; the reader inherits them.
+pub fn subscribe_bounded<M: RosMessage + 'static>(
+    participant: &DomainParticipant,
+    node: &mut Node,
+    name: &str,
+    qos: QosProfile,
+) -> Result<Subscription<M>, RosError> {
+    let absolute = absolute_name(node.namespace(), name);
+    let parsed =
+        Name::parse(&absolute).map_err(|e| RosError::Name { name: absolute.clone(), reason: e.to_string() })?;
+    let dds_name = parsed.to_dds_name("rt", &node_name(&node.fully_qualified_name())?, "");
+    let mut dds_qos: QosPolicies = (&qos).into();
+    if let History::KeepLast { depth } = qos.history {
+        let depth = depth.clamp(1, i32::MAX as usize) as i32;
+        let limits = ResourceLimits { max_samples: depth, max_instances: 1, max_samples_per_instance: depth };
+        dds_qos = dds_qos.modify_by(&QosPolicyBuilder::new().resource_limits(limits).build());
+    }
+    let topic = participant
+        .create_topic(dds_name, type_name::<M>().dds_msg_type(), &dds_qos, TopicKind::NoKey)
+        .map_err(|e| RosError::Dds { what: format!("topic {absolute}"), reason: e.to_string() })?;
+    node.create_subscription::<M>(&topic, Some(qos))
+        .map_err(|e| RosError::Dds { what: format!("subscription {absolute}"), reason: e.to_string() })
 }
 
 pub fn publisher<M: RosMessage>(node: &mut Node, name: &str, qos: QosProfile) -> Result<Publisher<M>, RosError> {

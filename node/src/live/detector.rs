@@ -11,6 +11,7 @@ use inn3d_model::infer::Threads;
 use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::Detection2DArray;
+use ros2_client::dds::rustdds::DomainParticipant;
 use ros2_client::dds::{Node, Publisher, Subscription};
 
 use super::inputs::{CountsBadMessages, image_source, receive_frames, take_all, watch_image_source};
@@ -45,6 +46,7 @@ struct ManagedDetector {
     /// The parameters while no detector is loaded (the core holds them from configure on).
     params: Params,
     ros_node: Node,
+    participant: DomainParticipant,
     parameter_changes: Receiver<(String, ParamValue)>,
     wakeup: Wakeup,
     /// From configure to cleanup: the detector and the node's behaviour.
@@ -68,13 +70,14 @@ impl LiveDetector {
         let fqn = args.fully_qualified_name(DETECTOR_NODE_NAME);
         let params = args.resolve_parameters(&fqn, DetectorConfig::defaults())?;
         let config = DetectorConfig::from_params(&params)?;
-        let Joined { ros_node, wakeup, parameter_changes, managed } =
+        let Joined { ros_node, participant, wakeup, parameter_changes, managed } =
             join(&fqn, &params, config.service_mapping, config::check_update)?;
         let node = ManagedDetector {
             fqn,
             args: args.clone(),
             params,
             ros_node,
+            participant,
             parameter_changes,
             wakeup,
             core: None,
@@ -171,6 +174,7 @@ impl ManagedDetector {
         };
         let image = args.remap("image");
         let (mut images, shm_frames) = image_source(
+            &self.participant,
             ros_node,
             args,
             config.image_transport,

@@ -9,6 +9,7 @@ use inn3d_msgs::rosgraph_msgs::Clock;
 use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
 use inn3d_msgs::vision_msgs::Detection2DArray;
 use ros2_client::QosProfile;
+use ros2_client::dds::rustdds::DomainParticipant;
 use ros2_client::dds::{Node, Subscription};
 
 use super::StartError;
@@ -34,15 +35,22 @@ pub struct Inputs {
 }
 
 impl Inputs {
-    pub fn new(node: &mut Node, args: &RosArgs, config: &NodeConfig, node_name: &str) -> Result<Inputs, StartError> {
+    pub fn new(
+        participant: &DomainParticipant,
+        node: &mut Node,
+        args: &RosArgs,
+        config: &NodeConfig,
+        node_name: &str,
+    ) -> Result<Inputs, StartError> {
         let qos = ros::input_qos(config.input_reliability == InputReliability::Reliable, config.input_depth);
         let namespace = node.namespace().to_string();
         let qos_of = |topic: &str, base: QosProfile| {
             config.qos.apply(&ros::absolute_name(&namespace, topic), Endpoint::Subscription, base)
         };
         let image_qos = qos_of(args.remap("image"), qos.clone());
+        let service = &config.iceoryx2_image_service;
         let (images, shm_frames) =
-            image_source(node, args, config.image_transport, &config.iceoryx2_image_service, image_qos, node_name)?;
+            image_source(participant, node, args, config.image_transport, service, image_qos, node_name)?;
         // use_sim_time: the node's clock is /clock (rosgraph_msgs/Clock, as `ros2 bag play
         // --clock` and `inn3d_bag play --clock` publish it). ros2-client's own sim time listens
         // for another type.
@@ -52,7 +60,10 @@ impl Inputs {
         };
         let (detections, camera_info) = (args.remap("detections"), args.remap("camera_info"));
         let depth = match config.use_depth {
-            true => Some(ros::subscribe::<Image>(node, args.remap("depth"), qos_of(args.remap("depth"), qos.clone()))?),
+            true => {
+                let depth = args.remap("depth");
+                Some(ros::subscribe_bounded::<Image>(participant, node, depth, qos_of(depth, qos.clone()))?)
+            }
             false => None,
         };
         Ok(Inputs {
@@ -189,6 +200,7 @@ pub(crate) fn watch_image_source(
 /// Where a node's frames come from: the `image` topic (remapped) with `qos`, or the iceoryx2
 /// service `service` ("": the one of the remapped `image` topic) for a node named `node_name`.
 pub(crate) fn image_source(
+    participant: &DomainParticipant,
     node: &mut Node,
     args: &RosArgs,
     transport: ImageTransport,
@@ -198,7 +210,7 @@ pub(crate) fn image_source(
 ) -> Result<(Option<Subscription<Image>>, Option<FrameSubscriber>), StartError> {
     let topic = args.remap("image");
     if transport == ImageTransport::Dds {
-        return Ok((Some(ros::subscribe::<Image>(node, topic, qos)?), None));
+        return Ok((Some(ros::subscribe_bounded::<Image>(participant, node, topic, qos)?), None));
     }
     let service = match service {
         "" => shm::service_for_topic(topic),

@@ -20,6 +20,7 @@ use std::time::Duration;
 
 use inn3d_launch::{LaunchError, ParamValue, RosArgs};
 use ros2_client::dds::Node;
+use ros2_client::dds::rustdds::DomainParticipant;
 
 pub use inputs::Inputs;
 pub use publishers::Publishers;
@@ -77,6 +78,7 @@ struct ManagedNode {
     /// The parameters while no model is loaded (the core holds them from configure on).
     params: Params,
     ros_node: Node,
+    participant: DomainParticipant,
     parameter_changes: Receiver<(String, ParamValue)>,
     wakeup: Wakeup,
     /// From configure to cleanup: the model and the node's behaviour.
@@ -93,10 +95,19 @@ impl LiveNode {
         let fqn = args.fully_qualified_name(NODE_NAME);
         let params = args.resolve_parameters(&fqn, NodeConfig::defaults())?;
         let config = NodeConfig::from_params(&params)?;
-        let Joined { ros_node, wakeup, parameter_changes, managed } =
+        let Joined { ros_node, participant, wakeup, parameter_changes, managed } =
             join(&fqn, &params, config.service_mapping, config::check_update)?;
-        let node =
-            ManagedNode { fqn, args: args.clone(), params, ros_node, parameter_changes, wakeup, core: None, io: None };
+        let node = ManagedNode {
+            fqn,
+            args: args.clone(),
+            params,
+            ros_node,
+            participant,
+            parameter_changes,
+            wakeup,
+            core: None,
+            io: None,
+        };
         let mut live = LiveNode { managed, node };
         if config.autostart {
             live.managed.autostart(&mut live.node)?;
@@ -157,7 +168,8 @@ impl Steps for ManagedNode {
             }
             Step::Activate => {
                 let Some(core) = &self.core else { return Ok(()) };
-                let mut inputs = Inputs::new(&mut self.ros_node, &self.args, core.config(), NODE_NAME)?;
+                let mut inputs =
+                    Inputs::new(&self.participant, &mut self.ros_node, &self.args, core.config(), NODE_NAME)?;
                 inputs.watch(&mut self.wakeup).map_err(StartError::Wakeup)?;
                 let publishers = Publishers::new(&mut self.ros_node, &self.args, core.config(), NODE_NAME)?;
                 self.io = Some((inputs, publishers));
@@ -179,6 +191,8 @@ impl Steps for ManagedNode {
 /// from here on.
 pub(crate) struct Joined {
     pub ros_node: Node,
+    /// The node's DDS participant (for topics ros2-client cannot make: `ros::subscribe_bounded`).
+    pub participant: DomainParticipant,
     pub wakeup: Wakeup,
     pub parameter_changes: Receiver<(String, ParamValue)>,
     pub managed: Managed,
@@ -200,7 +214,7 @@ pub(crate) fn join<T>(
     let spinner = ros_node.spinner().map_err(|e| dds_error("the node's spinner", e))?;
     smol::spawn(spinner.spin()).detach();
     tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
-    Ok(Joined { ros_node, wakeup, parameter_changes, managed })
+    Ok(Joined { ros_node, participant: context.domain_participant(), wakeup, parameter_changes, managed })
 }
 
 pub(crate) fn dds_error(what: &str, e: impl std::fmt::Debug) -> RosError {
