@@ -3,25 +3,21 @@
 //! `/diagnostics` out, parameters over the parameter services. `inn3d_detector`'s `main` is
 //! `LiveDetector::start(args)?.spin()`.
 
-use std::sync::mpsc::Receiver;
-
-use inn3d_launch::{ParamValue, RosArgs};
+use inn3d_launch::RosArgs;
 use inn3d_model::detect::Detector;
 use inn3d_model::infer::Threads;
 use inn3d_msgs::diagnostic_msgs::DiagnosticArray;
 use inn3d_msgs::sensor_msgs::Image;
 use inn3d_msgs::vision_msgs::Detection2DArray;
-use ros2_client::dds::rustdds::DomainParticipant;
-use ros2_client::dds::{Node, Publisher, Subscription};
+use ros2_client::dds::{Publisher, Subscription};
 
 use super::inputs::{CountsBadMessages, image_source, receive_frames, take_all, watch_image_source};
 use super::lifecycle::{Managed, Steps};
-use super::{Joined, StartError, Wakeup, join, params};
+use super::{Shell, StartError, join, params};
 use crate::detector::DetectorNode;
 use crate::detector::config::{self, DetectorConfig, resolve_detector_dir};
 use crate::frame_input::InputFrame;
 use crate::lifecycle::Step;
-use crate::node::Params;
 use crate::qos::{Endpoint, QosOverrides};
 use crate::ros;
 use crate::shm::frames::FrameSubscriber;
@@ -41,14 +37,7 @@ pub struct LiveDetector {
 
 /// Everything of the live detector but its lifecycle: what the lifecycle's steps change.
 struct ManagedDetector {
-    fqn: String,
-    args: RosArgs,
-    /// The parameters while no detector is loaded (the core holds them from configure on).
-    params: Params,
-    ros_node: Node,
-    participant: DomainParticipant,
-    parameter_changes: Receiver<(String, ParamValue)>,
-    wakeup: Wakeup,
+    shell: Shell,
     /// From configure to cleanup: the detector and the node's behaviour.
     core: Option<DetectorNode>,
     /// While active: frames in, detections and diagnostics out.
@@ -70,19 +59,8 @@ impl LiveDetector {
         let fqn = args.fully_qualified_name(DETECTOR_NODE_NAME);
         let params = args.resolve_parameters(&fqn, DetectorConfig::defaults())?;
         let config = DetectorConfig::from_params(&params)?;
-        let Joined { ros_node, participant, wakeup, parameter_changes, managed } =
-            join(&fqn, &params, config.service_mapping, config::check_update)?;
-        let node = ManagedDetector {
-            fqn,
-            args: args.clone(),
-            params,
-            ros_node,
-            participant,
-            parameter_changes,
-            wakeup,
-            core: None,
-            io: None,
-        };
+        let (shell, managed) = join(args, fqn, params, config.service_mapping, config::check_update)?;
+        let node = ManagedDetector { shell, core: None, io: None };
         let mut live = LiveDetector { managed, node };
         if config.autostart {
             live.managed.autostart(&mut live.node)?;
@@ -124,7 +102,7 @@ impl Steps for ManagedDetector {
 
     fn parameters(&mut self) -> bool {
         let core = self.core.as_mut().map(|core| |name, value| core.set_parameter(name, value));
-        params::take_changes(&self.parameter_changes, &mut self.params, core, config::check_update)
+        params::take_changes(&self.shell.parameter_changes, &mut self.shell.params, core, config::check_update)
     }
 
     fn idle(&mut self) {
@@ -132,20 +110,20 @@ impl Steps for ManagedDetector {
             (Some(core), Some(_)) => core.until_diagnostics(),
             _ => super::IDLE_WAIT,
         };
-        self.wakeup.idle(timeout);
+        self.shell.wakeup.idle(timeout);
     }
 
     fn step(&mut self, step: Step) -> Result<(), StartError> {
         match step {
             Step::Configure => {
-                let config = DetectorConfig::from_params(&self.params)?;
+                let config = DetectorConfig::from_params(&self.shell.params)?;
                 let dir = resolve_detector_dir(config.detector_dir.as_deref());
                 let model = |source| StartError::Model { dir: dir.clone(), source };
                 let backend = config.backend.parse().map_err(model)?;
                 let threads = Threads { intra_op: config.inference_threads, spinning: config.inference_spinning };
                 let detector = Detector::open(&dir, backend, threads).map_err(model)?;
                 tracing::info!(detector = %dir.display(), network = detector.spec().network, backend = detector.backend(), "detector loaded");
-                self.core = Some(DetectorNode::new(&self.fqn, self.params.clone(), config, detector));
+                self.core = Some(DetectorNode::new(&self.shell.fqn, self.shell.params.clone(), config, detector));
             }
             Step::Activate => {
                 let Some(config) = self.core.as_ref().map(|core| core.config().clone()) else { return Ok(()) };
@@ -155,7 +133,7 @@ impl Steps for ManagedDetector {
             Step::Cleanup | Step::Shutdown => {
                 self.io = None;
                 if let Some(core) = self.core.take() {
-                    self.params = core.params().clone();
+                    self.shell.params = core.params().clone();
                 }
             }
         }
@@ -166,15 +144,15 @@ impl Steps for ManagedDetector {
 impl ManagedDetector {
     /// The frames in and the detections and diagnostics out, with the QoS the parameters give.
     fn subscribe(&mut self, config: &DetectorConfig) -> Result<DetectorIo, StartError> {
-        let (args, ros_node) = (&self.args, &mut self.ros_node);
-        let overrides = QosOverrides::from_params(&self.params)?;
+        let (args, ros_node) = (&self.shell.args, &mut self.shell.ros_node);
+        let overrides = QosOverrides::from_params(&self.shell.params)?;
         let namespace = ros_node.namespace().to_string();
         let qos = |name: &str, endpoint: Endpoint, base| {
             overrides.apply(&ros::absolute_name(&namespace, name), endpoint, base)
         };
         let image = args.remap("image");
         let (mut images, shm_frames) = image_source(
-            &self.participant,
+            &self.shell.participant,
             ros_node,
             args,
             config.image_transport,
@@ -182,7 +160,7 @@ impl ManagedDetector {
             qos(image, Endpoint::Subscription, ros::input_qos(false, config.input_depth)),
             DETECTOR_NODE_NAME,
         )?;
-        watch_image_source(&mut self.wakeup, &mut images, &shm_frames).map_err(StartError::Wakeup)?;
+        watch_image_source(&mut self.shell.wakeup, &mut images, &shm_frames).map_err(StartError::Wakeup)?;
         // Reliable, as other detectors publish: it matches best-effort readers (inn3d_node's default) too.
         let (detections, diagnostics) = (args.remap("detections"), args.remap("/diagnostics"));
         let detections =

@@ -73,14 +73,7 @@ pub struct LiveNode {
 
 /// Everything of the live node but its lifecycle: what the lifecycle's steps change.
 struct ManagedNode {
-    fqn: String,
-    args: RosArgs,
-    /// The parameters while no model is loaded (the core holds them from configure on).
-    params: Params,
-    ros_node: Node,
-    participant: DomainParticipant,
-    parameter_changes: Receiver<(String, ParamValue)>,
-    wakeup: Wakeup,
+    shell: Shell,
     /// From configure to cleanup: the model and the node's behaviour.
     core: Option<Inn3dNode>,
     /// While active: the subscriptions and publishers.
@@ -95,19 +88,8 @@ impl LiveNode {
         let fqn = args.fully_qualified_name(NODE_NAME);
         let params = args.resolve_parameters(&fqn, NodeConfig::defaults())?;
         let config = NodeConfig::from_params(&params)?;
-        let Joined { ros_node, participant, wakeup, parameter_changes, managed } =
-            join(&fqn, &params, config.service_mapping, config::check_update)?;
-        let node = ManagedNode {
-            fqn,
-            args: args.clone(),
-            params,
-            ros_node,
-            participant,
-            parameter_changes,
-            wakeup,
-            core: None,
-            io: None,
-        };
+        let (shell, managed) = join(args, fqn, params, config.service_mapping, config::check_update)?;
+        let node = ManagedNode { shell, core: None, io: None };
         let mut live = LiveNode { managed, node };
         if config.autostart {
             live.managed.autostart(&mut live.node)?;
@@ -128,7 +110,7 @@ impl Steps for ManagedNode {
         let (Some(core), Some((inputs, publishers))) = (&mut self.core, &mut self.io) else { return false };
         let busy = inputs.poll(core);
         if let Some(frame) = core.take_frame() {
-            core.on_frame(frame, &mut publishers.sink(&self.ros_node));
+            core.on_frame(frame, &mut publishers.sink(&self.shell.ros_node));
         }
         let sim_time = core.config().use_sim_time.then_some(inputs.sim_now);
         let stamp = || match sim_time {
@@ -143,7 +125,7 @@ impl Steps for ManagedNode {
 
     fn parameters(&mut self) -> bool {
         let core = self.core.as_mut().map(|core| |name, value| core.set_parameter(name, value));
-        params::take_changes(&self.parameter_changes, &mut self.params, core, config::check_update)
+        params::take_changes(&self.shell.parameter_changes, &mut self.shell.params, core, config::check_update)
     }
 
     fn idle(&mut self) {
@@ -151,34 +133,39 @@ impl Steps for ManagedNode {
             (Some(core), Some(_)) => core.until_diagnostics(),
             _ => IDLE_WAIT,
         };
-        self.wakeup.idle(timeout);
+        self.shell.wakeup.idle(timeout);
     }
 
     fn step(&mut self, step: Step) -> Result<(), StartError> {
         match step {
             Step::Configure => {
-                let config = NodeConfig::from_params(&self.params)?;
+                let config = NodeConfig::from_params(&self.shell.params)?;
                 let pipeline =
                     Pipeline::from_config(config).map_err(|e| StartError::Model { dir: e.dir, source: e.source })?;
                 for (dir, predictor) in pipeline.models() {
                     let (category, backend) = (&predictor.model().category, predictor.backend());
                     tracing::info!(model = %dir.display(), category, backend, estimator = predictor.estimator_graph(), "model loaded");
                 }
-                self.core = Some(Inn3dNode::new(&self.fqn, self.params.clone(), pipeline));
+                self.core = Some(Inn3dNode::new(&self.shell.fqn, self.shell.params.clone(), pipeline));
             }
             Step::Activate => {
                 let Some(core) = &self.core else { return Ok(()) };
-                let mut inputs =
-                    Inputs::new(&self.participant, &mut self.ros_node, &self.args, core.config(), NODE_NAME)?;
-                inputs.watch(&mut self.wakeup).map_err(StartError::Wakeup)?;
-                let publishers = Publishers::new(&mut self.ros_node, &self.args, core.config(), NODE_NAME)?;
+                let mut inputs = Inputs::new(
+                    &self.shell.participant,
+                    &mut self.shell.ros_node,
+                    &self.shell.args,
+                    core.config(),
+                    NODE_NAME,
+                )?;
+                inputs.watch(&mut self.shell.wakeup).map_err(StartError::Wakeup)?;
+                let publishers = Publishers::new(&mut self.shell.ros_node, &self.shell.args, core.config(), NODE_NAME)?;
                 self.io = Some((inputs, publishers));
             }
             Step::Deactivate => self.io = None,
             Step::Cleanup | Step::Shutdown => {
                 self.io = None;
                 if let Some(core) = self.core.take() {
-                    self.params = core.params().clone();
+                    self.shell.params = core.params().clone();
                 }
             }
         }
@@ -186,35 +173,41 @@ impl Steps for ManagedNode {
     }
 }
 
-/// A node joined to the ROS graph: its DDS node with the parameters declared, the loop's
-/// wake-up, the accepted parameter changes and the lifecycle services, spun in the background
-/// from here on.
-pub(crate) struct Joined {
+/// What a live node holds whatever it serves (the node and the detector share it): its name,
+/// arguments and parameters, its DDS node (parameters declared, spun in the background) and
+/// participant, the accepted parameter changes and the loop's wake-up.
+pub(crate) struct Shell {
+    pub fqn: String,
+    pub args: RosArgs,
+    /// The parameters while nothing is loaded (the core holds them from configure on).
+    pub params: Params,
     pub ros_node: Node,
     /// The node's DDS participant (for topics ros2-client cannot make: `ros::subscribe_bounded`).
     pub participant: DomainParticipant,
-    pub wakeup: Wakeup,
     pub parameter_changes: Receiver<(String, ParamValue)>,
-    pub managed: Managed,
+    pub wakeup: Wakeup,
 }
 
 /// Joins the graph as `fqn` on `ROS_DOMAIN_ID`, declaring `params` (a change is accepted when
-/// `check` accepts it).
+/// `check` accepts it): the node's shell and its lifecycle services.
 pub(crate) fn join<T>(
-    fqn: &str,
-    params: &Params,
+    args: &RosArgs,
+    fqn: String,
+    params: Params,
     wire: ServiceWire,
     check: impl Fn(&Params, &str, &ParamValue) -> Result<T, ConfigError> + Send + Sync + 'static,
-) -> Result<Joined, StartError> {
+) -> Result<(Shell, Managed), StartError> {
     let context = ros::context_from_env()?;
     let mut wakeup = Wakeup::new().map_err(StartError::Wakeup)?;
-    let (options, parameter_changes) = params::declare(params, check, wakeup.waker());
-    let mut ros_node = context.new_node(ros::node_name(fqn)?, options).map_err(|e| dds_error("node", e))?;
-    let managed = Managed::new(&mut ros_node, fqn, wire, &mut wakeup)?;
+    let (options, parameter_changes) = params::declare(&params, check, wakeup.waker());
+    let mut ros_node = context.new_node(ros::node_name(&fqn)?, options).map_err(|e| dds_error("node", e))?;
+    let managed = Managed::new(&mut ros_node, &fqn, wire, &mut wakeup)?;
     let spinner = ros_node.spinner().map_err(|e| dds_error("the node's spinner", e))?;
     smol::spawn(spinner.spin()).detach();
     tracing::info!(node = %fqn, domain = context.domain_id(), "node started");
-    Ok(Joined { ros_node, participant: context.domain_participant(), wakeup, parameter_changes, managed })
+    let participant = context.domain_participant();
+    let args = args.clone();
+    Ok((Shell { fqn, args, params, ros_node, participant, parameter_changes, wakeup }, managed))
 }
 
 pub(crate) fn dds_error(what: &str, e: impl std::fmt::Debug) -> RosError {
