@@ -10,6 +10,7 @@
 use nalgebra::Matrix2xX;
 
 use crate::metric_pose::CameraPose;
+use crate::metrics::median;
 
 /// The encodings of sensor_msgs/Image a depth camera publishes (REP-118).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -107,10 +108,6 @@ impl<'a> DepthImage<'a> {
         Ok(DepthImage { data, width, height, step, encoding, big_endian })
     }
 
-    pub fn encoding(&self) -> DepthEncoding {
-        self.encoding
-    }
-
     /// The depth at pixel (`col`, `row`) in metres; `None` outside the image or where the
     /// sensor has no reading (0, NaN, infinite or negative).
     pub fn metres_at(&self, col: usize, row: usize) -> Option<f64> {
@@ -188,6 +185,16 @@ pub enum NoDepthFit {
     TooFewReadings,
 }
 
+impl NoDepthFit {
+    /// Short name for diagnostics counters.
+    pub fn kind(self) -> &'static str {
+        match self {
+            NoDepthFit::NotMetric => "depth_not_metric",
+            NoDepthFit::TooFewReadings => "depth_too_few_readings",
+        }
+    }
+}
+
 /// The scale that makes the metric `pose` agree with `depth` at its visible keypoints:
 /// `keypoints` (image pixels, 2×N, in the pose's order) with `scores` at least `min_score`.
 pub fn fit_depth_scale(
@@ -200,7 +207,7 @@ pub fn fit_depth_scale(
     if !pose.metric {
         return Err(NoDepthFit::NotMetric);
     }
-    let mut ratios: Vec<f64> = keypoints
+    let ratios: Vec<f64> = keypoints
         .column_iter()
         .zip(pose.points.column_iter())
         .zip(scores)
@@ -214,17 +221,11 @@ pub fn fit_depth_scale(
     if ratios.len() < MIN_DEPTH_KEYPOINTS {
         return Err(NoDepthFit::TooFewReadings);
     }
-    let scale = median(&mut ratios);
-    let mut deviations: Vec<f64> = ratios.iter().map(|r| (r - scale).abs()).collect();
-    let spread = 1.4826 * median(&mut deviations) / scale;
+    let scale = median(&ratios);
+    let deviations: Vec<f64> = ratios.iter().map(|r| (r - scale).abs()).collect();
+    let spread = 1.4826 * median(&deviations) / scale;
     let rel_std = (spread / (ratios.len() as f64).sqrt()).max(MIN_DEPTH_REL_STD);
     Ok(DepthFit { scale, keypoints: ratios.len(), rel_std })
-}
-
-fn median(values: &mut [f64]) -> f64 {
-    values.sort_by(f64::total_cmp);
-    let n = values.len();
-    if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) }
 }
 
 #[cfg(test)]

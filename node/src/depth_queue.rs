@@ -24,8 +24,7 @@ pub fn depth_view(image: &Image) -> Result<DepthImage<'_>, DepthError> {
 
 impl DepthQueue {
     pub fn new(capacity: usize, slop_s: f64) -> DepthQueue {
-        let slop_ns = if slop_s.is_finite() { (slop_s.max(0.0) * 1e9).min(i64::MAX as f64 / 4.0) as i64 } else { 0 };
-        DepthQueue { images: VecDeque::new(), capacity: capacity.max(1), slop_ns }
+        DepthQueue { images: VecDeque::new(), capacity: capacity.max(1), slop_ns: crate::sync::seconds_to_ns(slop_s) }
     }
 
     pub fn len(&self) -> usize {

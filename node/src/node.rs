@@ -360,12 +360,13 @@ impl Inn3dNode {
         Some(depth)
     }
 
-    /// How many objects depth placed, and how many kept the size prior for lack of readings.
+    /// How many objects depth placed, and why the others kept the size prior (too few readings,
+    /// or no camera_info to make the pose metric).
     fn count_depth_fits(&mut self, objects: &[crate::pipeline::ObjectResult]) {
         for o in objects {
             match &o.depth_fit {
                 Some(Ok(_)) => self.stats.objects_depth_fitted += 1,
-                Some(Err(reason)) => self.stats.error("depth_too_few_readings", reason),
+                Some(Err(reason)) => self.stats.error(reason.kind(), reason),
                 None => {}
             }
         }

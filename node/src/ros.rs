@@ -95,14 +95,20 @@ pub fn absolute_name(namespace: &str, name: &str) -> String {
     if name.starts_with('/') { name.to_string() } else { format!("{}/{name}", namespace.trim_end_matches('/')) }
 }
 
+/// `name` resolved against the node's namespace, as text and as a ROS name.
+fn resolved(node: &Node, name: &str) -> Result<(String, Name), RosError> {
+    let absolute = absolute_name(node.namespace(), name);
+    let parsed =
+        Name::parse(&absolute).map_err(|e| RosError::Name { name: absolute.clone(), reason: e.to_string() })?;
+    Ok((absolute, parsed))
+}
+
 fn topic<M: RosMessage>(
     node: &Node,
     name: &str,
     qos: &QosProfile,
 ) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
-    let name = absolute_name(node.namespace(), name);
-    let name = name.as_str();
-    let parsed = Name::parse(name).map_err(|e| RosError::Name { name: name.into(), reason: e.to_string() })?;
+    let (name, parsed) = resolved(node, name)?;
     node.create_topic(&parsed, type_name::<M>(), qos)
         .map_err(|e| RosError::Dds { what: format!("topic {name}"), reason: e.to_string() })
 }
@@ -130,9 +136,7 @@ pub fn subscribe_bounded<M: RosMessage + 'static>(
     name: &str,
     qos: QosProfile,
 ) -> Result<Subscription<M>, RosError> {
-    let absolute = absolute_name(node.namespace(), name);
-    let parsed =
-        Name::parse(&absolute).map_err(|e| RosError::Name { name: absolute.clone(), reason: e.to_string() })?;
+    let (absolute, parsed) = resolved(node, name)?;
     let dds_name = parsed.to_dds_name("rt", &node_name(&node.fully_qualified_name())?, "");
     let mut dds_qos: QosPolicies = (&qos).into();
     if let History::KeepLast { depth } = qos.history {

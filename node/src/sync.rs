@@ -185,7 +185,8 @@ impl<I, D> ApproximateSync<I, D> {
     }
 }
 
-fn seconds_to_ns(seconds: f64) -> i64 {
+/// Seconds as nanoseconds, at least 0; not finite (or beyond ~73 years): effectively forever.
+pub(crate) fn seconds_to_ns(seconds: f64) -> i64 {
     if seconds.is_finite() { (seconds.max(0.0) * 1e9).min(i64::MAX as f64 / 4.0) as i64 } else { i64::MAX / 4 }
 }
 

@@ -282,6 +282,18 @@ fn depth_paired_by_stamp_places_the_pose_and_bad_depth_falls_back_to_the_size_pr
 }
 
 #[test]
+fn depth_without_camera_info_is_counted_as_not_metric() {
+    let (mut node, scenes) = node_with(&[("use_depth", ParamValue::Bool(true))]);
+    let mut scenes = scenes.with_depth(SceneDepth::new(525.0, 1.1, DepthEncoding::Millimetres16));
+    let mut scene = scene_at(&mut scenes, 1, "cam");
+    node.on_depth(scene.depth.take().unwrap());
+    served_depth(&mut node, scene);
+    assert_eq!(node.stats().errors.get("depth_not_metric"), Some(&1), "no camera_info: no metric pose to scale");
+    assert_eq!(node.stats().errors.get("depth_too_few_readings"), None);
+    assert_eq!(node.stats().objects_depth_fitted, 0);
+}
+
+#[test]
 fn malformed_or_misaligned_depth_is_counted_and_the_frame_still_answered() {
     let (mut node, mut scenes) = depth_node(1.1, DepthEncoding::Millimetres16);
     let mut scene = scene_at(&mut scenes, 1, "cam");

@@ -1,6 +1,7 @@
 //! The node's subscriptions: `image` (over DDS, or iceoryx2 shared memory), `detections`,
-//! `camera_info`, with `use_depth` `depth`, and with `use_sim_time` `/clock`. Each poll hands everything waiting to the
-//! node, bounded per input so a reader that keeps failing cannot starve the others.
+//! `camera_info`, with `use_depth` `depth`, and with `use_sim_time` `/clock`. Each poll hands
+//! everything waiting to the node, bounded per input so a reader that keeps failing cannot
+//! starve the others.
 
 use inn3d_launch::RosArgs;
 use inn3d_msgs::RosMessage;
@@ -93,7 +94,8 @@ impl Inputs {
     }
 
     /// Hands every waiting message to `node`, camera_info, detections and depth before images (a
-    /// frame and its detections and depth that arrive together pair in one pass). True when anything arrived.
+    /// frame and its detections and depth that arrive together pair in one pass). True when
+    /// anything arrived.
     pub fn poll(&mut self, node: &mut Inn3dNode) -> bool {
         let mut busy = take_all(&self.camera_info, node, "camera_info_decode", |n, info| n.on_camera_info(&info));
         busy |= take_all(&self.detections, node, "detections_decode", Inn3dNode::on_detections);
