@@ -61,6 +61,14 @@ pub struct PastedDepth<'a> {
     pub index: u64,
 }
 
+/// An object's metric truth, its centroid's camera-aligned `z` in the render's units, and the
+/// metres per such unit.
+struct Placement {
+    truth: MetricTruth,
+    centroid_z: f64,
+    metres_per_unit: f64,
+}
+
 /// Metres of depth along the optical axis for a frame of `width × height`, row-major.
 pub struct DepthFrame {
     width: usize,
@@ -77,9 +85,9 @@ impl SceneDepth {
         self.object_size * (1.0 + self.size_spread * rng.random_range(-1.0..=1.0))
     }
 
-    /// The metric truth of `pasted` in a `size` (width, height) frame of a stream seeded with
-    /// `seed`.
-    pub fn truth(&self, pasted: &PastedDepth<'_>, size: [usize; 2], seed: u64) -> MetricTruth {
+    /// Where `pasted` truly lies in a `size` (width, height) frame of a stream seeded with
+    /// `seed`, and how its render's depth maps to metres.
+    fn placement(&self, pasted: &PastedDepth<'_>, size: [usize; 2], seed: u64) -> Placement {
         let s = &pasted.render.sample;
         let (pw, ph) = (pasted.render.width, pasted.render.height);
         let [ox, oy] = pasted.origin.map(|v| v as f64);
@@ -88,7 +96,7 @@ impl SceneDepth {
         let q = transform(&s.keypoints_3d, &s.params);
         let centroid = Vector3::new(q.row(0).mean(), q.row(1).mean(), q.row(2).mean());
         let object_size = self.true_size(seed, pasted.index);
-        let (position, _) = metric_placement(
+        let (position, metres_per_unit) = metric_placement(
             &centroid,
             s.params.inv_focal,
             Skeleton::diagonal(&s.keypoints_3d),
@@ -96,7 +104,7 @@ impl SceneDepth {
             self.intrinsics(size),
             object_size,
         );
-        MetricTruth { position, object_size }
+        Placement { truth: MetricTruth { position, object_size }, centroid_z: centroid.z, metres_per_unit }
     }
 
     fn intrinsics(&self, [width, height]: [usize; 2]) -> Intrinsics {
@@ -106,15 +114,12 @@ impl SceneDepth {
     /// The frame's depth: each pasted object's surface at its true metric placement, a wall
     /// 2 m behind the farthest object elsewhere.
     pub fn frame(&self, size: [usize; 2], pasted: &[PastedDepth<'_>], seed: u64) -> (DepthFrame, Vec<MetricTruth>) {
-        let truths: Vec<MetricTruth> = pasted.iter().map(|p| self.truth(p, size, seed)).collect();
-        let wall = truths.iter().map(|t| t.position.z).fold(0.0, f64::max) + 2.0;
+        let placements: Vec<Placement> = pasted.iter().map(|p| self.placement(p, size, seed)).collect();
+        let wall = placements.iter().map(|p| p.truth.position.z).fold(0.0, f64::max) + 2.0;
         let [width, height] = size;
         let mut metres = vec![wall; width * height];
-        for (p, truth) in pasted.iter().zip(&truths) {
-            let s = &p.render.sample;
-            let q = transform(&s.keypoints_3d, &s.params);
-            let centroid_z = q.row(2).mean();
-            let metres_per_unit = truth.object_size / Skeleton::diagonal(&s.keypoints_3d).max(1e-9);
+        for (p, placed) in pasted.iter().zip(&placements) {
+            let Placement { truth, centroid_z, metres_per_unit } = placed;
             let [ox, oy] = p.origin;
             for row in 0..p.render.height {
                 for col in 0..p.render.width {
@@ -126,7 +131,7 @@ impl SceneDepth {
                 }
             }
         }
-        (DepthFrame { width, height, metres }, truths)
+        (DepthFrame { width, height, metres }, placements.into_iter().map(|p| p.truth).collect())
     }
 }
 
