@@ -263,3 +263,36 @@ fn background_photos_are_used_when_given_and_fall_back_when_absent() {
     let err = PhotoBackgrounds::load(std::path::Path::new("/no/such/folder")).unwrap_err().to_string();
     assert!(err.contains("not a readable folder"), "{err}");
 }
+
+#[test]
+fn cantilever_chairs_and_tables_in_front_keep_the_labels_and_only_change_the_image() {
+    use inn3d_model::render::BoxJitter;
+    // With box jitter too, so the frame is projected as the keypoints are.
+    let base = RenderConfig { box_jitter: BoxJitter::detector(), ..clean() };
+    let stick = renderer(base.clone());
+    let cantilever = renderer(RenderConfig { cantilever_probability: 1.0, ..base.clone() });
+    let table = renderer(RenderConfig { table_occluder_probability: 1.0, ..base });
+    let (mut changed, mut hidden_stick, mut hidden_table) = (0usize, 0, 0);
+    for i in 0..20 {
+        let (a, b, c) = (stick.render(i).unwrap(), cantilever.render(i).unwrap(), table.render(i).unwrap());
+        assert_eq!(a.sample.keypoints_2d, b.sample.keypoints_2d, "{i}: labels");
+        assert_eq!(a.sample.keypoints_2d, c.sample.keypoints_2d, "{i}: labels");
+        changed += a.rgb.chunks(3).zip(b.rgb.chunks(3)).filter(|(p, q)| p != q).count();
+        for (va, vc) in a.visible.iter().zip(&c.visible) {
+            assert!(*va || !*vc, "{i}: a table in front cannot reveal a hidden keypoint");
+            hidden_stick += !*va as usize;
+            hidden_table += !*vc as usize;
+        }
+    }
+    assert!(changed > 20 * 240 * 320 / 50, "the cantilever frame and cushion change the image ({changed} pixels)");
+    assert!(hidden_table > hidden_stick, "tables hide keypoints ({hidden_stick} -> {hidden_table})");
+    // Off, nothing changes: the renders of every recipe without them stay byte-identical.
+    let off = renderer(RenderConfig { cantilever_probability: 0.0, table_occluder_probability: 0.0, ..clean() });
+    assert_eq!(off.render(3).unwrap().rgb, renderer(clean()).render(3).unwrap().rgb);
+    // A skeleton without four legs is drawn as before.
+    let make = |p| {
+        let config = RenderConfig { cantilever_probability: p, ..clean() };
+        Renderer::new(Skeleton::builtin("swivelchair").unwrap(), SynthConfig::default(), config, 5).unwrap()
+    };
+    assert_eq!(make(1.0).render(2).unwrap().rgb, make(0.0).render(2).unwrap().rgb);
+}

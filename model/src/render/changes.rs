@@ -17,6 +17,12 @@ pub struct RenderChanges {
     /// Probability of solid panels between the keypoints (`RenderConfig::panel_probability`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub panel_probability: Option<f64>,
+    /// Probability that a chair is drawn as a cantilever armchair (`RenderConfig::cantilever_probability`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cantilever_probability: Option<f64>,
+    /// Probability of a table in front of the object (`RenderConfig::table_occluder_probability`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub table_occluder_probability: Option<f64>,
     /// Crops like a detector's boxes (`BoxJitter::detector`), or exact crops.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub detector_boxes: Option<bool>,
@@ -50,6 +56,8 @@ impl RenderChanges {
         let bad = |what: String| Err(ModelError::InvalidConfig(what));
         for (name, p) in [
             ("panel_probability", self.panel_probability),
+            ("cantilever_probability", self.cantilever_probability),
+            ("table_occluder_probability", self.table_occluder_probability),
             ("mesh_probability", self.mesh_probability),
             ("background_photo_probability", self.background_photo_probability),
         ] {
@@ -61,6 +69,12 @@ impl RenderChanges {
         }
         if let Some(p) = self.panel_probability {
             config.panel_probability = p;
+        }
+        if let Some(p) = self.cantilever_probability {
+            config.cantilever_probability = p;
+        }
+        if let Some(p) = self.table_occluder_probability {
+            config.table_occluder_probability = p;
         }
         if let Some(detector) = self.detector_boxes {
             config.box_jitter = if detector { BoxJitter::detector() } else { BoxJitter::default() };

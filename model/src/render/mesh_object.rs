@@ -91,6 +91,11 @@ pub fn draw(
         } else {
             *material
         };
-        super::flat_triangle(canvas, tri.map(point), tri.map(|i| view.column(i as usize).into_owned()), &m);
+        super::stick_figure::flat_triangle(
+            canvas,
+            tri.map(point),
+            tri.map(|i| view.column(i as usize).into_owned()),
+            &m,
+        );
     }
 }

@@ -11,17 +11,20 @@
 
 pub mod background;
 pub mod box_jitter;
+pub mod cantilever;
 pub mod changes;
+pub mod materials;
 pub mod mesh_object;
+pub mod occluders;
 pub mod panels;
 pub mod photo_background;
 pub mod raster;
+pub mod stick_figure;
 pub mod trajectory;
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use nalgebra::{Matrix3xX, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -29,10 +32,12 @@ use serde::{Deserialize, Serialize};
 pub use background::Degradation;
 pub use box_jitter::BoxJitter;
 pub use changes::RenderChanges;
+use materials::random_material;
 use raster::{Canvas, Material, Projected};
+use stick_figure::{Projection, draw_object, draw_panels, project_solid};
 pub use trajectory::Trajectory;
 
-use crate::camera::{self, SkeletonParams};
+use crate::camera;
 use crate::crop::{BoxXywh, CropWindow};
 use crate::error::Result;
 use crate::heatmap;
@@ -56,6 +61,14 @@ pub struct RenderConfig {
     /// default, and what a recipe without the field meant) draws the stick figure only.
     #[serde(default)]
     pub panel_probability: f64,
+    /// Probability that a four-legged chair's stick figure is drawn as a cantilever armchair
+    /// instead (`cantilever.rs`: bent side frames, a thick cushion); 0 by default.
+    #[serde(default)]
+    pub cantilever_probability: f64,
+    /// Probability of a table in front of the object (`occluders.rs`), as a room photo's
+    /// chair behind its table; 0 by default.
+    #[serde(default)]
+    pub table_occluder_probability: f64,
     /// A detector's imprecise crop (`box_jitter.rs`); none by default.
     #[serde(default)]
     pub box_jitter: BoxJitter,
@@ -104,6 +117,8 @@ impl Default for RenderConfig {
             max_distractors: 2,
             occluder_probability: 0.2,
             panel_probability: 0.0,
+            cantilever_probability: 0.0,
+            table_occluder_probability: 0.0,
             box_jitter: BoxJitter::default(),
             meshes: None,
             background_photos: None,
@@ -294,15 +309,16 @@ impl Renderer {
         let centre = [plane[0] / 2.0, plane[1] / 2.0];
         let mut mesh =
             self.choose_mesh(&mut rng).and_then(|m| mesh_object::substitute(&mut sample, m, self.skeleton(), centre));
-        let mut scale = 1.0;
+        let mut jitter = None;
         if !self.config.box_jitter.is_none() {
             let (s, d) = self.config.box_jitter.draw(&sample.keypoints_2d, plane, &mut rng);
             sample.keypoints_2d = box_jitter::apply(&sample.keypoints_2d, plane, s, d);
             if let Some(m) = &mut mesh {
                 m.projected = box_jitter::apply(&m.projected, plane, s, d);
             }
-            scale = s;
+            jitter = Some((s, d));
         }
+        let scale = jitter.map_or(1.0, |(s, _)| s);
         if mesh.is_some() || !self.config.box_jitter.is_none() {
             let g = self.generator.geometry();
             sample.heatmaps = heatmap::render(&sample.keypoints_2d, &g, self.generator.config.heatmap_sigma);
@@ -328,14 +344,25 @@ impl Renderer {
                 mesh_object::draw(&mut canvas, m, &sample.params, &material, rng.random_bool(0.5));
                 MESH_VISIBILITY_MARGIN * diagonal
             }
-            None => {
-                draw_object(&mut canvas, self.skeleton(), &points, self.config.joint_scale, &material);
-                self.maybe_draw_panels(&mut canvas, &sample, &points, material, &mut rng);
-                self.config.joint_scale * limb * diagonal
-            }
+            None => match self.maybe_cantilever(&sample, &mut rng) {
+                Some(chair) => {
+                    let view = Projection { plane, jitter, world_radius: limb * diagonal };
+                    chair.draw(&mut canvas, &self.panels, &sample, &view, material, &mut rng)?;
+                    chair.cushion_scale * limb * diagonal
+                }
+                None => {
+                    draw_object(&mut canvas, self.skeleton(), &points, self.config.joint_scale, &material);
+                    self.maybe_draw_panels(&mut canvas, &sample, &points, material, &mut rng);
+                    self.config.joint_scale * limb * diagonal
+                }
+            },
         };
         if rng.random_bool(self.config.occluder_probability.clamp(0.0, 1.0)) {
-            paint_occluder(&mut canvas, &points, &mut rng);
+            occluders::bar(&mut canvas, &points, &mut rng);
+        }
+        let p = self.config.table_occluder_probability;
+        if p > 0.0 && rng.random_bool(p.min(1.0)) {
+            occluders::table(&mut canvas, &points, &random_material(&mut rng), &mut rng);
         }
         let visible = points
             .iter()
@@ -354,6 +381,16 @@ impl Renderer {
             return None;
         }
         Some(&self.meshes[rng.random_range(0..self.meshes.len())])
+    }
+
+    /// The sample's stick figure as a cantilever chair, with the config's probability (draws
+    /// from the stream only when that is on and the skeleton has the chair's legs).
+    fn maybe_cantilever(&self, sample: &Sample, rng: &mut ChaCha8Rng) -> Option<cantilever::CantileverChair> {
+        let p = self.config.cantilever_probability;
+        if p <= 0.0 || !cantilever::applies(self.skeleton()) || !rng.random_bool(p.min(1.0)) {
+            return None;
+        }
+        cantilever::build(self.skeleton(), &sample.keypoints_3d, rng)
     }
 
     fn maybe_draw_panels(
@@ -388,94 +425,6 @@ impl Renderer {
         draw_object(canvas, self.skeleton(), &points, 1.3, &random_material(rng));
         canvas.depth.fill(f32::INFINITY);
         Ok(())
-    }
-}
-
-/// Keypoints `y` (object frame) under `params`, placed where `sample.keypoints_2d` put them
-/// (so the labels are the projections), with the limb radius projected per point.
-fn project_solid(y: &Matrix3xX<f64>, params: &SkeletonParams, sample: &Sample, world_radius: f64) -> Vec<Projected> {
-    let q = camera::transform(y, params);
-    q.column_iter()
-        .enumerate()
-        .map(|(i, c)| {
-            let scale = 1.0 / crate::camera::depth_factor(c.z, params.inv_focal);
-            Projected {
-                x: sample.keypoints_2d[(0, i)],
-                y: sample.keypoints_2d[(1, i)],
-                depth: c.z,
-                radius: world_radius * scale,
-                world_radius,
-            }
-        })
-        .collect()
-}
-
-fn draw_object(canvas: &mut Canvas, skeleton: &Skeleton, points: &[Projected], joint_scale: f64, material: &Material) {
-    for &[a, b] in &skeleton.edges {
-        canvas.capsule(points[a], points[b], material);
-    }
-    for p in points {
-        let joint = Projected { radius: p.radius * joint_scale, world_radius: p.world_radius * joint_scale, ..*p };
-        canvas.sphere(joint, material);
-    }
-}
-
-/// Each panel as two triangles, shaded with their normals from the view-frame keypoints `view`.
-fn draw_panels(canvas: &mut Canvas, panels: &[[usize; 4]], points: &[Projected], view: &Matrix3xX<f64>, m: &Material) {
-    for &[a, b, c, d] in panels {
-        for [i, j, k] in [[a, b, c], [a, c, d]] {
-            let corners = [i, j, k].map(|v| view.column(v).into_owned());
-            flat_triangle(canvas, [points[i], points[j], points[k]], corners, m);
-        }
-    }
-}
-
-/// One flat-shaded triangle: `points` on the canvas, its normal from the same corners `view` in
-/// view coordinates; a degenerate one is skipped.
-fn flat_triangle(canvas: &mut Canvas, points: [Projected; 3], view: [Vector3<f64>; 3], m: &Material) {
-    let [p, q, r] = view;
-    let n = (q - p).cross(&(r - p));
-    let len = n.norm();
-    if len < 1e-12 {
-        return;
-    }
-    let normal = [(n.x / len) as f32, (n.y / len) as f32, (n.z / len) as f32];
-    canvas.triangle(points, normal, m);
-}
-
-/// A bar in front of everything, crossing the object's box somewhere.
-fn paint_occluder(canvas: &mut Canvas, points: &[Projected], rng: &mut ChaCha8Rng) {
-    let (x0, x1) = points.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
-    let (y0, y1) = points.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
-    let near = points.iter().map(|p| p.depth - 4.0 * p.world_radius.abs()).fold(f64::MAX, f64::min) - 1.0;
-    let radius = rng.random_range(0.04..0.12) * (x1 - x0).max(y1 - y0).max(1.0);
-    let end = |rng: &mut ChaCha8Rng| Projected {
-        x: rng.random_range(x0..=x1.max(x0 + 1.0)),
-        y: rng.random_range(y0..=y1.max(y0 + 1.0)),
-        depth: near,
-        radius,
-        world_radius: 0.0,
-    };
-    let (a, b) = (end(rng), end(rng));
-    canvas.capsule(a, b, &random_material(rng));
-}
-
-/// A random albedo (furniture-like or any colour), ambient level and light from the camera's side.
-fn random_material(rng: &mut ChaCha8Rng) -> Material {
-    let albedo = if rng.random_bool(0.5) {
-        [0.55, 0.35, 0.2].map(|v: f32| (v * rng.random_range(0.5..1.6f32)).min(1.0))
-    } else {
-        std::array::from_fn(|_| rng.random_range(0.08..1.0f32))
-    };
-    let (lx, ly) = (rng.random_range(-0.8..0.8f32), rng.random_range(-0.8..0.8f32));
-    let lz = -(1.0 - (lx * lx + ly * ly).min(0.95)).sqrt();
-    let norm = (lx * lx + ly * ly + lz * lz).sqrt();
-    let tint: [f32; 3] = std::array::from_fn(|_| rng.random_range(0.8..1.0f32));
-    Material {
-        albedo,
-        ambient: rng.random_range(0.2..0.5),
-        light: [lx / norm, ly / norm, lz / norm],
-        light_colour: tint.map(|t| t * rng.random_range(0.6..1.0f32).max(0.6)),
     }
 }
 

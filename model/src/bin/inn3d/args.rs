@@ -62,6 +62,13 @@ pub struct RenderArgs {
     /// Probability of solid panels (seat, back, table top, car body) between the keypoints.
     #[arg(long)]
     pub panels: Option<f64>,
+    /// Probability that a four-legged chair is drawn as a cantilever armchair (bent side frames
+    /// and a thick cushion, as IKEA's POANG) instead of its stick figure.
+    #[arg(long)]
+    pub cantilever: Option<f64>,
+    /// Probability of a table standing in front of the object.
+    #[arg(long)]
+    pub table_occluders: Option<f64>,
     /// Crops like a detector's boxes: objects shifted, scaled, some cut at the frame
     /// (`--detector-boxes false` turns off what a category config's `[renders]` turned on).
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
@@ -88,6 +95,8 @@ impl RenderArgs {
     pub fn changes(&self) -> render::RenderChanges {
         render::RenderChanges {
             panel_probability: self.panels,
+            cantilever_probability: self.cantilever,
+            table_occluder_probability: self.table_occluders,
             detector_boxes: self.detector_boxes,
             meshes: self.meshes.clone(),
             mesh_split: self.mesh_split,
