@@ -67,13 +67,15 @@ impl QosOverrides {
                 other => return Err(bad(format!("{other:?}: expected publisher or subscription"))),
             };
             let text = || value.as_str().ok_or_else(|| bad(format!("expected a string, got {}", value.type_name())));
+            let pick = |yes: &str, no: &str| {
+                let text = text()?;
+                choose(text, yes, no).ok_or_else(|| bad(format!("{text:?}: expected {yes} or {no}")))
+            };
             let entry = out.0.entry((topic.to_string(), endpoint)).or_default();
             match policy {
-                "reliability" => entry.reliable = Some(choose(text()?, "reliable", "best_effort").map_err(bad)?),
-                "history" => entry.keep_all = Some(choose(text()?, "keep_all", "keep_last").map_err(bad)?),
-                "durability" => {
-                    entry.transient_local = Some(choose(text()?, "transient_local", "volatile").map_err(bad)?)
-                }
+                "reliability" => entry.reliable = Some(pick("reliable", "best_effort")?),
+                "history" => entry.keep_all = Some(pick("keep_all", "keep_last")?),
+                "durability" => entry.transient_local = Some(pick("transient_local", "volatile")?),
                 "depth" => {
                     let depth = value.as_i64().filter(|d| *d > 0);
                     entry.depth = Some(depth.ok_or_else(|| bad("expected a positive integer".into()))? as usize);
@@ -117,12 +119,12 @@ impl QosOverrides {
     }
 }
 
-/// `yes` or `no` by which of the two names `text` is.
-fn choose(text: &str, yes: &str, no: &str) -> Result<bool, String> {
+/// `yes` or `no` by which of the two names `text` is; neither is `None`.
+fn choose(text: &str, yes: &str, no: &str) -> Option<bool> {
     match text {
-        t if t == yes => Ok(true),
-        t if t == no => Ok(false),
-        other => Err(format!("{other:?}: expected {yes} or {no}")),
+        t if t == yes => Some(true),
+        t if t == no => Some(false),
+        _ => None,
     }
 }
 

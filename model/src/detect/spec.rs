@@ -56,37 +56,38 @@ impl DetectorSpec {
         let asset = || path.display().to_string();
         let spec: DetectorSpec =
             serde_json::from_str(&text).map_err(|source| ModelError::AssetJson { asset: asset(), source })?;
-        spec.validate().map_err(|reason| ModelError::MalformedAsset { asset: asset(), reason })?;
+        spec.validate(&asset())?;
         Ok(spec)
     }
 
-    fn validate(&self) -> std::result::Result<(), String> {
+    fn validate(&self, asset: &str) -> Result<()> {
+        let bad = |reason: String| Err(ModelError::MalformedAsset { asset: asset.into(), reason });
         if self.format != FORMAT {
-            return Err(format!("format {:?}, expected {FORMAT:?}", self.format));
+            return bad(format!("format {:?}, expected {FORMAT:?}", self.format));
         }
         let [w, h] = self.input.size;
         if !(1..=4096).contains(&w) || !(1..=4096).contains(&h) {
-            return Err(format!("input.size {:?} out of 1..=4096", self.input.size));
+            return bad(format!("input.size {:?} out of 1..=4096", self.input.size));
         }
         if !["BGR", "RGB"].contains(&self.input.channels.as_str()) {
-            return Err(format!("input.channels {:?}: expected BGR or RGB", self.input.channels));
+            return bad(format!("input.channels {:?}: expected BGR or RGB", self.input.channels));
         }
         if self.input.std.iter().any(|s| !(s.is_finite() && *s > 0.0)) || self.input.mean.iter().any(|m| !m.is_finite())
         {
-            return Err("input.mean and input.std must be finite, std positive".into());
+            return bad("input.mean and input.std must be finite, std positive".into());
         }
         if self.levels.is_empty() || self.levels.iter().any(|l| l.stride == 0 || w % l.stride != 0 || h % l.stride != 0)
         {
-            return Err(format!("levels: strides must divide the input size {w}x{h}"));
+            return bad(format!("levels: strides must divide the input size {w}x{h}"));
         }
         if !(2..=64).contains(&self.box_bins) {
-            return Err(format!("box_bins {} out of 2..=64", self.box_bins));
+            return bad(format!("box_bins {} out of 2..=64", self.box_bins));
         }
         if !(0.0..=1.0).contains(&self.centre_offset) {
-            return Err(format!("centre_offset {} out of 0..=1", self.centre_offset));
+            return bad(format!("centre_offset {} out of 0..=1", self.centre_offset));
         }
         if self.classes.is_empty() {
-            return Err("no classes".into());
+            return bad("no classes".into());
         }
         Ok(())
     }

@@ -24,7 +24,19 @@ fn ort_error(reason: impl std::fmt::Display) -> ModelError {
 }
 
 /// The process-wide ONNX Runtime environment (ort allows one), or why it could not be made.
-static ENVIRONMENT: OnceLock<std::result::Result<ort::environment::Environment, String>> = OnceLock::new();
+static ENVIRONMENT: OnceLock<std::result::Result<ort::environment::Environment, Unavailable>> = OnceLock::new();
+
+/// Why ONNX Runtime cannot be used in this process (kept for the process's life, so only the
+/// text of ort's errors is kept: they do not all cross threads).
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum Unavailable {
+    #[error("no onnxruntime library found (set ORT_DYLIB_PATH, or `pip install onnxruntime`)")]
+    NoLibrary,
+    #[error("loading onnxruntime from {}: {reason}", library.display())]
+    Load { library: PathBuf, reason: String },
+    #[error("onnxruntime environment: {0}")]
+    Environment(String),
+}
 
 /// Where `libonnxruntime.so` is: `ORT_DYLIB_PATH`; then the `onnxruntime` package of the
 /// project's `.venv`, `$VIRTUAL_ENV` or `python3`; `None` if none has it.
@@ -70,11 +82,10 @@ fn wheel_library(python: &Path) -> Option<PathBuf> {
 /// The process-wide environment, loading the library on first use.
 fn environment() -> Result<&'static ort::environment::Environment> {
     let env = ENVIRONMENT.get_or_init(|| {
-        let lib = find_onnxruntime().ok_or_else(|| {
-            "no onnxruntime library found (set ORT_DYLIB_PATH, or `pip install onnxruntime`)".to_string()
-        })?;
-        let builder = ort::init_from(&lib).map_err(|e| format!("loading onnxruntime from {}: {e}", lib.display()))?;
-        builder.with_name("inn3d").build().map_err(|e| format!("onnxruntime environment: {e}"))
+        let library = find_onnxruntime().ok_or(Unavailable::NoLibrary)?;
+        let builder = ort::init_from(&library)
+            .map_err(|e| Unavailable::Load { library: library.clone(), reason: e.to_string() })?;
+        builder.with_name("inn3d").build().map_err(|e| Unavailable::Environment(e.to_string()))
     });
     env.as_ref().map_err(ort_error)
 }

@@ -31,12 +31,12 @@ pub enum MeshSplit {
 }
 
 impl std::str::FromStr for MeshSplit {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
+    type Err = ModelError;
+    fn from_str(s: &str) -> Result<Self> {
         match s {
             "train" => Ok(MeshSplit::Train),
             "test" => Ok(MeshSplit::Test),
-            other => Err(format!("mesh split {other:?}: train or test")),
+            other => Err(ModelError::InvalidInput(format!("mesh split {other:?}: train or test"))),
         }
     }
 }

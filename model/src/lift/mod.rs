@@ -16,15 +16,17 @@ use serde::Serialize;
 
 use crate::baseline::{self, BaselineConfig};
 use crate::camera::{Angles, above_horizon, angle_distance};
-use crate::coco::{CocoAnnotation, CocoCategory, CocoFile};
-use crate::contract::ModelJson;
-use crate::crop::CropWindow;
+use crate::coco::{CocoCategory, CocoFile};
 use crate::error::{ModelError, Result};
-use crate::image_objects::{SkeletonReport, box_from_corner, box_to_corner, keypoint_box, mean_distance};
+use crate::image_objects::{SkeletonReport, box_to_corner, mean_distance};
 use crate::metrics;
 use crate::predict::Interpreter;
 use crate::refine::Refinement;
 use crate::skeleton::Skeleton;
+
+mod placement;
+
+pub use placement::{MAX_PIXEL, Placement, Prepared, Unliftable, place};
 
 /// What a given box is, and so how the crop window is made from it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
@@ -211,66 +213,6 @@ pub struct LiftReport {
     pub skipped: Vec<Skipped>,
 }
 
-/// An annotation placed in the model's input plane, ready for the interpreter.
-pub struct Prepared {
-    /// Its index in the file's annotations.
-    pub annotation: usize,
-    /// The box PCK refers to (`[x, y, w, h]`): the annotation's, else the labels' extent.
-    pub bbox: [f64; 4],
-    pub window: CropWindow,
-    /// The labels in model keypoint order, image pixels (zero where not `present`).
-    pub labels: Matrix2xX<f64>,
-    pub present: Vec<bool>,
-}
-
-/// The annotations of a COCO file placed in a model's input plane.
-pub struct Placement {
-    pub categories: Vec<CategoryMatch>,
-    /// The margin the boxes were grown by.
-    pub margin: f64,
-    pub placed: Vec<Prepared>,
-    pub skipped: Vec<Skipped>,
-}
-
-/// Matches `coco`'s categories to the model's keypoints and places every annotation of a
-/// matching category in the model's input plane by `options`' box rule.
-pub fn place(model: &ModelJson, skeleton: &Skeleton, coco: &CocoFile, options: &LiftOptions) -> Result<Placement> {
-    let coco_names = model.coco_names();
-    let categories: Vec<CategoryMatch> = coco
-        .categories
-        .iter()
-        .filter(|c| options.category_id.is_none_or(|id| id == c.id))
-        .map(|c| match_category(c, &model.keypoint_names, &coco_names, &options.renames))
-        .filter(|m| m.matched.len() >= options.min_keypoints)
-        .collect();
-    if categories.is_empty() {
-        return Err(ModelError::InvalidInput(format!(
-            "no COCO category names {} or more of the {} model's keypoints {:?} (rename yours with --rename COCO=MODEL)",
-            options.min_keypoints, model.category, coco_names
-        )));
-    }
-    let margin = match (options.margin, options.box_rule) {
-        (Some(m), _) => m,
-        (None, BoxRule::Loose) => LOOSE_BOX_MARGIN,
-        (None, BoxRule::Tight | BoxRule::Keypoints) => crate::image_objects::tight_box_margin(skeleton, 400)?,
-    };
-    let plane = model.plane_size();
-    let (mut placed, mut skipped) = (Vec::new(), Vec::new());
-    for (a, annotation) in coco.annotations.iter().enumerate() {
-        let Some(category) = categories.iter().find(|c| c.id == annotation.category_id) else {
-            skipped
-                .push(Skipped { id: annotation.id, reason: format!("category {} not lifted", annotation.category_id) });
-            continue;
-        };
-        let coco_category = coco.categories.iter().find(|c| c.id == category.id).expect("matched from the list");
-        match prepare(a, annotation, coco_category, category, margin, plane, options) {
-            Ok(p) => placed.push(p),
-            Err(reason) => skipped.push(Skipped { id: annotation.id, reason }),
-        }
-    }
-    Ok(Placement { categories, margin, placed, skipped })
-}
-
 /// A figure of the first `count` lifted annotations of `report` ([`crate::draw::lift_sheet`]):
 /// labels and reprojection, then the 3D skeleton from two other viewpoints. `placement` is the
 /// one `report` was lifted from ([`lift_placed`]).
@@ -399,23 +341,6 @@ pub fn lift_placed(
     })
 }
 
-impl Prepared {
-    /// How many of the model's keypoints are labelled.
-    pub fn given(&self) -> usize {
-        self.present.iter().filter(|v| **v).count()
-    }
-
-    /// The labels in input-plane pixels.
-    pub fn plane_labels(&self) -> Matrix2xX<f64> {
-        self.window.image_to_plane(&self.labels)
-    }
-
-    /// PCK@0.1 of `reprojected` (image pixels) against the labels, 0.1 × the box's larger side.
-    pub fn pck(&self, reprojected: &Matrix2xX<f64>) -> f64 {
-        metrics::pck(reprojected, &self.labels, &self.present, [self.bbox[2], self.bbox[3]], 0.1)
-    }
-}
-
 /// A method's running totals, weighted by labels.
 struct Method {
     name: &'static str,
@@ -482,68 +407,4 @@ fn zhou_perp(
     let centre = interpreter.model.crop.principal_point;
     let projected = crate::camera::project_shape(&fit.keypoints_3d, &fit.params, centre).ok()?;
     Some((projected, fit.params.angles))
-}
-
-/// Reads one annotation's labels in model order and its crop window; the reason when it cannot be lifted.
-/// Label and box coordinates beyond this many pixels come from no camera image; an annotation
-/// holding one is skipped (their squares overflow the fits' arithmetic).
-pub const MAX_PIXEL: f64 = 1e6;
-
-fn prepare(
-    index: usize,
-    annotation: &CocoAnnotation,
-    coco_category: &CocoCategory,
-    category: &CategoryMatch,
-    margin: f64,
-    plane: [usize; 2],
-    options: &LiftOptions,
-) -> std::result::Result<Prepared, String> {
-    let min_keypoints = options.min_keypoints;
-    let triples = &annotation.keypoints;
-    if triples.len() != 3 * coco_category.keypoints.len() {
-        return Err(format!(
-            "{} keypoint values, expected 3 x {} for category {}",
-            triples.len(),
-            coco_category.keypoints.len(),
-            category.id
-        ));
-    }
-    let k = category.coco_index.len();
-    let mut labels = Matrix2xX::zeros(k);
-    let mut present = vec![false; k];
-    for (i, j) in category.coco_index.iter().enumerate() {
-        if let Some(j) = *j {
-            let (x, y, v) = (triples[3 * j], triples[3 * j + 1], triples[3 * j + 2]);
-            if v > 0.0 && (x.abs() > MAX_PIXEL || y.abs() > MAX_PIXEL) {
-                return Err(format!(
-                    "keypoint {} at ({x:e}, {y:e}) px, beyond ±{MAX_PIXEL:e}",
-                    coco_category.keypoints[j]
-                ));
-            }
-            if v > 0.0 && x.is_finite() && y.is_finite() {
-                labels[(0, i)] = x;
-                labels[(1, i)] = y;
-                present[i] = true;
-            }
-        }
-    }
-    let given = present.iter().filter(|v| **v).count();
-    if given < min_keypoints {
-        return Err(format!("{given} labelled keypoints the model knows, fewer than {min_keypoints}"));
-    }
-    let labels_box = keypoint_box(&labels, &present).expect("at least min_keypoints labels");
-    let given_box = match annotation.bbox {
-        Some(b) if b.iter().all(|v| v.abs() <= MAX_PIXEL) && b[2] > 0.0 && b[3] > 0.0 => Some(box_from_corner(b)),
-        _ => None,
-    };
-    let crop_box = match options.box_rule {
-        BoxRule::Keypoints => labels_box,
-        BoxRule::Tight | BoxRule::Loose => given_box.unwrap_or(labels_box),
-    };
-    // Lifting needs no image: the window only has to lie in a plane as large as the box.
-    let extent =
-        [(crop_box.cx + crop_box.width).max(1.0) as usize + 1, (crop_box.cy + crop_box.height).max(1.0) as usize + 1];
-    let window = CropWindow::new(crop_box, margin, plane, extent).map_err(|e| e.to_string())?;
-    let bbox = box_to_corner(&given_box.unwrap_or(labels_box));
-    Ok(Prepared { annotation: index, bbox, window, labels, present })
 }
