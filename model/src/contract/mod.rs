@@ -7,10 +7,12 @@
 pub mod codec;
 pub mod model_json;
 pub mod network;
+mod validate;
 
 pub use codec::ParamCodec;
 pub use model_json::{Int8Measurement, ModelJson, QuantScheme, QuantizedGraph};
 pub use network::{InterpreterConfig, KeypointNetConfig, NetworkConfig, TrainingConfig};
+pub use validate::ContractViolation;
 
 pub const INTERPRETER_FILE: &str = "interpreter.onnx";
 /// The stage-2 interpreter kept next to a fine-tuned one, for lifting labels.

@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod finetune;
 pub mod head;
 pub mod interpreter;
+mod joined_model;
 pub mod keypoints;
 pub mod labels;
 pub mod presets;

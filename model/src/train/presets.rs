@@ -8,13 +8,13 @@ use serde::{Deserialize, Serialize};
 use super::finetune::FinetuneSpec;
 use super::head::{HeadReport, HeadSpec, HeadTrainer};
 use super::interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer};
+use super::joined_model::{JoinedEstimator, check_heatmaps, write_joined_model};
 use super::keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
-use crate::contract::model_json::KeypointNaming;
 use crate::contract::{KEYPOINTS_FILE, MODEL_JSON, ModelJson};
-use crate::error::{ModelError, Result, io_error};
+use crate::error::{ModelError, Result};
 use crate::export::heatmap_head::{BACKBONE_NORMALIZATION, backbone_keypoints_onnx};
 use crate::export::keypoint_net::CNN_NORMALIZATION;
-use crate::export::{ModelExport, keypoint_net_onnx, keypoints_graph_io};
+use crate::export::{ModelExport, keypoint_net_onnx};
 use crate::nn::{Interpreter, NetworkConfig, cpu_training_device};
 use crate::render::{RenderChanges, RenderConfig};
 use crate::skeleton::Skeleton;
@@ -314,80 +314,6 @@ pub fn train_keypoints_and_export(
 
 /// What stage 1's training renders are, for the training record.
 const RENDER_DATA: &str = "model::render: procedural solids from model::synth objects, randomised backgrounds, distractors, occluders, blur, gain, noise";
-
-/// Refuses to join an estimator writing `[w, h]` heatmaps to the interpreter of `dir` when that
-/// reads another size (checked before training, not after).
-fn check_heatmaps(json: &ModelJson, dir: &Path, [w, h]: [usize; 2]) -> Result<()> {
-    if [json.heatmap.width, json.heatmap.height] != [w, h] {
-        return Err(ModelError::InvalidConfig(format!(
-            "the interpreter in {} reads {}x{} heatmaps, the keypoint estimator writes {w}x{h}",
-            dir.display(),
-            json.heatmap.width,
-            json.heatmap.height
-        )));
-    }
-    Ok(())
-}
-
-/// A trained keypoint estimator for [`write_joined_model`].
-struct JoinedEstimator {
-    onnx: Vec<u8>,
-    /// Network input (width, height).
-    input_size: [usize; 2],
-    /// model.json's `input.normalization` for it.
-    normalization: &'static str,
-    /// Its `training.keypoints`.
-    record: serde_json::Value,
-}
-
-/// Writes the model directory `out`: the interpreter graphs of `interpreter_dir` (described by
-/// `json`), the estimator as `keypoints.onnx` (float16 weights when the interpreter's are, so
-/// model.json's `weights` holds for every graph), and model.json with the estimator's input and
-/// its training record beside the interpreter's.
-fn write_joined_model(
-    mut json: ModelJson,
-    skeleton: &Skeleton,
-    interpreter_dir: &Path,
-    out: &Path,
-    estimator: JoinedEstimator,
-) -> Result<ModelJson> {
-    copy_interpreters(&json, interpreter_dir, out)?;
-    let mut onnx = estimator.onnx;
-    if json.weights == "float16" {
-        onnx = crate::export::fp16::weights_to_fp16(&onnx)?.0;
-    }
-    let path = out.join(KEYPOINTS_FILE);
-    std::fs::write(&path, onnx).map_err(io_error(&path))?;
-    json.graphs.keypoints = Some(keypoints_graph_io());
-    // An interpreter exported before model.json named keypoints for COCO files gains the names.
-    json.keypoint_naming.get_or_insert_with(|| KeypointNaming::for_skeleton(skeleton));
-    let plane = json.plane_size();
-    [json.input.width, json.input.height] = estimator.input_size;
-    json.input.normalization = estimator.normalization.into();
-    json.crop.plane_size = Some(plane);
-    let interpreter_training = match json.training.get("interpreter") {
-        Some(t) => t.clone(),
-        None => json.training.clone(),
-    };
-    json.training = serde_json::json!({ "interpreter": interpreter_training, "keypoints": estimator.record });
-    json.write(&out.join(MODEL_JSON))?;
-    Ok(json)
-}
-
-/// Copies the interpreter graphs of the model directory `from` (described by `json`: the
-/// interpreter, and the interpreter for labels where there is one) into `to`, which a new
-/// keypoint estimator joins.
-fn copy_interpreters(json: &ModelJson, from: &Path, to: &Path) -> Result<()> {
-    std::fs::create_dir_all(to).map_err(io_error(to))?;
-    let files = std::iter::once(&json.graphs.interpreter).chain(&json.graphs.labels_interpreter);
-    for graph in files {
-        let (source, target) = (from.join(&graph.file), to.join(&graph.file));
-        if source != target {
-            std::fs::copy(&source, &target).map_err(io_error(&source))?;
-        }
-    }
-    Ok(())
-}
 
 /// Stage-3 spec of a preset: fine-tune `from` (or, with `scratch`, train its interpreter anew)
 /// through the projection layer on labelled renders, drawn as the category's stage 1 draws them.

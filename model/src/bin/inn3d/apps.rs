@@ -1,4 +1,4 @@
-//! The image applications: `predict` (one image), `lift` (2D labels to 3D), `retrieve` (an image folder ranked).
+//! The image applications: `predict` (one image), `detect` and `lift` (2D labels to 3D); `retrieve` is in `retrieve.rs`.
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -9,10 +9,9 @@ use inn3d_model::hypotheses::Hypotheses;
 use inn3d_model::image_objects::{self, ObjectReport, RgbImage};
 use inn3d_model::infer::Backend;
 use inn3d_model::lift::{self, BoxRule, LiftOptions};
-use inn3d_model::lifter::{LiftedObject, Lifter};
+use inn3d_model::lifter::Lifter;
 use inn3d_model::predict::{Inference, Interpreter, Predictor};
 use inn3d_model::refine::Refinement;
-use inn3d_model::retrieve::{self, RetrieveBy};
 use std::path::{Path, PathBuf};
 
 use super::args::{EstimatorArgs, RefineArgs, command_line, parse_box, parse_rename, progress};
@@ -215,38 +214,6 @@ impl LiftCommand {
     }
 }
 
-#[derive(Args)]
-pub struct RetrieveCommand {
-    #[arg(long)]
-    model: PathBuf,
-    /// `structure` (shape coefficients alpha) or `viewpoint` (rotation R).
-    #[arg(long)]
-    by: RetrieveBy,
-    /// The query image (one object, the whole image as its crop).
-    #[arg(long)]
-    query: PathBuf,
-    /// Folder of PNG/JPEG images to rank.
-    dir: PathBuf,
-    /// Results shown on the contact sheet.
-    #[arg(long, default_value_t = 11)]
-    top: usize,
-    /// Contact sheet PNG: the query, then the results nearest first (bar: distance).
-    #[arg(long, default_value = "retrieval.png")]
-    sheet: PathBuf,
-    /// The whole ranking as JSON.
-    #[arg(long)]
-    json: Option<PathBuf>,
-    #[arg(long, default_value = "auto")]
-    backend: Backend,
-}
-
-impl RetrieveCommand {
-    pub fn run(self) -> Result<()> {
-        let RetrieveCommand { model, by, query, dir, top, sheet, json, backend } = self;
-        retrieve_images(&model, by, &query, &dir, top, &sheet, json.as_deref(), backend)
-    }
-}
-
 /// `inn3d predict`: one image, its boxes, three files out.
 #[derive(Args)]
 pub struct DetectCommand {
@@ -423,84 +390,6 @@ fn predict_image(
     println!("-> {}, {}, {}", overlay.display(), view_png.display(), json.display());
     if objects.is_empty() {
         bail!("no object of {} could be predicted", image.display());
-    }
-    Ok(())
-}
-
-/// `inn3d retrieve`: every image of `dir` ranked by distance to the query in the chosen space.
-#[allow(clippy::too_many_arguments)]
-fn retrieve_images(
-    model: &Path,
-    by: RetrieveBy,
-    query: &Path,
-    dir: &Path,
-    top: usize,
-    sheet: &Path,
-    json: Option<&Path>,
-    backend: Backend,
-) -> Result<()> {
-    let mut lifter = Lifter::new(Predictor::load(model, backend, 0)?);
-    let skeleton = lifter.predictor().skeleton().clone();
-    let mut one = |path: &Path| -> Result<(image_objects::RgbImage, LiftedObject)> {
-        let (picture, _, mut objects) = image_objects::predict_file(&mut lifter, path, &[], None)?;
-        Ok((picture, objects.remove(0)?))
-    };
-    let (query_image, query_object) = one(query)?;
-    let files = image_objects::image_files(dir).with_context(|| format!("reading {}", dir.display()))?;
-    if files.is_empty() {
-        bail!("{}: no .png, .jpg or .jpeg files", dir.display());
-    }
-    let bar = progress(files.len() as u64, "retrieve");
-    let mut items = Vec::new();
-    for path in files {
-        match one(&path) {
-            Ok(item) => items.push((path, item)),
-            Err(e) => tracing::warn!(file = %path.display(), error = %e, "skipped"),
-        }
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let features = |o: &LiftedObject| retrieve::features(&skeleton, &o.prediction.params, by);
-    let ranked =
-        retrieve::rank(&features(&query_object), &items.iter().map(|(_, (_, o))| features(o)).collect::<Vec<_>>());
-    let overlay = |image: &image_objects::RgbImage, o: &LiftedObject| {
-        draw::prediction_overlay(image, std::slice::from_ref(o), &skeleton.edges)
-    };
-    let tiles = ranked
-        .iter()
-        .take(top)
-        .map(|&(i, d)| Ok((overlay(&items[i].1.0, &items[i].1.1)?, d)))
-        .collect::<Result<Vec<_>>>()?;
-    draw::save_png(&draw::retrieval_sheet(&overlay(&query_image, &query_object)?, &tiles, 160, 6)?, sheet)?;
-    let rows: Vec<serde_json::Value> = ranked
-        .iter()
-        .enumerate()
-        .map(|(rank, &(i, d))| {
-            let (path, (_, o)) = &items[i];
-            let a = o.prediction.params.angles;
-            serde_json::json!({
-                "rank": rank + 1, "file": path, "distance": d,
-                "viewpoint_angle_deg": retrieve::viewpoint_angle_deg(&query_object.prediction.params, &o.prediction.params),
-                "azimuth_deg": a.azimuth.to_degrees(), "elevation_deg": a.elevation.to_degrees(),
-                "alpha": o.prediction.params.alpha.as_slice(),
-            })
-        })
-        .collect();
-    println!("{:>4}  {:>9}  {:>9}  file", "rank", "distance", "angle °");
-    for r in rows.iter().take(top) {
-        println!(
-            "{:>4}  {:>9.4}  {:>9.1}  {}",
-            r["rank"].as_u64().unwrap_or_default(),
-            r["distance"].as_f64().unwrap_or(f64::NAN),
-            r["viewpoint_angle_deg"].as_f64().unwrap_or(f64::NAN),
-            r["file"].as_str().unwrap_or_default()
-        );
-    }
-    println!("{} images ranked by {by:?} -> {}", rows.len(), sheet.display());
-    if let Some(j) = json {
-        let report = serde_json::json!({ "command": command_line(), "query": query, "by": format!("{by:?}").to_lowercase(), "ranking": rows });
-        std::fs::write(j, serde_json::to_string_pretty(&report)?)
-            .with_context(|| format!("writing {}", j.display()))?;
     }
     Ok(())
 }

@@ -4,6 +4,7 @@ mod apps;
 mod args;
 mod assets;
 mod eval;
+mod retrieve;
 mod train;
 
 use anyhow::Result;
@@ -44,7 +45,7 @@ enum Command {
     Lift(apps::LiftCommand),
     /// Rank the images of a folder by similarity to a query image in 3D structure or viewpoint (the
     /// paper's image retrieval) and write a contact sheet.
-    Retrieve(apps::RetrieveCommand),
+    Retrieve(retrieve::RetrieveCommand),
     /// Train a network (resumes from OUT/checkpoint when it exists) and export it to OUT/model.
     Train(train::TrainCommand),
     /// Evaluations.
