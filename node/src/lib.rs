@@ -32,6 +32,7 @@ pub mod image_folder;
 pub mod lifecycle;
 pub mod live;
 pub mod logging;
+pub mod mock_camera;
 pub mod node;
 pub mod outputs;
 pub mod overlay;

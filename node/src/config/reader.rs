@@ -86,8 +86,12 @@ impl Reader<'_> {
         self.get(name).as_f64().ok_or_else(|| self.wrong(name, "double"))
     }
 
+    pub(crate) fn integer(&self, name: &str) -> Result<i64, ConfigError> {
+        self.get(name).as_i64().ok_or_else(|| self.wrong(name, "integer"))
+    }
+
     pub(crate) fn positive(&self, name: &str) -> Result<usize, ConfigError> {
-        let v = self.get(name).as_i64().ok_or_else(|| self.wrong(name, "integer"))?;
+        let v = self.integer(name)?;
         usize::try_from(v)
             .ok()
             .filter(|&v| v > 0)

@@ -24,6 +24,7 @@ use ros2_client::dds::rustdds::DomainParticipant;
 
 pub use inputs::Inputs;
 pub use publishers::Publishers;
+pub(crate) use publishers::publish;
 pub use wakeup::Wakeup;
 
 use crate::config::{self, ConfigError, NodeConfig};

@@ -128,7 +128,7 @@ impl FrameSink for DdsSink<'_> {
 
 /// Publishes `msg`; a failure (no space in a reliable writer's window, a message too large) is
 /// noted in `failed` for the diagnostics, never fatal.
-fn publish<M: serde::Serialize + std::fmt::Debug>(
+pub(crate) fn publish<M: serde::Serialize + std::fmt::Debug>(
     what: &str,
     publisher: &Publisher<M>,
     msg: M,
