@@ -7,6 +7,7 @@ pub mod dds;
 mod mcap_file;
 mod metadata;
 mod sqlite_file;
+pub mod transfer;
 mod writer;
 
 use std::path::{Path, PathBuf};

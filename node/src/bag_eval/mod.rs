@@ -15,7 +15,11 @@ use inn3d_msgs::inn3d_msgs::{ObjectKeypoints, ObjectKeypointsArray, Skeleton3D, 
 use inn3d_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use inn3d_msgs::vision_msgs::Detection2DArray;
 use nalgebra::{Matrix2xX, Matrix3xX, Quaternion, UnitQuaternion, Vector3};
+
+mod setup;
+
 use serde::Serialize;
+pub use setup::{EvalSetupError, eval_pipeline};
 
 use crate::bag::{Bag, BagMessage, ReadSummary, Storage};
 use crate::image::encode_rgb8;
