@@ -65,7 +65,8 @@ pub fn place(model: &ModelJson, skeleton: &Skeleton, coco: &CocoFile, options: &
             continue;
         };
         let coco_category = coco.categories.iter().find(|c| c.id == category.id).expect("matched from the list");
-        match prepare(a, annotation, coco_category, category, margin, plane, options) {
+        let rules = Rules { margin, plane, options };
+        match prepare(a, annotation, coco_category, category, &rules) {
             Ok(p) => placed.push(p),
             Err(reason) => skipped.push(Skipped { id: annotation.id, reason: reason.to_string() }),
         }
@@ -109,16 +110,23 @@ pub enum Unliftable {
 /// holding one is skipped (their squares overflow the fits' arithmetic).
 pub const MAX_PIXEL: f64 = 1e6;
 
+/// How every annotation of a file is placed: the margin its box grows by, the model's input
+/// plane and the lift's options.
+struct Rules<'a> {
+    margin: f64,
+    plane: [usize; 2],
+    options: &'a LiftOptions,
+}
+
 /// Reads one annotation's labels in model order and its crop window; why it cannot be lifted.
 fn prepare(
     index: usize,
     annotation: &CocoAnnotation,
     coco_category: &CocoCategory,
     category: &CategoryMatch,
-    margin: f64,
-    plane: [usize; 2],
-    options: &LiftOptions,
+    rules: &Rules,
 ) -> std::result::Result<Prepared, Unliftable> {
+    let Rules { margin, plane, options } = *rules;
     let min_keypoints = options.min_keypoints;
     let triples = &annotation.keypoints;
     if triples.len() != 3 * coco_category.keypoints.len() {
