@@ -97,6 +97,8 @@ pub struct MockCamera {
     stop: Arc<AtomicBool>,
     /// Samples DDS or iceoryx2 refused to send (logged with the first and every 100th).
     failed_sends: u64,
+    /// The DDS node the publishers belong to: it must live as long as they send.
+    _node: ros2_client::Node,
 }
 
 impl MockCamera {
@@ -131,7 +133,7 @@ impl MockCamera {
             frames = config.frames,
             "mock camera publishing"
         );
-        Ok(MockCamera { config, source, publishers, topics, recorder, stop, failed_sends: 0 })
+        Ok(MockCamera { config, source, publishers, topics, recorder, stop, failed_sends: 0, _node: node })
     }
 
     /// Sends frames at the rate until `frames` are sent, a folder ends, or Ctrl-C with a bag;
