@@ -57,6 +57,16 @@ pub fn context_from_env() -> Result<Context, RosError> {
         .map_err(|e| RosError::Dds { what: format!("DDS participant on domain {domain}"), reason: e.to_string() })
 }
 
+/// A plain (unmanaged) node named `fully_qualified` on `ROS_DOMAIN_ID`, with default options,
+/// and its context: what the camera stand-in and the bag tools join the graph as.
+pub fn plain_node(fully_qualified: &str) -> Result<(Context, Node), RosError> {
+    let context = context_from_env()?;
+    let node = context
+        .new_node(node_name(fully_qualified)?, ros2_client::NodeOptions::new())
+        .map_err(|e| RosError::Dds { what: "node".into(), reason: format!("{e:?}") })?;
+    Ok((context, node))
+}
+
 /// The NodeName of a fully qualified node name (`/ns/name`, as `RosArgs::fully_qualified_name`
 /// gives it).
 pub fn node_name(fully_qualified: &str) -> Result<ros2_client::NodeName, RosError> {

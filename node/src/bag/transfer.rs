@@ -7,8 +7,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use ros2_client::{NodeName, NodeOptions};
-
 use super::dds::{PIPELINE_TOPICS, TopicError, TopicReader, TopicWriter, pipeline_type};
 use super::{Bag, BagError, BagWriter, ReadSummary};
 use crate::live::dds_error;
@@ -63,9 +61,7 @@ pub fn record(
     duration: Option<f64>,
     stop: &AtomicBool,
 ) -> Result<Recorded, TransferError> {
-    let context = ros::context_from_env()?;
-    let name = NodeName::new("/", "inn3d_bag_record").map_err(|e| dds_error("node name", e))?;
-    let mut node = context.new_node(name, NodeOptions::new()).map_err(|e| dds_error("node", e))?;
+    let (context, mut node) = ros::plain_node("/inn3d_bag_record")?;
     let mut readers = topics.iter().map(|(t, ty)| TopicReader::new(&mut node, t, ty)).collect::<Result<Vec<_>, _>>()?;
     smol::spawn(node.spinner().map_err(|e| dds_error("the node's spinner", e))?.spin()).detach();
     let mut writer = BagWriter::create(out)?;
@@ -112,9 +108,7 @@ pub fn play(path: &Path, options: PlayOptions) -> Result<Played, TransferError> 
         return Err(TransferError::Rate(options.rate));
     }
     let bag = Bag::open(path)?;
-    let context = ros::context_from_env()?;
-    let name = NodeName::new("/", "inn3d_bag_play").map_err(|e| dds_error("node name", e))?;
-    let mut node = context.new_node(name, NodeOptions::new()).map_err(|e| dds_error("node", e))?;
+    let (_context, mut node) = ros::plain_node("/inn3d_bag_play")?;
     let mut writers = BTreeMap::new();
     for (topic, type_name) in bag_topics(&bag)? {
         match TopicWriter::new(&mut node, &topic, &type_name) {

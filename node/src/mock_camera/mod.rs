@@ -31,7 +31,7 @@ use inn3d_msgs::inn3d_msgs::{ObjectKeypointsArray, Skeleton3DArray};
 use inn3d_msgs::sensor_msgs::{CameraInfo, Image};
 use inn3d_msgs::std_msgs::Header;
 use inn3d_msgs::vision_msgs::Detection2DArray;
-use ros2_client::{NodeOptions, Publisher};
+use ros2_client::Publisher;
 
 pub use config::{DepthSettings, MockCameraConfig, Transport, defaults};
 use source::{Frame, Recorder, Source};
@@ -109,8 +109,7 @@ impl MockCamera {
         let config = MockCameraConfig::from_params(&args.resolve_parameters(&fqn, defaults())?)?;
         let model_dir = crate::resolve_model_dir(config.model_dir.as_deref());
         let model = ModelJson::read(&model_dir.join(MODEL_JSON))?;
-        let context = ros::context_from_env()?;
-        let mut node = context.new_node(ros::node_name(&fqn)?, NodeOptions::new()).map_err(|e| dds_error("node", e))?;
+        let (_context, mut node) = ros::plain_node(&fqn)?;
         let topic = |name: &str| ros::absolute_name(node.namespace(), args.remap(name));
         let topics = Topics(
             ["image", "detections", "camera_info", "ground_truth/keypoints", "ground_truth/skeletons", "depth"]
