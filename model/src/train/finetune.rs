@@ -10,24 +10,21 @@
 //! pre-training at all); what it isolates is the 3D knowledge stage 2 brings.
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::GradientsParams;
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::{CheckpointDir, CheckpointState};
-use super::interpreter::learning_rate;
+use super::Reprojection;
+use super::learner::{self, Metric, Schedule, Stage, StepLoss, Validation};
 use crate::contract::model_json::{GraphIo, KeypointNaming};
 use crate::contract::{INTERPRETER_FILE, LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use crate::error::{ModelError, Result, io_error};
 use crate::export::import::interpreter_from_onnx;
 use crate::infer::Backend;
 use crate::nn::projection::reprojection_loss;
-use crate::nn::{Interpreter, NetworkConfig, ParamDecoder, ProjectionLayer, tensor_from, tensor_values};
+use crate::nn::{Interpreter, NetworkConfig, tensor_from, tensor_values};
 use crate::predict::Predictor;
 use crate::render::{RenderConfig, Renderer, render_batch};
 use crate::skeleton::Skeleton;
@@ -74,8 +71,6 @@ struct LabelledHeatmaps {
     /// Labels in plane pixels, for PCK.
     labels: Vec<nalgebra::Matrix2xX<f64>>,
 }
-
-const CSV_HEADER: &str = "step,loss,lr,samples_per_s,elapsed_s,validation_loss,validation_pck";
 
 /// The stage-3 trainer of one model directory.
 pub struct FinetuneTrainer {
@@ -149,75 +144,29 @@ impl FinetuneTrainer {
 
     /// Trains to `spec.steps`, resuming from `out_dir/checkpoint` when it exists.
     pub fn run(&self, device: &Device) -> Result<(Interpreter, FinetuneReport)> {
-        fs::create_dir_all(&self.out_dir).map_err(io_error(&self.out_dir))?;
         let mut predictor = Predictor::load(&self.spec.from, Backend::Auto, 0)?;
         let train = self.labelled(&mut predictor, self.spec.seed, self.spec.train_images)?;
         let validation = self.labelled(&mut predictor, self.spec.seed + 1, self.spec.validation_images)?;
-        let checkpoints = CheckpointDir::new(&self.out_dir);
-        let same_run =
-            |saved: &FinetuneSpec, now: &FinetuneSpec| &FinetuneSpec { steps: now.steps, ..saved.clone() } == now;
         let initial = self.initial_model(device)?;
-        let (_, initial_validation_pck) = self.validate(&initial, &validation, device);
-        let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
-            super::resume(&checkpoints, initial, &self.spec, same_run)?;
-        let csv_path = self.out_dir.join("metrics.csv");
-        let mut csv = super::resumed_csv(&csv_path, CSV_HEADER, start)?;
-        let decoder = ParamDecoder::new(&self.model_json.parameters.normalization, device);
-        let projection = ProjectionLayer::new(&self.skeleton, device);
-        let progress = super::progress_bar(
-            self.show_progress,
-            self.spec.steps,
-            start,
-            format!("stage 3 {}{}", self.skeleton.category, if self.spec.scratch { " (scratch)" } else { "" }),
-        );
-        let session = Instant::now();
-        let (mut last_loss, mut val_loss, mut val_pck) = (f64::NAN, f64::NAN, initial_validation_pck);
-        for step in start..self.spec.steps {
-            let t = Instant::now();
-            let b = self.spec.batch_size;
-            let indices: Vec<usize> = (0..b).map(|i| (step as usize * b + i) % train.count()).collect();
-            let lr = learning_rate(self.spec.learning_rate, step, self.spec.steps);
-            let loss = self.loss(&model, &train, &indices, &decoder, &projection, device);
-            let total = tensor_values(loss.clone())[0] as f64;
-            if !total.is_finite() {
-                return Err(ModelError::NonFinite { name: format!("stage-3 loss at step {step}"), value: total });
-            }
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optimizer.step(lr, model, grads);
-            last_loss = total;
-            let done = step + 1;
-            let at_checkpoint = done % self.spec.checkpoint_every == 0 || done == self.spec.steps;
-            let elapsed = elapsed_before + session.elapsed().as_secs_f64();
-            let (mut v, mut p) = (String::new(), String::new());
-            if at_checkpoint {
-                (val_loss, val_pck) = self.validate(&model, &validation, device);
-                (v, p) = (format!("{val_loss:.6}"), format!("{val_pck:.4}"));
-            }
-            let rate = b as f64 / t.elapsed().as_secs_f64();
-            writeln!(csv, "{done},{total:.6},{lr:.3e},{rate:.1},{elapsed:.2},{v},{p}").map_err(io_error(&csv_path))?;
-            if at_checkpoint {
-                csv.flush().map_err(io_error(&csv_path))?;
-                let state = CheckpointState { step: done, elapsed_s: elapsed, spec: self.spec.clone() };
-                checkpoints.save(&model, &optimizer, &state)?;
-            }
-            progress.set_message(format!("loss {total:.5} val {val_loss:.5} reprojected PCK {:.1}%", 100.0 * val_pck));
-            progress.inc(1);
-        }
-        progress.finish();
-        csv.flush().map_err(io_error(&csv_path))?;
+        let reprojection = self.reprojection(device);
+        let stage = Stage3 { trainer: self, train, validation, reprojection };
+        let fitted = learner::fit(&stage, initial, &self.out_dir, self.show_progress, device)?;
         let report = FinetuneReport {
             spec: self.spec.clone(),
             steps_done: self.spec.steps,
-            resumed_from,
-            wall_time_s: elapsed_before + session.elapsed().as_secs_f64(),
-            final_train_loss: last_loss,
-            final_validation_loss: val_loss,
-            initial_validation_pck,
-            final_validation_pck: val_pck,
+            resumed_from: fitted.resumed_from,
+            wall_time_s: fitted.wall_time_s,
+            final_train_loss: fitted.final_train_loss,
+            final_validation_loss: fitted.last.loss,
+            initial_validation_pck: fitted.initial.pck,
+            final_validation_pck: fitted.last.pck,
         };
-        let path = self.out_dir.join("training.json");
-        fs::write(&path, serde_json::to_string_pretty(&report).expect("report serialises")).map_err(io_error(&path))?;
-        Ok((model.valid(), report))
+        learner::write_training_json(&self.out_dir, &report)?;
+        Ok((fitted.model, report))
+    }
+
+    fn reprojection(&self, device: &Device) -> Reprojection {
+        Reprojection::new(&self.model_json.parameters.normalization, &self.skeleton, device)
     }
 
     /// The skeletons the interpreter predicts for the samples `indices`, projected (`[B, 2, K]`,
@@ -227,8 +176,7 @@ impl FinetuneTrainer {
         model: &Interpreter,
         data: &LabelledHeatmaps,
         indices: &[usize],
-        decoder: &ParamDecoder,
-        projection: &ProjectionLayer,
+        reprojection: &Reprojection,
         device: &Device,
     ) -> (Tensor<3>, Tensor<3>) {
         let (k, cells) = (self.skeleton.num_keypoints(), self.cells());
@@ -241,22 +189,7 @@ impl FinetuneTrainer {
             targets.extend_from_slice(&data.targets[i * 2 * k..][..2 * k]);
         }
         let input = tensor_from(heatmaps, [b, k, h, w], device);
-        let projected = projection.forward(decoder.forward(model.forward(input)));
-        (projected, tensor_from(targets, [b, 2, k], device))
-    }
-
-    /// The reprojection loss (in units of the plane's width, squared) of the samples `indices`.
-    fn loss(
-        &self,
-        model: &Interpreter,
-        data: &LabelledHeatmaps,
-        indices: &[usize],
-        decoder: &ParamDecoder,
-        projection: &ProjectionLayer,
-        device: &Device,
-    ) -> Tensor<1> {
-        let (projected, target) = self.project(model, data, indices, decoder, projection, device);
-        self.reprojection_loss(projected, target, device)
+        (reprojection.forward(model.forward(input)), tensor_from(targets, [b, 2, k], device))
     }
 
     fn reprojection_loss(&self, projected: Tensor<3>, target: Tensor<3>, device: &Device) -> Tensor<1> {
@@ -269,14 +202,13 @@ impl FinetuneTrainer {
     fn validate(&self, model: &Interpreter, data: &LabelledHeatmaps, device: &Device) -> (f64, f64) {
         let inference = device.clone().inner();
         let model = model.valid();
-        let decoder = ParamDecoder::new(&self.model_json.parameters.normalization, &inference);
-        let projection = ProjectionLayer::new(&self.skeleton, &inference);
+        let reprojection = self.reprojection(&inference);
         let k = self.skeleton.num_keypoints();
         let centre = self.model_json.crop.principal_point;
         let (mut loss, mut pck) = (0.0, 0.0);
         let all: Vec<usize> = (0..data.count()).collect();
         for chunk in all.chunks(64) {
-            let (projected, target) = self.project(&model, data, chunk, &decoder, &projection, &inference);
+            let (projected, target) = self.project(&model, data, chunk, &reprojection, &inference);
             let l = self.reprojection_loss(projected.clone(), target, &inference);
             loss += tensor_values(l)[0] as f64 * chunk.len() as f64;
             let projected = tensor_values(projected);
@@ -287,6 +219,53 @@ impl FinetuneTrainer {
         }
         let n = data.count().max(1) as f64;
         (loss / n, pck / n)
+    }
+}
+
+/// Stage 3 as the learner runs it: batches of the frozen estimator's heatmaps of labelled
+/// renders, the reprojection loss and PCK of held-out ones at every checkpoint.
+struct Stage3<'a> {
+    trainer: &'a FinetuneTrainer,
+    train: LabelledHeatmaps,
+    validation: LabelledHeatmaps,
+    reprojection: Reprojection,
+}
+
+impl Stage for Stage3<'_> {
+    type Model = Interpreter;
+    type Spec = FinetuneSpec;
+    const VALIDATES: &'static [Metric] = &[Metric::Loss, Metric::Pck];
+    const VALIDATES_INITIAL: bool = true;
+    const LOSS_NAME: &'static str = "stage-3";
+
+    fn spec(&self) -> &FinetuneSpec {
+        &self.trainer.spec
+    }
+
+    fn schedule(&self) -> Schedule {
+        let spec = &self.trainer.spec;
+        Schedule { steps: spec.steps, checkpoint_every: spec.checkpoint_every, learning_rate: spec.learning_rate }
+    }
+
+    fn same_run(saved: &FinetuneSpec, now: &FinetuneSpec) -> bool {
+        &FinetuneSpec { steps: now.steps, ..saved.clone() } == now
+    }
+
+    fn step_loss(&self, model: &Interpreter, step: u64, device: &Device) -> Result<StepLoss> {
+        let b = self.trainer.spec.batch_size;
+        let indices: Vec<usize> = (0..b).map(|i| (step as usize * b + i) % self.train.count()).collect();
+        let (projected, target) = self.trainer.project(model, &self.train, &indices, &self.reprojection, device);
+        Ok(StepLoss { loss: self.trainer.reprojection_loss(projected, target, device), parts: Vec::new(), samples: b })
+    }
+
+    fn validate(&self, model: &Interpreter, device: &Device) -> Result<Validation> {
+        let (loss, pck) = self.trainer.validate(model, &self.validation, device);
+        Ok(Validation { loss, pck })
+    }
+
+    fn label(&self) -> String {
+        let t = self.trainer;
+        format!("stage 3 {}{}", t.skeleton.category, if t.spec.scratch { " (scratch)" } else { "" })
     }
 }
 

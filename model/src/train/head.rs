@@ -5,21 +5,17 @@
 //! Same run layout as the other stages: resumable checkpoints, metrics.csv, loss.png,
 //! training.json.
 
-use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::GradientsParams;
 use burn::prelude::*;
 use half::f16;
 use nalgebra::Matrix2xX;
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::{CheckpointDir, CheckpointState};
-use super::keypoints::write_loss_plot;
-use super::learning_rate;
+use super::keypoints::heatmap_loss_plot;
+use super::learner::{self, LossPlot, Metric, Schedule, Stage, StepLoss, Validation};
 use crate::backbone::EfficientNetLite0;
 use crate::backbone::efficientnet::blocks;
 use crate::error::{ModelError, Result};
@@ -109,7 +105,6 @@ pub struct HeadReport {
     pub parameters: usize,
 }
 
-const CSV_HEADER: &str = "step,loss,lr,samples_per_s,elapsed_s,validation_loss,validation_pck";
 /// Renders per backbone call while the caches fill.
 const FEATURE_CHUNK: usize = 32;
 
@@ -125,45 +120,6 @@ struct FeatureCache {
 impl FeatureCache {
     fn len(&self) -> usize {
         self.keypoints.len()
-    }
-
-    /// Renders `count` images with `renderer` and runs `graph` (the feature pyramid, levels of
-    /// `shapes` `[C, H, W]`) on them.
-    fn build(
-        renderer: &Renderer,
-        graph: &mut OrtGraph,
-        shapes: &[[usize; 3]],
-        input_width: usize,
-        count: u64,
-        what: &str,
-        show: bool,
-    ) -> Result<FeatureCache> {
-        let mut cache = FeatureCache {
-            shapes: shapes.to_vec(),
-            levels: vec![Vec::new(); shapes.len()],
-            heatmaps: Vec::new(),
-            keypoints: Vec::new(),
-        };
-        let bar = super::progress_bar(show, count, 0, format!("backbone features, {what}"));
-        let mut outputs = vec![Vec::new(); shapes.len()];
-        let mut first = 0u64;
-        while first < count {
-            let indices: Vec<u64> = (first..count.min(first + FEATURE_CHUNK as u64)).collect();
-            let samples = render_batch(renderer, &indices)?;
-            let images: Vec<f32> = samples.iter().flat_map(|s| s.network_input(input_width)).collect();
-            graph.run(&images, samples.len(), &mut outputs)?;
-            for (level, values) in cache.levels.iter_mut().zip(&outputs) {
-                level.extend(values.iter().map(|&v| f16::from_f32(v)));
-            }
-            for s in samples {
-                cache.heatmaps.extend_from_slice(&s.sample.heatmaps);
-                cache.keypoints.push(s.sample.keypoints_2d);
-            }
-            bar.inc(indices.len() as u64);
-            first += indices.len() as u64;
-        }
-        bar.finish_and_clear();
-        Ok(cache)
     }
 
     /// Samples `indices` as the head's inputs and the targets `[n, K, h, w]`.
@@ -260,25 +216,51 @@ impl HeadTrainer {
         }
     }
 
+    /// Renders `count` images with `renderer` and runs `graph` (the feature pyramid, levels of
+    /// `shapes` `[C, H, W]`) on them.
+    fn features(
+        &self,
+        renderer: &Renderer,
+        graph: &mut OrtGraph,
+        shapes: &[[usize; 3]],
+        count: u64,
+        what: &str,
+    ) -> Result<FeatureCache> {
+        let [input_width, _] = self.spec.network.keypoints.input_size;
+        let mut cache = FeatureCache {
+            shapes: shapes.to_vec(),
+            levels: vec![Vec::new(); shapes.len()],
+            heatmaps: Vec::new(),
+            keypoints: Vec::new(),
+        };
+        let bar = super::progress_bar(self.show_progress, count, 0, format!("backbone features, {what}"));
+        let mut outputs = vec![Vec::new(); shapes.len()];
+        let mut first = 0u64;
+        while first < count {
+            let indices: Vec<u64> = (first..count.min(first + FEATURE_CHUNK as u64)).collect();
+            let samples = render_batch(renderer, &indices)?;
+            let images: Vec<f32> = samples.iter().flat_map(|s| s.network_input(input_width)).collect();
+            graph.run(&images, samples.len(), &mut outputs)?;
+            for (level, values) in cache.levels.iter_mut().zip(&outputs) {
+                level.extend(values.iter().map(|&v| f16::from_f32(v)));
+            }
+            for s in samples {
+                cache.heatmaps.extend_from_slice(&s.sample.heatmaps);
+                cache.keypoints.push(s.sample.keypoints_2d);
+            }
+            bar.inc(indices.len() as u64);
+            first += indices.len() as u64;
+        }
+        bar.finish_and_clear();
+        Ok(cache)
+    }
+
     /// Trains to `spec.steps`, resuming from `out_dir/checkpoint` when it exists.
     pub fn run(&self, device: &Device) -> Result<(BackboneHead, HeadReport)> {
-        let io = crate::error::io_error;
-        fs::create_dir_all(&self.out_dir).map_err(io(&self.out_dir))?;
         let (mut graph, levels, shapes) = self.feature_graph()?;
-        let checkpoints = CheckpointDir::new(&self.out_dir);
-        let same_run = |saved: &HeadSpec, now: &HeadSpec| &HeadSpec { steps: now.steps, ..saved.clone() } == now;
-        let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
-            super::resume(&checkpoints, self.new_model(&levels, device)?, &self.spec, same_run)?;
-        let csv_path = self.out_dir.join("metrics.csv");
-        // The kept lines are read before `resumed_csv` rewrites the file.
-        let mut lines = super::csv_lines_up_to(&csv_path, start)?;
-        let mut csv = super::resumed_csv(&csv_path, CSV_HEADER, start)?;
-
+        let initial = self.new_model(&levels, device)?;
         let features_started = Instant::now();
-        let [iw, _] = self.spec.network.keypoints.input_size;
-        let show = self.show_progress;
-        let train =
-            FeatureCache::build(&self.renderer, &mut graph, &shapes, iw, self.spec.train_set, "training", show)?;
+        let train = self.features(&self.renderer, &mut graph, &shapes, self.spec.train_set, "training")?;
         let validation_renderer = Renderer::new(
             self.skeleton().clone(),
             self.spec.synth.clone(),
@@ -286,79 +268,24 @@ impl HeadTrainer {
             self.spec.seed + 1,
         )?;
         let validation_count = self.spec.validation_samples.max(1) as u64;
-        let validation =
-            FeatureCache::build(&validation_renderer, &mut graph, &shapes, iw, validation_count, "validation", show)?;
+        let validation = self.features(&validation_renderer, &mut graph, &shapes, validation_count, "validation")?;
         let feature_time_s = features_started.elapsed().as_secs_f64();
         tracing::info!(train = train.len(), validation = validation.len(), seconds = feature_time_s, "feature caches");
-
-        let progress = super::progress_bar(
-            self.show_progress,
-            self.spec.steps,
-            start,
-            format!("keypoint head {}", self.skeleton().category),
-        );
-        let session = Instant::now();
-        let (mut last_loss, mut val_loss, mut val_pck) = (f64::NAN, f64::NAN, f64::NAN);
-        let k = self.skeleton().num_keypoints();
-        let hw = model.output_hw();
-        for step in start..self.spec.steps {
-            let t = Instant::now();
-            let b = self.spec.batch_size;
-            let indices: Vec<usize> = (0..b).map(|i| (step as usize * b + i) % train.len()).collect();
-            let (inputs, target) = train.batch(&indices, k, hw, device);
-            let lr = learning_rate(self.spec.learning_rate, step, self.spec.steps);
-            let loss = weighted_heatmap_l2(model.forward(inputs), target);
-            let total = tensor_values(loss.clone())[0] as f64;
-            if !total.is_finite() {
-                return Err(ModelError::NonFinite { name: format!("head loss at step {step}"), value: total });
-            }
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optimizer.step(lr, model, grads);
-            last_loss = total;
-            let done = step + 1;
-            let at_checkpoint = done % self.spec.checkpoint_every == 0 || done == self.spec.steps;
-            if at_checkpoint {
-                (val_loss, val_pck) = self.validate(&model, &validation, device);
-            }
-            let elapsed = elapsed_before + session.elapsed().as_secs_f64();
-            let (vl, vp) =
-                if at_checkpoint { (format!("{val_loss:.6}"), format!("{val_pck:.4}")) } else { Default::default() };
-            let line = format!(
-                "{done},{total:.6},{lr:.3e},{:.1},{elapsed:.2},{vl},{vp}",
-                b as f64 / t.elapsed().as_secs_f64()
-            );
-            writeln!(csv, "{line}").map_err(io(&csv_path))?;
-            lines.push(line);
-            if at_checkpoint {
-                csv.flush().map_err(io(&csv_path))?;
-                let state = CheckpointState { step: done, elapsed_s: elapsed, spec: self.spec.clone() };
-                checkpoints.save(&model, &optimizer, &state)?;
-            }
-            progress.set_message(format!("loss {total:.5} val {val_loss:.5} PCK {:.1}% lr {lr:.1e}", 100.0 * val_pck));
-            progress.inc(1);
-        }
-        progress.finish();
-        if val_loss.is_nan() {
-            (val_loss, val_pck) = self.validate(&model, &validation, device);
-            last_loss = lines.last().and_then(|l| l.split(',').nth(1)?.parse().ok()).unwrap_or(f64::NAN);
-        }
-        let wall_time_s = elapsed_before + session.elapsed().as_secs_f64() + feature_time_s;
-        let model = model.valid();
-        write_loss_plot(&self.out_dir.join("loss.png"), &self.skeleton().category, &lines)?;
+        let stage = HeadStage { trainer: self, train, validation };
+        let fitted = learner::fit(&stage, initial, &self.out_dir, self.show_progress, device)?;
         let report = HeadReport {
             spec: self.spec.clone(),
             steps_done: self.spec.steps,
-            resumed_from,
+            resumed_from: fitted.resumed_from,
             feature_time_s,
-            wall_time_s,
-            final_train_loss: last_loss,
-            final_validation_loss: val_loss,
-            final_validation_pck: val_pck,
-            parameters: model.num_params(),
+            wall_time_s: fitted.wall_time_s + feature_time_s,
+            final_train_loss: fitted.final_train_loss,
+            final_validation_loss: fitted.last.loss,
+            final_validation_pck: fitted.last.pck,
+            parameters: fitted.model.num_params(),
         };
-        let path = self.out_dir.join("training.json");
-        fs::write(&path, serde_json::to_string_pretty(&report).expect("report serialises")).map_err(io(&path))?;
-        Ok((model, report))
+        learner::write_training_json(&self.out_dir, &report)?;
+        Ok((fitted.model, report))
     }
 
     /// Loss and PCK@0.1 on the held-out renders, without autodiff.
@@ -384,6 +311,55 @@ impl HeadTrainer {
         }
         let n = cache.len() as f64;
         (loss_sum / n, pck_sum / n)
+    }
+}
+
+/// Stage 1 on the backbone as the learner runs it: cached features per step, the loss and PCK of
+/// held-out renders at every checkpoint.
+struct HeadStage<'a> {
+    trainer: &'a HeadTrainer,
+    train: FeatureCache,
+    validation: FeatureCache,
+}
+
+impl Stage for HeadStage<'_> {
+    type Model = BackboneHead;
+    type Spec = HeadSpec;
+    const VALIDATES: &'static [Metric] = &[Metric::Loss, Metric::Pck];
+    const LOSS_NAME: &'static str = "head";
+
+    fn spec(&self) -> &HeadSpec {
+        &self.trainer.spec
+    }
+
+    fn schedule(&self) -> Schedule {
+        let spec = &self.trainer.spec;
+        Schedule { steps: spec.steps, checkpoint_every: spec.checkpoint_every, learning_rate: spec.learning_rate }
+    }
+
+    fn same_run(saved: &HeadSpec, now: &HeadSpec) -> bool {
+        &HeadSpec { steps: now.steps, ..saved.clone() } == now
+    }
+
+    fn step_loss(&self, model: &BackboneHead, step: u64, device: &Device) -> Result<StepLoss> {
+        let b = self.trainer.spec.batch_size;
+        let indices: Vec<usize> = (0..b).map(|i| (step as usize * b + i) % self.train.len()).collect();
+        let k = self.trainer.skeleton().num_keypoints();
+        let (inputs, target) = self.train.batch(&indices, k, model.output_hw(), device);
+        Ok(StepLoss { loss: weighted_heatmap_l2(model.forward(inputs), target), parts: Vec::new(), samples: b })
+    }
+
+    fn validate(&self, model: &BackboneHead, device: &Device) -> Result<Validation> {
+        let (loss, pck) = self.trainer.validate(model, &self.validation, device);
+        Ok(Validation { loss, pck })
+    }
+
+    fn label(&self) -> String {
+        format!("keypoint head {}", self.trainer.skeleton().category)
+    }
+
+    fn loss_plot(&self) -> Option<LossPlot> {
+        Some(heatmap_loss_plot(&self.trainer.skeleton().category))
     }
 }
 

@@ -3,25 +3,19 @@
 //! Same run layout as stage 2: resumable checkpoints, metrics.csv, loss.png, training.json.
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::GradientsParams;
 use burn::prelude::*;
-use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::{CheckpointDir, CheckpointState};
-use super::learning_rate;
+use super::learner::{self, LossPlot, Metric, Schedule, Stage, StepLoss, Validation};
 use crate::error::{ModelError, Result, io_error};
 use crate::export::import::keypoint_net_warm_start;
 use crate::heatmap::{self, HeatmapGeometry};
 use crate::metrics;
 use crate::nn::keypoint_net::heatmap_loss;
 use crate::nn::{KeypointNet, NetworkConfig, tensor_from, tensor_values};
-use crate::plot::{LinePlot, Series};
 use crate::render::{RenderConfig, RenderedSample, Renderer, render_batch};
 use crate::skeleton::Skeleton;
 use crate::synth::SynthConfig;
@@ -61,8 +55,6 @@ pub struct KeypointReport {
     pub final_validation_pck: f64,
     pub parameters: usize,
 }
-
-const CSV_HEADER: &str = "step,loss,lr,samples_per_s,elapsed_s,validation_loss,validation_pck";
 
 /// A rendered batch as tensors' buffers.
 struct ImageBatch {
@@ -144,19 +136,7 @@ impl KeypointTrainer {
 
     /// Trains to `spec.steps`, resuming from `out_dir/checkpoint` when it exists.
     pub fn run(&self, device: &Device) -> Result<(KeypointNet, KeypointReport)> {
-        fs::create_dir_all(&self.out_dir).map_err(io_error(&self.out_dir))?;
-        let checkpoints = CheckpointDir::new(&self.out_dir);
-        let same_run =
-            |saved: &KeypointSpec, now: &KeypointSpec| &KeypointSpec { steps: now.steps, ..saved.clone() } == now;
-        let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
-            super::resume(&checkpoints, self.new_model(device)?, &self.spec, same_run)?;
-        let csv_path = self.out_dir.join("metrics.csv");
-        let mut lines = super::csv_lines_up_to(&csv_path, start)?;
-        let mut csv = std::io::BufWriter::new(fs::File::create(&csv_path).map_err(io_error(&csv_path))?);
-        writeln!(csv, "{CSV_HEADER}").map_err(io_error(&csv_path))?;
-        for l in &lines {
-            writeln!(csv, "{l}").map_err(io_error(&csv_path))?;
-        }
+        let initial = self.new_model(device)?;
         let validation_renderer = Renderer::new(
             self.skeleton().clone(),
             self.spec.synth.clone(),
@@ -164,66 +144,20 @@ impl KeypointTrainer {
             self.spec.seed + 1,
         )?;
         let validation_indices: Vec<u64> = (0..self.spec.validation_samples.max(1) as u64).collect();
-        let validation = self.batch(&validation_renderer, &validation_indices)?;
-        let progress = self.progress_bar(start);
-        let session = Instant::now();
-        let (mut last_loss, mut val_loss, mut val_pck) = (f64::NAN, f64::NAN, f64::NAN);
-        for step in start..self.spec.steps {
-            let t = Instant::now();
-            let batch = self.batch(&self.renderer, &self.training_indices(step))?;
-            let lr = learning_rate(self.spec.learning_rate, step, self.spec.steps);
-            let (loss, _) = self.forward_loss(&model, &batch, device);
-            let total = tensor_values(loss.clone())[0] as f64;
-            if !total.is_finite() {
-                return Err(ModelError::NonFinite { name: format!("stage-1 loss at step {step}"), value: total });
-            }
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optimizer.step(lr, model, grads);
-            last_loss = total;
-            let done = step + 1;
-            let at_checkpoint = done % self.spec.checkpoint_every == 0 || done == self.spec.steps;
-            if at_checkpoint {
-                (val_loss, val_pck) = self.validate(&model, &validation, device);
-            }
-            let elapsed = elapsed_before + session.elapsed().as_secs_f64();
-            let (vl, vp) =
-                if at_checkpoint { (format!("{val_loss:.6}"), format!("{val_pck:.4}")) } else { Default::default() };
-            let line = format!(
-                "{done},{total:.6},{lr:.3e},{:.1},{elapsed:.2},{vl},{vp}",
-                batch.size as f64 / t.elapsed().as_secs_f64()
-            );
-            writeln!(csv, "{line}").map_err(io_error(&csv_path))?;
-            lines.push(line);
-            if at_checkpoint {
-                csv.flush().map_err(io_error(&csv_path))?;
-                let state = CheckpointState { step: done, elapsed_s: elapsed, spec: self.spec.clone() };
-                checkpoints.save(&model, &optimizer, &state)?;
-            }
-            progress.set_message(format!("loss {total:.5} val {val_loss:.5} PCK {:.1}% lr {lr:.1e}", 100.0 * val_pck));
-            progress.inc(1);
-        }
-        progress.finish();
-        if val_loss.is_nan() {
-            // Nothing left to train (resumed at the last step): measure the checkpoint.
-            (val_loss, val_pck) = self.validate(&model, &validation, device);
-            last_loss = lines.last().and_then(|l| l.split(',').nth(1)?.parse().ok()).unwrap_or(f64::NAN);
-        }
-        let wall_time_s = elapsed_before + session.elapsed().as_secs_f64();
-        let model = model.valid();
-        write_loss_plot(&self.out_dir.join("loss.png"), &self.skeleton().category, &lines)?;
+        let stage = Stage1 { trainer: self, validation: self.batch(&validation_renderer, &validation_indices)? };
+        let fitted = learner::fit(&stage, initial, &self.out_dir, self.show_progress, device)?;
         let report = KeypointReport {
             spec: self.spec.clone(),
             steps_done: self.spec.steps,
-            resumed_from,
-            wall_time_s,
-            final_train_loss: last_loss,
-            final_validation_loss: val_loss,
-            final_validation_pck: val_pck,
-            parameters: model.num_params(),
+            resumed_from: fitted.resumed_from,
+            wall_time_s: fitted.wall_time_s,
+            final_train_loss: fitted.final_train_loss,
+            final_validation_loss: fitted.last.loss,
+            final_validation_pck: fitted.last.pck,
+            parameters: fitted.model.num_params(),
         };
-        let path = self.out_dir.join("training.json");
-        fs::write(&path, serde_json::to_string_pretty(&report).expect("report serialises")).map_err(io_error(&path))?;
-        Ok((model, report))
+        learner::write_training_json(&self.out_dir, &report)?;
+        Ok((fitted.model, report))
     }
 
     /// Loss and PCK@0.1 on the held-out renders, without autodiff.
@@ -258,34 +192,60 @@ impl KeypointTrainer {
         let n = batch.size as f64;
         (losses.iter().sum::<f64>() / n, pcks.iter().sum::<f64>() / n)
     }
+}
 
-    fn progress_bar(&self, start: u64) -> ProgressBar {
-        super::progress_bar(
-            self.show_progress,
-            self.spec.steps,
-            start,
-            format!("keypoints {}", self.skeleton().category),
-        )
+/// Stage 1 as the learner runs it: a batch of renders per step, the loss and PCK of held-out
+/// renders at every checkpoint.
+struct Stage1<'a> {
+    trainer: &'a KeypointTrainer,
+    validation: ImageBatch,
+}
+
+impl Stage for Stage1<'_> {
+    type Model = KeypointNet;
+    type Spec = KeypointSpec;
+    const VALIDATES: &'static [Metric] = &[Metric::Loss, Metric::Pck];
+    const LOSS_NAME: &'static str = "stage-1";
+
+    fn spec(&self) -> &KeypointSpec {
+        &self.trainer.spec
+    }
+
+    fn schedule(&self) -> Schedule {
+        let spec = &self.trainer.spec;
+        Schedule { steps: spec.steps, checkpoint_every: spec.checkpoint_every, learning_rate: spec.learning_rate }
+    }
+
+    fn same_run(saved: &KeypointSpec, now: &KeypointSpec) -> bool {
+        &KeypointSpec { steps: now.steps, ..saved.clone() } == now
+    }
+
+    fn step_loss(&self, model: &KeypointNet, step: u64, device: &Device) -> Result<StepLoss> {
+        let t = self.trainer;
+        let batch = t.batch(&t.renderer, &t.training_indices(step))?;
+        let (loss, _) = t.forward_loss(model, &batch, device);
+        Ok(StepLoss { loss, parts: Vec::new(), samples: batch.size })
+    }
+
+    fn validate(&self, model: &KeypointNet, device: &Device) -> Result<Validation> {
+        let (loss, pck) = self.trainer.validate(model, &self.validation, device);
+        Ok(Validation { loss, pck })
+    }
+
+    fn label(&self) -> String {
+        format!("keypoints {}", self.trainer.skeleton().category)
+    }
+
+    fn loss_plot(&self) -> Option<LossPlot> {
+        Some(heatmap_loss_plot(&self.trainer.skeleton().category))
     }
 }
 
-/// Training loss (smoothed) and validation loss against the step, from the CSV lines.
-pub(crate) fn write_loss_plot(path: &Path, category: &str, lines: &[String]) -> Result<()> {
-    let rows: Vec<Vec<&str>> = lines.iter().map(|l| l.split(',').collect()).collect();
-    let num = |r: &Vec<&str>, i: usize| r.get(i).and_then(|v| v.parse::<f64>().ok());
-    let window = (rows.len() / 100).max(1);
-    let train: Vec<(f64, f64)> = rows
-        .chunks(window)
-        .filter_map(|c| {
-            let step = num(&c[c.len() - 1], 0)?;
-            let mean = c.iter().filter_map(|r| num(r, 1)).sum::<f64>() / c.len() as f64;
-            Some((step, mean))
-        })
-        .collect();
-    let val: Vec<(f64, f64)> = rows.iter().filter_map(|r| Some((num(r, 0)?, num(r, 5)?))).collect();
-    let series =
-        [Series { name: "train (smoothed)".into(), points: train }, Series { name: "validation".into(), points: val }];
-    let title = format!("keypoint estimator, {category}: stage-1 heatmap loss");
-    LinePlot { title: &title, x_label: "step", y_label: "heatmap L2 loss", log_y: true, series: &series }
-        .write_png(path)
+/// The loss plot of a stage-1 run (here and on the backbone).
+pub(crate) fn heatmap_loss_plot(category: &str) -> LossPlot {
+    LossPlot {
+        title: format!("keypoint estimator, {category}: stage-1 heatmap loss"),
+        y_label: "heatmap L2 loss",
+        log_y: true,
+    }
 }

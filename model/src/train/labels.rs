@@ -11,12 +11,9 @@
 //! path keeps the interpreter fitted to the estimator's heatmaps (`--stage finetune`).
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::GradientsParams;
 use burn::prelude::*;
 use nalgebra::Matrix2xX;
 use rand::SeedableRng;
@@ -24,8 +21,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::{CheckpointDir, CheckpointState};
-use super::interpreter::learning_rate;
+use super::Reprojection;
+use super::learner::{self, Keep, Metric, Schedule, Stage, StepLoss, Validation};
 use super::synth_batch::{BatchPlan, synth_batch};
 use crate::coco::CocoFile;
 use crate::contract::model_json::GraphIo;
@@ -35,7 +32,7 @@ use crate::export::import::interpreter_from_onnx;
 use crate::heatmap::{self, HeatmapGeometry};
 use crate::lift::{self, BoxRule, LiftOptions, Prepared};
 use crate::nn::projection::{keypoint_3d_loss, parameter_loss, reprojection_loss};
-use crate::nn::{Interpreter, NetworkConfig, ParamDecoder, ProjectionLayer, tensor_from, tensor_values};
+use crate::nn::{Interpreter, NetworkConfig, tensor_from, tensor_values};
 use crate::skeleton::Skeleton;
 use crate::synth::{Generator, SynthConfig};
 
@@ -110,8 +107,6 @@ impl LabelSet {
         self.placed.len()
     }
 }
-
-const CSV_HEADER: &str = "step,loss,labels_loss,synthetic_loss,lr,elapsed_s,validation_pck";
 
 /// The trainer of one model directory's interpreter for labels.
 pub struct LabelsTrainer {
@@ -197,13 +192,16 @@ impl LabelsTrainer {
         model: &Interpreter,
         heatmaps: Vec<f32>,
         b: usize,
-        decoder: &ParamDecoder,
-        projection: &ProjectionLayer,
+        reprojection: &Reprojection,
         device: &Device,
     ) -> Tensor<3> {
         let k = self.skeleton.num_keypoints();
         let input = tensor_from(heatmaps, [b, k, self.geometry.height, self.geometry.width], device);
-        projection.forward(decoder.forward(model.forward(input)))
+        reprojection.forward(model.forward(input))
+    }
+
+    fn reprojection(&self, device: &Device) -> Reprojection {
+        Reprojection::new(&self.model_json.parameters.normalization, &self.skeleton, device)
     }
 
     fn labels_loss(
@@ -212,13 +210,13 @@ impl LabelsTrainer {
         set: &LabelSet,
         indices: &[usize],
         step: u64,
-        heads: (&ParamDecoder, &ProjectionLayer),
+        reprojection: &Reprojection,
         device: &Device,
     ) -> Tensor<1> {
         let k = self.skeleton.num_keypoints();
         let b = indices.len();
         let (maps, targets, mask) = self.label_batch(set, indices, step, self.spec.label_jitter);
-        let projected = self.project(model, maps, b, heads.0, heads.1, device);
+        let projected = self.project(model, maps, b, reprojection, device);
         reprojection_loss(
             projected,
             tensor_from(targets, [b, 2, k], device),
@@ -233,7 +231,7 @@ impl LabelsTrainer {
         model: &Interpreter,
         generator: &Generator,
         step: u64,
-        decoder: &ParamDecoder,
+        reprojection: &Reprojection,
         device: &Device,
     ) -> Result<Tensor<1>> {
         let codec = &self.model_json.parameters.normalization;
@@ -250,11 +248,10 @@ impl LabelsTrainer {
         let predicted = model.forward(input);
         let weights = tensor_from(codec.loss_weight.clone(), [1, p], device);
         let param = parameter_loss(predicted.clone(), tensor_from(batch.targets, [b, p], device), weights);
-        let alpha = decoder.forward(predicted).narrow(1, 0, self.skeleton.num_bases());
-        let projection = ProjectionLayer::new(&self.skeleton, device);
+        let alpha = reprojection.decoder.forward(predicted).narrow(1, 0, self.skeleton.num_bases());
         let shapes = tensor_from(batch.shapes, [b, 3, n], device);
         let diag = tensor_from(batch.diagonal_sq, [b, 1], device);
-        let kp3d = keypoint_3d_loss(projection.shape(alpha), shapes, diag);
+        let kp3d = keypoint_3d_loss(reprojection.projection.shape(alpha), shapes, diag);
         Ok(param + kp3d * self.network.training.keypoint_3d_weight)
     }
 
@@ -262,15 +259,14 @@ impl LabelsTrainer {
     fn validate(&self, model: &Interpreter, set: &LabelSet, device: &Device) -> f64 {
         let inference = device.clone().inner();
         let model = model.valid();
-        let decoder = ParamDecoder::new(&self.model_json.parameters.normalization, &inference);
-        let projection = ProjectionLayer::new(&self.skeleton, &inference);
+        let reprojection = self.reprojection(&inference);
         let k = self.skeleton.num_keypoints();
         let centre = self.model_json.crop.principal_point;
         let (mut hits, mut labels) = (0.0, 0usize);
         let all: Vec<usize> = (0..set.len()).collect();
         for chunk in all.chunks(64) {
             let maps = self.label_batch(set, chunk, 0, 0.0).0;
-            let projected = tensor_values(self.project(&model, maps, chunk.len(), &decoder, &projection, &inference));
+            let projected = tensor_values(self.project(&model, maps, chunk.len(), &reprojection, &inference));
             for (j, &i) in chunk.iter().enumerate() {
                 let x = Matrix2xX::from_fn(k, |r, c| projected[j * 2 * k + r * k + c] as f64 + centre[r]);
                 let p = &set.placed[i];
@@ -284,7 +280,6 @@ impl LabelsTrainer {
     /// Trains to `spec.steps`, resuming from `out_dir/checkpoint`; returns the interpreter with
     /// the best validation PCK and the report.
     pub fn run(&self, device: &Device) -> Result<(Interpreter, LabelsReport)> {
-        fs::create_dir_all(&self.out_dir).map_err(io_error(&self.out_dir))?;
         let rule = self.spec.box_rule;
         let train = LabelSet::read(&self.spec.train_labels, &self.model_json, &self.skeleton, rule)?;
         let validation = LabelSet::read(&self.spec.validation_labels, &self.model_json, &self.skeleton, rule)?;
@@ -293,96 +288,84 @@ impl LabelsTrainer {
             SynthConfig { salt_pepper: 0.0, ..SynthConfig::default() },
             self.spec.seed,
         )?;
-        let checkpoints = CheckpointDir::new(&self.out_dir);
-        let same_run = |saved: &LabelsSpec, now: &LabelsSpec| &LabelsSpec { steps: now.steps, ..saved.clone() } == now;
         let initial = self.initial_model(device)?;
-        let initial_validation_pck = self.validate(&initial, &validation, device);
-        let super::Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
-            super::resume(&checkpoints, initial.clone(), &self.spec, same_run)?;
-        let csv_path = self.out_dir.join("metrics.csv");
-        let mut csv = super::resumed_csv(&csv_path, CSV_HEADER, start)?;
-        let decoder = ParamDecoder::new(&self.model_json.parameters.normalization, device);
-        let projection = ProjectionLayer::new(&self.skeleton, device);
-        let progress = super::progress_bar(
-            self.show_progress,
-            self.spec.steps,
-            start,
-            format!("stage 3 on labels {}", self.skeleton.category),
-        );
-        // The best so far: the starting interpreter unless a resumed run's checkpoint is better.
-        let (mut best, mut best_pck, mut best_step) = (initial, initial_validation_pck, 0);
-        if start > 0 {
-            let pck = self.validate(&model, &validation, device);
-            if pck > best_pck {
-                (best, best_pck, best_step) = (model.clone(), pck, start);
-            }
-        }
-        let session = Instant::now();
-        let (mut last_loss, mut val_pck) = (f64::NAN, initial_validation_pck);
         let order = shuffled(train.len(), self.spec.seed);
-        for step in start..self.spec.steps {
-            let b = self.spec.batch_size;
-            let indices: Vec<usize> = (0..b).map(|i| order[(step as usize * b + i) % train.len()]).collect();
-            let lr = learning_rate(self.spec.learning_rate, step, self.spec.steps);
-            let labels = self.labels_loss(&model, &train, &indices, step, (&decoder, &projection), device);
-            let mut loss = labels.clone();
-            let mut synthetic_value = 0.0;
-            if self.spec.synthetic_batch_size > 0 && self.spec.synthetic_weight > 0.0 {
-                let synthetic = self.synthetic_loss(&model, &generator, step, &decoder, device)?;
-                synthetic_value = tensor_values(synthetic.clone())[0] as f64;
-                loss = loss + synthetic * self.spec.synthetic_weight;
-            }
-            let (total, labels_value) = (tensor_values(loss.clone())[0] as f64, tensor_values(labels)[0] as f64);
-            if !total.is_finite() {
-                return Err(ModelError::NonFinite { name: format!("labels stage loss at step {step}"), value: total });
-            }
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optimizer.step(lr, model, grads);
-            last_loss = total;
-            let done = step + 1;
-            let at_checkpoint = done % self.spec.checkpoint_every == 0 || done == self.spec.steps;
-            let elapsed = elapsed_before + session.elapsed().as_secs_f64();
-            let mut v = String::new();
-            if at_checkpoint {
-                val_pck = self.validate(&model, &validation, device);
-                v = format!("{val_pck:.4}");
-                if val_pck > best_pck {
-                    (best, best_pck, best_step) = (model.clone(), val_pck, done);
-                }
-            }
-            writeln!(csv, "{done},{total:.6},{labels_value:.6},{synthetic_value:.6},{lr:.3e},{elapsed:.2},{v}")
-                .map_err(io_error(&csv_path))?;
-            if at_checkpoint {
-                csv.flush().map_err(io_error(&csv_path))?;
-                let state = CheckpointState { step: done, elapsed_s: elapsed, spec: self.spec.clone() };
-                checkpoints.save(&model, &optimizer, &state)?;
-            }
-            progress.set_message(format!(
-                "loss {total:.5} val PCK {:.1}% (best {:.1}% at {best_step})",
-                100.0 * val_pck,
-                100.0 * best_pck
-            ));
-            progress.inc(1);
-        }
-        progress.finish();
-        csv.flush().map_err(io_error(&csv_path))?;
+        let reprojection = self.reprojection(device);
+        let stage = LabelsStage { trainer: self, train, validation, generator, order, reprojection };
+        let fitted = learner::fit(&stage, initial, &self.out_dir, self.show_progress, device)?;
         let report = LabelsReport {
             spec: self.spec.clone(),
             steps_done: self.spec.steps,
-            resumed_from,
-            wall_time_s: elapsed_before + session.elapsed().as_secs_f64(),
-            train_annotations: train.len(),
-            labels_source: train.source.clone(),
-            validation_annotations: validation.len(),
-            final_train_loss: last_loss,
-            initial_validation_pck,
-            final_validation_pck: val_pck,
-            best_validation_pck: best_pck,
-            best_step,
+            resumed_from: fitted.resumed_from,
+            wall_time_s: fitted.wall_time_s,
+            train_annotations: stage.train.len(),
+            labels_source: stage.train.source.clone(),
+            validation_annotations: stage.validation.len(),
+            final_train_loss: fitted.final_train_loss,
+            initial_validation_pck: fitted.initial.pck,
+            final_validation_pck: fitted.last.pck,
+            best_validation_pck: fitted.best_pck,
+            best_step: fitted.best_step,
         };
-        let path = self.out_dir.join("training.json");
-        fs::write(&path, serde_json::to_string_pretty(&report).expect("report serialises")).map_err(io_error(&path))?;
-        Ok((best.valid(), report))
+        learner::write_training_json(&self.out_dir, &report)?;
+        Ok((fitted.model, report))
+    }
+}
+
+/// Stage 3 on labels as the learner runs it: each step a batch of labelled annotations (in a
+/// fixed shuffled order) and a synthetic batch, the reprojected PCK of the validation labels at
+/// every checkpoint, the best of them kept.
+struct LabelsStage<'a> {
+    trainer: &'a LabelsTrainer,
+    train: LabelSet,
+    validation: LabelSet,
+    generator: Generator,
+    order: Vec<usize>,
+    reprojection: Reprojection,
+}
+
+impl Stage for LabelsStage<'_> {
+    type Model = Interpreter;
+    type Spec = LabelsSpec;
+    const PARTS: &'static [&'static str] = &["labels_loss", "synthetic_loss"];
+    const VALIDATES: &'static [Metric] = &[Metric::Pck];
+    const KEEP: Keep = Keep::BestPck;
+    const VALIDATES_INITIAL: bool = true;
+    const LOSS_NAME: &'static str = "labels stage";
+
+    fn spec(&self) -> &LabelsSpec {
+        &self.trainer.spec
+    }
+
+    fn schedule(&self) -> Schedule {
+        let spec = &self.trainer.spec;
+        Schedule { steps: spec.steps, checkpoint_every: spec.checkpoint_every, learning_rate: spec.learning_rate }
+    }
+
+    fn same_run(saved: &LabelsSpec, now: &LabelsSpec) -> bool {
+        &LabelsSpec { steps: now.steps, ..saved.clone() } == now
+    }
+
+    fn step_loss(&self, model: &Interpreter, step: u64, device: &Device) -> Result<StepLoss> {
+        let (t, b) = (self.trainer, self.trainer.spec.batch_size);
+        let indices: Vec<usize> = (0..b).map(|i| self.order[(step as usize * b + i) % self.train.len()]).collect();
+        let labels = t.labels_loss(model, &self.train, &indices, step, &self.reprojection, device);
+        let labels_value = tensor_values(labels.clone())[0] as f64;
+        if t.spec.synthetic_batch_size == 0 || t.spec.synthetic_weight <= 0.0 {
+            return Ok(StepLoss { loss: labels, parts: vec![labels_value, 0.0], samples: b });
+        }
+        let synthetic = t.synthetic_loss(model, &self.generator, step, &self.reprojection, device)?;
+        let synthetic_value = tensor_values(synthetic.clone())[0] as f64;
+        let loss = labels + synthetic * t.spec.synthetic_weight;
+        Ok(StepLoss { loss, parts: vec![labels_value, synthetic_value], samples: b })
+    }
+
+    fn validate(&self, model: &Interpreter, device: &Device) -> Result<Validation> {
+        Ok(Validation { pck: self.trainer.validate(model, &self.validation, device), ..Validation::NONE })
+    }
+
+    fn label(&self) -> String {
+        format!("stage 3 on labels {}", self.trainer.skeleton.category)
     }
 }
 

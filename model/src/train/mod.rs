@@ -1,6 +1,7 @@
-//! Training: stage 2 (the interpreter on synthetic heatmaps) with resumable checkpoints, and the
-//! presets the CLI names. Stage 1 (keypoints on images) and stage 3 (end-to-end through the
-//! projection layer) build on the same pieces.
+//! Training: stage 1 (keypoints on renders: `keypoints`, or the head on the pretrained backbone:
+//! `head`), stage 2 (the interpreter on synthetic heatmaps: `interpreter`), stage 3 (through the
+//! projection layer, on renders: `finetune`, on real 2D labels: `labels`), and the presets the CLI
+//! names. Every stage runs in the one loop of `learner` (resume, metrics.csv, checkpoints, plot).
 
 pub mod checkpoint;
 pub mod finetune;
@@ -9,50 +10,45 @@ pub mod interpreter;
 mod joined_model;
 pub mod keypoints;
 pub mod labels;
+mod learner;
 pub mod presets;
 pub mod synth_batch;
 
 pub use crate::metrics::pck_of_box;
 pub use finetune::{FinetuneReport, FinetuneSpec, FinetuneTrainer, finetune_and_export};
 pub use head::{HeadReport, HeadSpec, HeadTrainer};
-pub use interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer, learning_rate};
+pub use interpreter::{InterpreterReport, InterpreterSpec, InterpreterTrainer};
 pub use keypoints::{KeypointReport, KeypointSpec, KeypointTrainer};
 pub use labels::{LabelsReport, LabelsSpec, LabelsTrainer, train_labels_and_export};
+pub use learner::learning_rate;
 pub use presets::{
     Overrides, Preset, finetune_spec, head_spec, interpreter_spec, keypoint_spec, labels_spec, train_head,
     train_head_and_export, train_interpreter_and_export, train_keypoints_and_export,
 };
 
-/// The data lines of an existing `metrics.csv` whose step (first column) is at most `up_to`
-/// (a resumed run drops what it wrote after its checkpoint).
-pub(crate) fn csv_lines_up_to(path: &std::path::Path, up_to: u64) -> crate::Result<Vec<String>> {
-    if up_to == 0 || !path.exists() {
-        return Ok(Vec::new());
-    }
-    let text = std::fs::read_to_string(path).map_err(crate::error::io_error(path))?;
-    Ok(text
-        .lines()
-        .skip(1)
-        .filter(|l| l.split(',').next().and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= up_to))
-        .map(str::to_string)
-        .collect())
+/// The parameter decoder and the projection layer (Eq. 2, 3) on one device: an interpreter's
+/// output to its skeleton's projection, what stage 3's losses compare with 2D labels.
+pub(crate) struct Reprojection {
+    pub decoder: crate::nn::ParamDecoder,
+    pub projection: crate::nn::ProjectionLayer,
 }
 
-/// `metrics.csv` of a run (re)started at `start`: `header`, then the lines a resumed run keeps
-/// (up to its checkpoint), open for the next rows.
-pub(crate) fn resumed_csv(
-    path: &std::path::Path,
-    header: &str,
-    start: u64,
-) -> crate::Result<std::io::BufWriter<std::fs::File>> {
-    use std::io::Write;
-    let kept = csv_lines_up_to(path, start)?;
-    let io = crate::error::io_error;
-    let mut csv = std::io::BufWriter::new(std::fs::File::create(path).map_err(io(path))?);
-    for line in std::iter::once(header.to_string()).chain(kept) {
-        writeln!(csv, "{line}").map_err(io(path))?;
+impl Reprojection {
+    pub fn new(
+        codec: &crate::nn::ParamCodec,
+        skeleton: &crate::skeleton::Skeleton,
+        device: &burn::prelude::Device,
+    ) -> Self {
+        Reprojection {
+            decoder: crate::nn::ParamDecoder::new(codec, device),
+            projection: crate::nn::ProjectionLayer::new(skeleton, device),
+        }
     }
-    Ok(csv)
+
+    /// `[B, P]` normalised parameters → `[B, 2, K]` projected keypoints.
+    pub fn forward(&self, predicted: burn::prelude::Tensor<2>) -> burn::prelude::Tensor<3> {
+        self.projection.forward(self.decoder.forward(predicted))
+    }
 }
 
 /// Writes `model` as an interpreter graph at `path` for the model directory `json` describes
@@ -77,41 +73,6 @@ pub(crate) fn record_training(json: &mut crate::contract::ModelJson, stage: &str
         json.training = serde_json::json!({});
     }
     json.training[stage] = record;
-}
-
-/// Where a run starts: step, training seconds so far, and the step it resumed from.
-pub(crate) struct Resume<M> {
-    pub model: M,
-    pub optimizer: burn::optim::ModuleOptimizer,
-    pub start: u64,
-    pub elapsed_before: f64,
-    pub resumed_from: Option<u64>,
-}
-
-/// Loads `checkpoints` into (`model`, a fresh Adam) when it exists; refuses a checkpoint whose
-/// spec differs from `spec` in anything but the step count (`same_run`).
-pub(crate) fn resume<M, S>(
-    checkpoints: &checkpoint::CheckpointDir,
-    model: M,
-    spec: &S,
-    same_run: impl Fn(&S, &S) -> bool,
-) -> crate::Result<Resume<M>>
-where
-    M: burn::module::Module + Clone,
-    S: for<'de> serde::Deserialize<'de>,
-{
-    let optimizer: burn::optim::ModuleOptimizer = burn::optim::AdamConfig::new().init();
-    let Some((model, optimizer, state)) = checkpoints.load::<_, S>(model.clone(), optimizer.clone())? else {
-        return Ok(Resume { model, optimizer, start: 0, elapsed_before: 0.0, resumed_from: None });
-    };
-    if !same_run(&state.spec, spec) {
-        return Err(crate::ModelError::Checkpoint {
-            path: checkpoints.path().to_path_buf(),
-            reason: "was written by a run with another configuration; use another --out or delete it".into(),
-        });
-    }
-    tracing::info!(step = state.step, checkpoint = %checkpoints.path().display(), "resuming");
-    Ok(Resume { model, optimizer, start: state.step, elapsed_before: state.elapsed_s, resumed_from: Some(state.step) })
 }
 
 /// The training progress bar (hidden when `show` is false), positioned at `start`.

@@ -1,0 +1,379 @@
+//! One training loop for every stage, in the shape of burn's `Learner`: a [`Stage`] says what
+//! differs (the loss of a step's batch, its validation, its names), and [`fit`] owns the rest:
+//! resuming from the checkpoint, the cosine learning rate, the guard against a non-finite loss,
+//! `metrics.csv`, a checkpoint and a validation every N steps, the progress bar, the loss plot,
+//! and the best validation step for a stage that keeps it.
+//!
+//! Written here rather than taken from `burn-train`: its `Learner` pulls batches from a
+//! `DataLoader` and saves through its own checkpointer, while these stages draw each step's batch
+//! as a function of (seed, step), so that a run killed with SIGKILL resumes to the same weights
+//! from the atomic checkpoint folder of `checkpoint.rs` (`tests/train.rs`), and one stage keeps
+//! the best validation step instead of the last.
+
+use std::fs;
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::GradientsParams;
+use burn::prelude::*;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use super::checkpoint::{CheckpointDir, CheckpointState};
+use crate::error::{ModelError, Result, io_error};
+use crate::nn::tensor_values;
+use crate::plot::{LinePlot, Series};
+
+/// Cosine decay from the peak learning rate to 1 % of it over the run.
+pub fn learning_rate(peak: f64, step: u64, steps: u64) -> f64 {
+    let t = step as f64 / steps.max(1) as f64;
+    let floor = 0.01 * peak;
+    floor + (peak - floor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos())
+}
+
+/// How long a run is, how often it validates and saves, and its peak learning rate.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Schedule {
+    pub steps: u64,
+    pub checkpoint_every: u64,
+    pub learning_rate: f64,
+}
+
+/// One step's loss: the tensor descended, the parts logged beside it (`Stage::PARTS`), and the
+/// samples in the batch (for the rate).
+pub(crate) struct StepLoss {
+    pub loss: Tensor<1>,
+    pub parts: Vec<f64>,
+    pub samples: usize,
+}
+
+/// What a stage's validation measures, in the order of its `metrics.csv` columns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Metric {
+    /// The training loss on the held-out set.
+    Loss,
+    /// PCK@0.1 on the held-out set.
+    Pck,
+}
+
+impl Metric {
+    fn column(self) -> &'static str {
+        match self {
+            Metric::Loss => "validation_loss",
+            Metric::Pck => "validation_pck",
+        }
+    }
+}
+
+/// A validation's values (NaN for what the stage does not measure, and before the first).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Validation {
+    pub loss: f64,
+    pub pck: f64,
+}
+
+impl Validation {
+    pub const NONE: Validation = Validation { loss: f64::NAN, pck: f64::NAN };
+
+    fn cell(&self, metric: Metric) -> String {
+        match metric {
+            Metric::Loss => format!("{:.6}", self.loss),
+            Metric::Pck => format!("{:.4}", self.pck),
+        }
+    }
+}
+
+/// Which model a run hands back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Keep {
+    /// The model after the last step.
+    Last,
+    /// The model of the validation with the best PCK, the starting one included.
+    BestPck,
+}
+
+/// The labels of a run's loss plot (`loss.png`: the smoothed training loss and the validation
+/// loss against the step).
+pub(crate) struct LossPlot {
+    pub title: String,
+    pub y_label: &'static str,
+    pub log_y: bool,
+}
+
+/// What one training stage does differently from the others.
+pub(crate) trait Stage {
+    type Model: Module;
+    type Spec: Clone + Serialize + DeserializeOwned;
+    /// Names of the loss's parts (`metrics.csv` columns after `loss`).
+    const PARTS: &'static [&'static str] = &[];
+    const VALIDATES: &'static [Metric];
+    const KEEP: Keep = Keep::Last;
+    /// Whether the starting model is validated before the first step (the report's initial PCK).
+    const VALIDATES_INITIAL: bool = false;
+    /// What an error calls the stage's loss ("stage-1" → "stage-1 loss at step 12").
+    const LOSS_NAME: &'static str;
+
+    fn spec(&self) -> &Self::Spec;
+    fn schedule(&self) -> Schedule;
+    /// Whether a checkpoint's spec (`saved`) is this run's (`now`) in all but the step count.
+    fn same_run(saved: &Self::Spec, now: &Self::Spec) -> bool;
+    fn step_loss(&self, model: &Self::Model, step: u64, device: &Device) -> Result<StepLoss>;
+    /// The held-out measures, without autodiff.
+    fn validate(&self, model: &Self::Model, device: &Device) -> Result<Validation>;
+    /// The progress bar's prefix.
+    fn label(&self) -> String;
+    /// `None`: the run draws no loss plot.
+    fn loss_plot(&self) -> Option<LossPlot> {
+        None
+    }
+}
+
+/// What a finished run hands back to its stage's report.
+pub(crate) struct Fitted<M> {
+    /// On the inference device: the last model, or the best (`Keep::BestPck`).
+    pub model: M,
+    pub resumed_from: Option<u64>,
+    /// Training seconds over every session of the run.
+    pub wall_time_s: f64,
+    pub final_train_loss: f64,
+    /// The last validation (after the last step).
+    pub last: Validation,
+    /// The starting model's validation (`Stage::VALIDATES_INITIAL`; otherwise NaN).
+    pub initial: Validation,
+    /// The best PCK and its step (`Keep::BestPck`; otherwise the last).
+    pub best_pck: f64,
+    pub best_step: u64,
+}
+
+/// The model kept so far by a `Keep::BestPck` run.
+struct Best<M> {
+    model: M,
+    pck: f64,
+    step: u64,
+}
+
+impl<M: Clone> Best<M> {
+    fn offer(&mut self, model: &M, pck: f64, step: u64) {
+        if pck > self.pck {
+            *self = Best { model: model.clone(), pck, step };
+        }
+    }
+}
+
+/// Trains `initial` (or the run's checkpoint in `out_dir`, when one exists) to the stage's step
+/// count, writing `metrics.csv`, checkpoints and (when the stage draws one) `loss.png`.
+pub(crate) fn fit<S: Stage>(
+    stage: &S,
+    initial: S::Model,
+    out_dir: &Path,
+    show_progress: bool,
+    device: &Device,
+) -> Result<Fitted<S::Model>> {
+    fs::create_dir_all(out_dir).map_err(io_error(out_dir))?;
+    let schedule = stage.schedule();
+    let initial_validation = if S::VALIDATES_INITIAL { stage.validate(&initial, device)? } else { Validation::NONE };
+    let checkpoints = CheckpointDir::new(out_dir);
+    let Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
+        resume(&checkpoints, initial.clone(), stage.spec(), S::same_run)?;
+    let mut best = Best { model: initial, pck: initial_validation.pck, step: 0 };
+    if S::KEEP == Keep::BestPck && start > 0 {
+        best.offer(&model, stage.validate(&model, device)?.pck, start);
+    }
+    let csv_path = out_dir.join("metrics.csv");
+    let mut lines = csv_lines_up_to(&csv_path, start)?;
+    let mut csv = resumed_csv(&csv_path, &csv_header::<S>(), start)?;
+    let progress = super::progress_bar(show_progress, schedule.steps, start, stage.label());
+    let session = Instant::now();
+    let (mut last_loss, mut validation) = (f64::NAN, initial_validation);
+    for step in start..schedule.steps {
+        let started = Instant::now();
+        let lr = learning_rate(schedule.learning_rate, step, schedule.steps);
+        let StepLoss { loss, parts, samples } = stage.step_loss(&model, step, device)?;
+        let total = tensor_values(loss.clone())[0] as f64;
+        if !total.is_finite() {
+            return Err(ModelError::NonFinite { name: format!("{} loss at step {step}", S::LOSS_NAME), value: total });
+        }
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optimizer.step(lr, model, grads);
+        last_loss = total;
+        let done = step + 1;
+        let at_checkpoint = done % schedule.checkpoint_every == 0 || done == schedule.steps;
+        if at_checkpoint {
+            validation = stage.validate(&model, device)?;
+            if S::KEEP == Keep::BestPck {
+                best.offer(&model, validation.pck, done);
+            }
+        }
+        let elapsed = elapsed_before + session.elapsed().as_secs_f64();
+        let rate = samples as f64 / started.elapsed().as_secs_f64();
+        let line = csv_line::<S>(done, total, &parts, [lr, rate, elapsed], at_checkpoint.then_some(&validation));
+        writeln!(csv, "{line}").map_err(io_error(&csv_path))?;
+        lines.push(line);
+        if at_checkpoint {
+            csv.flush().map_err(io_error(&csv_path))?;
+            let state = CheckpointState { step: done, elapsed_s: elapsed, spec: stage.spec().clone() };
+            checkpoints.save(&model, &optimizer, &state)?;
+        }
+        progress.set_message(progress_message::<S, _>(total, &validation, lr, &best));
+        progress.inc(1);
+    }
+    progress.finish();
+    csv.flush().map_err(io_error(&csv_path))?;
+    if start >= schedule.steps {
+        // Nothing left to train (resumed at the last step): measure the checkpoint.
+        validation = stage.validate(&model, device)?;
+        last_loss = lines.last().and_then(|l| l.split(',').nth(1)?.parse().ok()).unwrap_or(f64::NAN);
+    }
+    if let Some(plot) = stage.loss_plot() {
+        write_loss_plot(&out_dir.join("loss.png"), &plot, &lines, validation_loss_column::<S>())?;
+    }
+    let wall_time_s = elapsed_before + session.elapsed().as_secs_f64();
+    let (kept, best_pck, best_step) = match S::KEEP {
+        Keep::Last => (model, validation.pck, schedule.steps),
+        Keep::BestPck => (best.model, best.pck, best.step),
+    };
+    Ok(Fitted {
+        model: kept.valid(),
+        resumed_from,
+        wall_time_s,
+        final_train_loss: last_loss,
+        last: validation,
+        initial: initial_validation,
+        best_pck,
+        best_step,
+    })
+}
+
+/// Writes a run's report as `out_dir/training.json`.
+pub(crate) fn write_training_json(out_dir: &Path, report: &impl Serialize) -> Result<()> {
+    let path = out_dir.join("training.json");
+    fs::write(&path, serde_json::to_string_pretty(report).expect("report serialises")).map_err(io_error(&path))
+}
+
+fn csv_header<S: Stage>() -> String {
+    let mut columns = vec!["step", "loss"];
+    columns.extend(S::PARTS);
+    columns.extend(["lr", "samples_per_s", "elapsed_s"]);
+    columns.extend(S::VALIDATES.iter().map(|m| m.column()));
+    columns.join(",")
+}
+
+/// One `metrics.csv` row: step, loss, its parts, `[lr, samples/s, elapsed s]`, and the
+/// validation's cells (empty between checkpoints).
+fn csv_line<S: Stage>(
+    step: u64,
+    loss: f64,
+    parts: &[f64],
+    [lr, rate, elapsed]: [f64; 3],
+    v: Option<&Validation>,
+) -> String {
+    let mut cells = vec![step.to_string(), format!("{loss:.6}")];
+    cells.extend(parts.iter().map(|p| format!("{p:.6}")));
+    cells.extend([format!("{lr:.3e}"), format!("{rate:.1}"), format!("{elapsed:.2}")]);
+    cells.extend(S::VALIDATES.iter().map(|&m| v.map_or(String::new(), |v| v.cell(m))));
+    cells.join(",")
+}
+
+/// The column of the validation loss in `metrics.csv`, when the stage measures it.
+fn validation_loss_column<S: Stage>() -> Option<usize> {
+    let before = 2 + S::PARTS.len() + 3;
+    S::VALIDATES.iter().position(|&m| m == Metric::Loss).map(|i| before + i)
+}
+
+fn progress_message<S: Stage, M>(loss: f64, v: &Validation, lr: f64, best: &Best<M>) -> String {
+    let mut message = format!("loss {loss:.5}");
+    for metric in S::VALIDATES {
+        message += &match metric {
+            Metric::Loss => format!(" val {:.5}", v.loss),
+            Metric::Pck => format!(" PCK {:.1}%", 100.0 * v.pck),
+        };
+    }
+    message += &format!(" lr {lr:.1e}");
+    if S::KEEP == Keep::BestPck {
+        message += &format!(" (best {:.1}% at {})", 100.0 * best.pck, best.step);
+    }
+    message
+}
+
+/// Training loss (smoothed over 1 % of the run) and validation loss against the step, from the
+/// CSV lines.
+fn write_loss_plot(path: &Path, plot: &LossPlot, lines: &[String], validation_column: Option<usize>) -> Result<()> {
+    let rows: Vec<Vec<&str>> = lines.iter().map(|l| l.split(',').collect()).collect();
+    let num = |r: &Vec<&str>, i: usize| r.get(i).and_then(|v| v.parse::<f64>().ok());
+    let window = (rows.len() / 100).max(1);
+    let train: Vec<(f64, f64)> = rows
+        .chunks(window)
+        .filter_map(|c| {
+            let step = num(&c[c.len() - 1], 0)?;
+            let mean = c.iter().filter_map(|r| num(r, 1)).sum::<f64>() / c.len() as f64;
+            Some((step, mean))
+        })
+        .collect();
+    let val: Vec<(f64, f64)> = validation_column
+        .map(|col| rows.iter().filter_map(|r| Some((num(r, 0)?, num(r, col)?))).collect())
+        .unwrap_or_default();
+    let series =
+        [Series { name: "train (smoothed)".into(), points: train }, Series { name: "validation".into(), points: val }];
+    LinePlot { title: &plot.title, x_label: "step", y_label: plot.y_label, log_y: plot.log_y, series: &series }
+        .write_png(path)
+}
+
+/// Where a run starts: step, training seconds so far, and the step it resumed from.
+struct Resume<M> {
+    model: M,
+    optimizer: burn::optim::ModuleOptimizer,
+    start: u64,
+    elapsed_before: f64,
+    resumed_from: Option<u64>,
+}
+
+/// Loads `checkpoints` into (`model`, a fresh Adam) when it exists; refuses a checkpoint whose
+/// spec differs from `spec` in anything but the step count (`same_run`).
+fn resume<M, S>(checkpoints: &CheckpointDir, model: M, spec: &S, same_run: impl Fn(&S, &S) -> bool) -> Result<Resume<M>>
+where
+    M: burn::module::Module + Clone,
+    S: for<'de> serde::Deserialize<'de>,
+{
+    let optimizer: burn::optim::ModuleOptimizer = burn::optim::AdamConfig::new().init();
+    let Some((model, optimizer, state)) = checkpoints.load::<_, S>(model.clone(), optimizer.clone())? else {
+        return Ok(Resume { model, optimizer, start: 0, elapsed_before: 0.0, resumed_from: None });
+    };
+    if !same_run(&state.spec, spec) {
+        return Err(ModelError::Checkpoint {
+            path: checkpoints.path().to_path_buf(),
+            reason: "was written by a run with another configuration; use another --out or delete it".into(),
+        });
+    }
+    tracing::info!(step = state.step, checkpoint = %checkpoints.path().display(), "resuming");
+    Ok(Resume { model, optimizer, start: state.step, elapsed_before: state.elapsed_s, resumed_from: Some(state.step) })
+}
+
+/// The data lines of an existing `metrics.csv` whose step (first column) is at most `up_to`
+/// (a resumed run drops what it wrote after its checkpoint).
+fn csv_lines_up_to(path: &std::path::Path, up_to: u64) -> Result<Vec<String>> {
+    if up_to == 0 || !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = std::fs::read_to_string(path).map_err(io_error(path))?;
+    Ok(text
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').next().and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= up_to))
+        .map(str::to_string)
+        .collect())
+}
+
+/// `metrics.csv` of a run (re)started at `start`: `header`, then the lines a resumed run keeps
+/// (up to its checkpoint), open for the next rows.
+fn resumed_csv(path: &std::path::Path, header: &str, start: u64) -> Result<std::io::BufWriter<std::fs::File>> {
+    use std::io::Write;
+    let kept = csv_lines_up_to(path, start)?;
+    let io = io_error;
+    let mut csv = std::io::BufWriter::new(std::fs::File::create(path).map_err(io(path))?);
+    for line in std::iter::once(header.to_string()).chain(kept) {
+        writeln!(csv, "{line}").map_err(io(path))?;
+    }
+    Ok(csv)
+}
