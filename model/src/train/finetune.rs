@@ -17,7 +17,7 @@ use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::Reprojection;
-use super::learner::{self, Metric, Schedule, Stage, StepLoss, Validation};
+use super::learner::{self, Metric, Stage, StepLoss, Validation};
 use crate::contract::model_json::{GraphIo, KeypointNaming};
 use crate::contract::{INTERPRETER_FILE, LABELS_INTERPRETER_FILE, MODEL_JSON, ModelJson};
 use crate::error::{ModelError, Result, io_error};
@@ -48,6 +48,8 @@ pub struct FinetuneSpec {
     pub checkpoint_every: u64,
     pub render: RenderConfig,
 }
+
+learner::run_spec!(FinetuneSpec);
 
 /// What a finished run reports (also `training.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -240,15 +242,6 @@ impl Stage for Stage3<'_> {
 
     fn spec(&self) -> &FinetuneSpec {
         &self.trainer.spec
-    }
-
-    fn schedule(&self) -> Schedule {
-        let spec = &self.trainer.spec;
-        Schedule { steps: spec.steps, checkpoint_every: spec.checkpoint_every, learning_rate: spec.learning_rate }
-    }
-
-    fn same_run(saved: &FinetuneSpec, now: &FinetuneSpec) -> bool {
-        &FinetuneSpec { steps: now.steps, ..saved.clone() } == now
     }
 
     fn step_loss(&self, model: &Interpreter, step: u64, device: &Device) -> Result<StepLoss> {

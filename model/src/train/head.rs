@@ -15,7 +15,7 @@ use nalgebra::Matrix2xX;
 use serde::{Deserialize, Serialize};
 
 use super::keypoints::heatmap_loss_plot;
-use super::learner::{self, LossPlot, Metric, Schedule, Stage, StepLoss, Validation};
+use super::learner::{self, LossPlot, Metric, Stage, StepLoss, Validation};
 use crate::backbone::EfficientNetLite0;
 use crate::backbone::efficientnet::blocks;
 use crate::error::{ModelError, Result};
@@ -55,6 +55,8 @@ pub struct HeadSpec {
     #[serde(default)]
     pub init_head: Option<PathBuf>,
 }
+
+learner::run_spec!(HeadSpec);
 
 /// What stage 1 on the backbone trains: the heatmap head, and the backbone's last blocks when
 /// they are fine-tuned.
@@ -330,15 +332,6 @@ impl Stage for HeadStage<'_> {
 
     fn spec(&self) -> &HeadSpec {
         &self.trainer.spec
-    }
-
-    fn schedule(&self) -> Schedule {
-        let spec = &self.trainer.spec;
-        Schedule { steps: spec.steps, checkpoint_every: spec.checkpoint_every, learning_rate: spec.learning_rate }
-    }
-
-    fn same_run(saved: &HeadSpec, now: &HeadSpec) -> bool {
-        &HeadSpec { steps: now.steps, ..saved.clone() } == now
     }
 
     fn step_loss(&self, model: &BackboneHead, step: u64, device: &Device) -> Result<StepLoss> {

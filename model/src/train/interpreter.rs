@@ -8,7 +8,7 @@ use burn::module::Module;
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::learner::{self, LossPlot, Metric, Schedule, Stage, StepLoss, Validation};
+use super::learner::{self, LossPlot, Metric, RunSpec, Schedule, Stage, StepLoss, Validation};
 use super::synth_batch::{BatchPlan, SynthBatch, synth_batch};
 use crate::error::{ModelError, Result};
 use crate::nn::projection::{keypoint_3d_loss, parameter_loss};
@@ -29,6 +29,20 @@ pub struct InterpreterSpec {
     pub checkpoint_every: u64,
     /// Held-out samples (seed `seed + 1`) for the validation loss at every checkpoint.
     pub validation_samples: usize,
+}
+
+impl RunSpec for InterpreterSpec {
+    fn schedule(&self) -> Schedule {
+        Schedule {
+            steps: self.steps,
+            checkpoint_every: self.checkpoint_every,
+            learning_rate: self.network.training.learning_rate,
+        }
+    }
+
+    fn with_steps(&self, steps: u64) -> Self {
+        InterpreterSpec { steps, ..self.clone() }
+    }
 }
 
 /// What a finished run reports (also written to `training.json`).
@@ -198,19 +212,6 @@ impl Stage for Stage2<'_> {
 
     fn spec(&self) -> &InterpreterSpec {
         &self.trainer.spec
-    }
-
-    fn schedule(&self) -> Schedule {
-        let spec = &self.trainer.spec;
-        Schedule {
-            steps: spec.steps,
-            checkpoint_every: spec.checkpoint_every,
-            learning_rate: spec.network.training.learning_rate,
-        }
-    }
-
-    fn same_run(saved: &InterpreterSpec, now: &InterpreterSpec) -> bool {
-        &InterpreterSpec { steps: now.steps, ..saved.clone() } == now
     }
 
     fn step_loss(&self, model: &Interpreter, step: u64, device: &Device) -> Result<StepLoss> {

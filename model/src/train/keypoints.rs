@@ -9,7 +9,7 @@ use burn::module::Module;
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::learner::{self, LossPlot, Metric, Schedule, Stage, StepLoss, Validation};
+use super::learner::{self, LossPlot, Metric, Stage, StepLoss, Validation};
 use crate::error::{ModelError, Result, io_error};
 use crate::export::import::keypoint_net_warm_start;
 use crate::heatmap::{self, HeatmapGeometry};
@@ -40,6 +40,8 @@ pub struct KeypointSpec {
     #[serde(default)]
     pub init_estimator: Option<PathBuf>,
 }
+
+learner::run_spec!(KeypointSpec);
 
 /// What a finished run reports (also written to `training.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -209,15 +211,6 @@ impl Stage for Stage1<'_> {
 
     fn spec(&self) -> &KeypointSpec {
         &self.trainer.spec
-    }
-
-    fn schedule(&self) -> Schedule {
-        let spec = &self.trainer.spec;
-        Schedule { steps: spec.steps, checkpoint_every: spec.checkpoint_every, learning_rate: spec.learning_rate }
-    }
-
-    fn same_run(saved: &KeypointSpec, now: &KeypointSpec) -> bool {
-        &KeypointSpec { steps: now.steps, ..saved.clone() } == now
     }
 
     fn step_loss(&self, model: &KeypointNet, step: u64, device: &Device) -> Result<StepLoss> {

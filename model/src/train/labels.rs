@@ -22,7 +22,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use super::Reprojection;
-use super::learner::{self, Keep, Metric, Schedule, Stage, StepLoss, Validation};
+use super::learner::{self, Keep, Metric, Stage, StepLoss, Validation};
 use super::synth_batch::{BatchPlan, synth_batch};
 use crate::coco::CocoFile;
 use crate::contract::model_json::GraphIo;
@@ -59,6 +59,8 @@ pub struct LabelsSpec {
     pub seed: u64,
     pub checkpoint_every: u64,
 }
+
+learner::run_spec!(LabelsSpec);
 
 /// What a finished run reports (also `training.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -335,15 +337,6 @@ impl Stage for LabelsStage<'_> {
 
     fn spec(&self) -> &LabelsSpec {
         &self.trainer.spec
-    }
-
-    fn schedule(&self) -> Schedule {
-        let spec = &self.trainer.spec;
-        Schedule { steps: spec.steps, checkpoint_every: spec.checkpoint_every, learning_rate: spec.learning_rate }
-    }
-
-    fn same_run(saved: &LabelsSpec, now: &LabelsSpec) -> bool {
-        &LabelsSpec { steps: now.steps, ..saved.clone() } == now
     }
 
     fn step_loss(&self, model: &Interpreter, step: u64, device: &Device) -> Result<StepLoss> {

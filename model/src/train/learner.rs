@@ -41,6 +41,33 @@ pub(crate) struct Schedule {
     pub learning_rate: f64,
 }
 
+/// What a run's spec tells the loop: its schedule, and itself with another step count (a
+/// checkpoint resumes only a run whose spec differs in nothing else).
+pub(crate) trait RunSpec: Clone + PartialEq + Serialize + DeserializeOwned {
+    fn schedule(&self) -> Schedule;
+    fn with_steps(&self, steps: u64) -> Self;
+}
+
+/// `RunSpec` of a spec with `steps`, `checkpoint_every` and `learning_rate` fields.
+macro_rules! run_spec {
+    ($spec:ty) => {
+        impl $crate::train::learner::RunSpec for $spec {
+            fn schedule(&self) -> $crate::train::learner::Schedule {
+                $crate::train::learner::Schedule {
+                    steps: self.steps,
+                    checkpoint_every: self.checkpoint_every,
+                    learning_rate: self.learning_rate,
+                }
+            }
+
+            fn with_steps(&self, steps: u64) -> Self {
+                Self { steps, ..self.clone() }
+            }
+        }
+    };
+}
+pub(crate) use run_spec;
+
 /// One step's loss: the tensor descended, the parts logged beside it (`Stage::PARTS`), and the
 /// samples in the batch (for the rate).
 pub(crate) struct StepLoss {
@@ -105,7 +132,7 @@ pub(crate) struct LossPlot {
 /// What one training stage does differently from the others.
 pub(crate) trait Stage {
     type Model: Module;
-    type Spec: Clone + Serialize + DeserializeOwned;
+    type Spec: RunSpec;
     /// Names of the loss's parts (`metrics.csv` columns after `loss`).
     const PARTS: &'static [&'static str] = &[];
     const VALIDATES: &'static [Metric];
@@ -116,9 +143,6 @@ pub(crate) trait Stage {
     const LOSS_NAME: &'static str;
 
     fn spec(&self) -> &Self::Spec;
-    fn schedule(&self) -> Schedule;
-    /// Whether a checkpoint's spec (`saved`) is this run's (`now`) in all but the step count.
-    fn same_run(saved: &Self::Spec, now: &Self::Spec) -> bool;
     fn step_loss(&self, model: &Self::Model, step: u64, device: &Device) -> Result<StepLoss>;
     /// The held-out measures, without autodiff.
     fn validate(&self, model: &Self::Model, device: &Device) -> Result<Validation>;
@@ -172,18 +196,18 @@ pub(crate) fn fit<S: Stage>(
     device: &Device,
 ) -> Result<Fitted<S::Model>> {
     fs::create_dir_all(out_dir).map_err(io_error(out_dir))?;
-    let schedule = stage.schedule();
+    let schedule = stage.spec().schedule();
     let initial_validation = if S::VALIDATES_INITIAL { stage.validate(&initial, device)? } else { Validation::NONE };
     let checkpoints = CheckpointDir::new(out_dir);
     let Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
-        resume(&checkpoints, initial.clone(), stage.spec(), S::same_run)?;
+        resume(&checkpoints, initial.clone(), stage.spec())?;
     let mut best = Best { model: initial, pck: initial_validation.pck, step: 0 };
     if S::KEEP == Keep::BestPck && start > 0 {
         best.offer(&model, stage.validate(&model, device)?.pck, start);
     }
     let csv_path = out_dir.join("metrics.csv");
     let mut lines = csv_lines_up_to(&csv_path, start)?;
-    let mut csv = resumed_csv(&csv_path, &csv_header::<S>(), start)?;
+    let mut csv = resumed_csv(&csv_path, &csv_header(S::PARTS, S::VALIDATES), start)?;
     let progress = super::progress_bar(show_progress, schedule.steps, start, stage.label());
     let session = Instant::now();
     let (mut last_loss, mut validation) = (f64::NAN, initial_validation);
@@ -208,7 +232,8 @@ pub(crate) fn fit<S: Stage>(
         }
         let elapsed = elapsed_before + session.elapsed().as_secs_f64();
         let rate = samples as f64 / started.elapsed().as_secs_f64();
-        let line = csv_line::<S>(done, total, &parts, [lr, rate, elapsed], at_checkpoint.then_some(&validation));
+        let line =
+            csv_line(done, total, &parts, [lr, rate, elapsed], (S::VALIDATES, at_checkpoint.then_some(&validation)));
         writeln!(csv, "{line}").map_err(io_error(&csv_path))?;
         lines.push(line);
         if at_checkpoint {
@@ -227,7 +252,7 @@ pub(crate) fn fit<S: Stage>(
         last_loss = lines.last().and_then(|l| l.split(',').nth(1)?.parse().ok()).unwrap_or(f64::NAN);
     }
     if let Some(plot) = stage.loss_plot() {
-        write_loss_plot(&out_dir.join("loss.png"), &plot, &lines, validation_loss_column::<S>())?;
+        write_loss_plot(&out_dir.join("loss.png"), &plot, &lines, validation_loss_column(S::PARTS, S::VALIDATES))?;
     }
     let wall_time_s = elapsed_before + session.elapsed().as_secs_f64();
     let (kept, best_pck, best_step) = match S::KEEP {
@@ -252,34 +277,34 @@ pub(crate) fn write_training_json(out_dir: &Path, report: &impl Serialize) -> Re
     fs::write(&path, serde_json::to_string_pretty(report).expect("report serialises")).map_err(io_error(&path))
 }
 
-fn csv_header<S: Stage>() -> String {
+fn csv_header(parts: &[&str], validates: &[Metric]) -> String {
     let mut columns = vec!["step", "loss"];
-    columns.extend(S::PARTS);
+    columns.extend(parts);
     columns.extend(["lr", "samples_per_s", "elapsed_s"]);
-    columns.extend(S::VALIDATES.iter().map(|m| m.column()));
+    columns.extend(validates.iter().map(|m| m.column()));
     columns.join(",")
 }
 
 /// One `metrics.csv` row: step, loss, its parts, `[lr, samples/s, elapsed s]`, and the
 /// validation's cells (empty between checkpoints).
-fn csv_line<S: Stage>(
+fn csv_line(
     step: u64,
     loss: f64,
     parts: &[f64],
     [lr, rate, elapsed]: [f64; 3],
-    v: Option<&Validation>,
+    (validates, v): (&[Metric], Option<&Validation>),
 ) -> String {
     let mut cells = vec![step.to_string(), format!("{loss:.6}")];
     cells.extend(parts.iter().map(|p| format!("{p:.6}")));
     cells.extend([format!("{lr:.3e}"), format!("{rate:.1}"), format!("{elapsed:.2}")]);
-    cells.extend(S::VALIDATES.iter().map(|&m| v.map_or(String::new(), |v| v.cell(m))));
+    cells.extend(validates.iter().map(|&m| v.map_or(String::new(), |v| v.cell(m))));
     cells.join(",")
 }
 
 /// The column of the validation loss in `metrics.csv`, when the stage measures it.
-fn validation_loss_column<S: Stage>() -> Option<usize> {
-    let before = 2 + S::PARTS.len() + 3;
-    S::VALIDATES.iter().position(|&m| m == Metric::Loss).map(|i| before + i)
+fn validation_loss_column(parts: &[&str], validates: &[Metric]) -> Option<usize> {
+    let before = 2 + parts.len() + 3;
+    validates.iter().position(|&m| m == Metric::Loss).map(|i| before + i)
 }
 
 fn progress_message<S: Stage, M>(loss: f64, v: &Validation, lr: f64, best: &Best<M>) -> String {
@@ -330,17 +355,13 @@ struct Resume<M> {
 }
 
 /// Loads `checkpoints` into (`model`, a fresh Adam) when it exists; refuses a checkpoint whose
-/// spec differs from `spec` in anything but the step count (`same_run`).
-fn resume<M, S>(checkpoints: &CheckpointDir, model: M, spec: &S, same_run: impl Fn(&S, &S) -> bool) -> Result<Resume<M>>
-where
-    M: burn::module::Module + Clone,
-    S: for<'de> serde::Deserialize<'de>,
-{
+/// spec differs from `spec` in anything but the step count.
+fn resume<M: Module, S: RunSpec>(checkpoints: &CheckpointDir, model: M, spec: &S) -> Result<Resume<M>> {
     let optimizer: burn::optim::ModuleOptimizer = burn::optim::AdamConfig::new().init();
     let Some((model, optimizer, state)) = checkpoints.load::<_, S>(model.clone(), optimizer.clone())? else {
         return Ok(Resume { model, optimizer, start: 0, elapsed_before: 0.0, resumed_from: None });
     };
-    if !same_run(&state.spec, spec) {
+    if &state.spec.with_steps(spec.schedule().steps) != spec {
         return Err(ModelError::Checkpoint {
             path: checkpoints.path().to_path_buf(),
             reason: "was written by a run with another configuration; use another --out or delete it".into(),
@@ -376,4 +397,32 @@ fn resumed_csv(path: &std::path::Path, header: &str, start: u64) -> Result<std::
         writeln!(csv, "{line}").map_err(io(path))?;
     }
     Ok(csv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_match_their_header_and_the_plot_reads_the_validation_loss() {
+        let parts = ["param_loss", "kp3d_loss"];
+        let header = csv_header(&parts, &[Metric::Loss, Metric::Pck]);
+        assert_eq!(header, "step,loss,param_loss,kp3d_loss,lr,samples_per_s,elapsed_s,validation_loss,validation_pck");
+        let v = Validation { loss: 0.25, pck: 0.5 };
+        let row = csv_line(7, 1.5, &[1.0, 0.05], [1e-3, 64.0, 2.5], (&[Metric::Loss, Metric::Pck], Some(&v)));
+        assert_eq!(row, "7,1.500000,1.000000,0.050000,1.000e-3,64.0,2.50,0.250000,0.5000");
+        let column = validation_loss_column(&parts, &[Metric::Loss, Metric::Pck]).unwrap();
+        assert_eq!(header.split(',').nth(column), Some("validation_loss"));
+        assert_eq!(row.split(',').nth(column), Some("0.250000"));
+        let between = csv_line(6, 1.5, &[1.0, 0.05], [1e-3, 64.0, 2.5], (&[Metric::Loss, Metric::Pck], None));
+        assert_eq!(between.split(',').count(), header.split(',').count(), "empty validation cells keep the columns");
+        assert_eq!(validation_loss_column(&[], &[Metric::Pck]), None, "a stage without a validation loss plots none");
+    }
+
+    #[test]
+    fn the_learning_rate_decays_from_its_peak_to_one_percent() {
+        assert_eq!(learning_rate(1e-3, 0, 100), 1e-3);
+        assert!((learning_rate(1e-3, 100, 100) - 1e-5).abs() < 1e-12);
+        assert!(learning_rate(1e-3, 30, 100) > learning_rate(1e-3, 60, 100));
+    }
 }
