@@ -8,6 +8,7 @@ use inn3d_model::infer::cpu::CpuInt8;
 use inn3d_model::infer::int8::EstimatorChoice;
 use inn3d_model::pose_filter::FilterStep;
 
+use crate::reason::Reason;
 use crate::stage::Stage;
 use inn3d_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use inn3d_msgs::std_msgs::Header;
@@ -34,7 +35,7 @@ pub struct Stats {
     stamp_lag_ms: Vec<f64>,
     /// Per stage of a frame (receive to publish), its milliseconds in this window.
     stage_ms: BTreeMap<Stage, Vec<f64>>,
-    /// Dropped or skipped inputs by reason, since start.
+    /// Dropped or skipped inputs by reason (`Reason::key`), since start.
     pub errors: BTreeMap<String, u64>,
     /// What the track filters did that a user should see (gated frames, switches), since start.
     pub filter_steps: BTreeMap<FilterStep, u64>,
@@ -118,19 +119,26 @@ impl Stats {
         self.stage_ms.entry(name).or_default().push(ms);
     }
 
-    /// Counts a skipped input and logs it, at most once per kind every 5 s.
-    pub fn error(&mut self, kind: &str, detail: &dyn std::fmt::Display) {
-        self.errors_of(kind, 1, detail);
+    /// Counts a skipped input and logs it, at most once per reason every 5 s.
+    pub fn error(&mut self, reason: Reason, detail: &dyn std::fmt::Display) {
+        self.errors_of(reason, 1, detail);
     }
 
-    /// Counts `n` skipped inputs of one kind, logged as for [`Self::error`].
-    pub fn errors_of(&mut self, kind: &str, n: u64, detail: &dyn std::fmt::Display) {
-        self.count(kind, n);
+    /// Counts a skipped input and logs what its reason means.
+    pub fn skip(&mut self, reason: Reason) {
+        let detail = reason.describe();
+        self.errors_of(reason, 1, &detail);
+    }
+
+    /// Counts `n` skipped inputs of one reason, logged as for [`Self::error`].
+    pub fn errors_of(&mut self, reason: Reason, n: u64, detail: &dyn std::fmt::Display) {
+        let kind = reason.key();
+        *self.errors.entry(kind.clone()).or_default() += n;
         let now = Instant::now();
-        let entry = self.last_log.entry(kind.to_string()).or_insert((now - LOG_INTERVAL * 2, 0));
+        let entry = self.last_log.entry(kind).or_insert((now - LOG_INTERVAL * 2, 0));
         entry.1 += n;
         if now.duration_since(entry.0) >= LOG_INTERVAL {
-            tracing::warn!(kind, count_since_last_log = entry.1, "skipped input: {detail}");
+            tracing::warn!(kind = %reason, count_since_last_log = entry.1, "skipped input: {detail}");
             *entry = (now, 0);
         }
     }
@@ -138,7 +146,7 @@ impl Stats {
     /// A ready frame dropped for a newer one (load shedding): counted as `dropped_overload`, and
     /// in the window's `dropped_overload_rate_hz`.
     pub fn overload_drop(&mut self) {
-        self.count("dropped_overload", 1);
+        self.count(Reason::DroppedOverload, 1);
         self.window_dropped += 1;
     }
 
@@ -151,8 +159,8 @@ impl Stats {
     }
 
     /// Adds to a counter without logging.
-    pub fn count(&mut self, kind: &str, n: u64) {
-        *self.errors.entry(kind.to_string()).or_default() += n;
+    pub fn count(&mut self, reason: Reason, n: u64) {
+        *self.errors.entry(reason.key()).or_default() += n;
     }
 
     /// The status for the window since the last call (then starts a new window).

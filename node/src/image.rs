@@ -3,7 +3,7 @@
 use inn3d_model::crop::Interleaved8;
 use inn3d_msgs::sensor_msgs::Image;
 
-/// Why a frame was refused (each kind is counted in diagnostics).
+/// Why a frame was refused (each kind is counted in diagnostics: `reason::Reason::Image`).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ImageError {
     #[error("unsupported encoding {0:?} (rgb8, bgr8, mono8, rgba8, bgra8)")]
@@ -14,18 +14,6 @@ pub enum ImageError {
     Step { step: u32, width: u32, bytes_per_pixel: u32 },
     #[error("{got} data bytes, expected step {step} x height {height} = {expected}")]
     Size { got: usize, step: u32, height: u32, expected: usize },
-}
-
-impl ImageError {
-    /// Short name for diagnostics counters.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            ImageError::Encoding(_) => "image_encoding",
-            ImageError::Empty { .. } => "image_empty",
-            ImageError::Step { .. } => "image_step",
-            ImageError::Size { .. } => "image_size",
-        }
-    }
 }
 
 /// Bytes per pixel and the byte offsets of R, G, B (mono: all 0).

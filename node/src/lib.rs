@@ -39,6 +39,7 @@ pub mod overlay;
 pub mod pipeline;
 pub mod proc_cpu;
 pub mod qos;
+pub mod reason;
 pub mod ros;
 pub mod scene;
 pub mod scene_depth;

@@ -24,6 +24,7 @@ use crate::diagnostics::Stats;
 use crate::frame_input::InputFrame;
 use crate::image::encode_rgb8;
 use crate::pipeline::Pipeline;
+use crate::reason::Reason;
 use crate::shm::layout::ObjectRecord;
 use crate::stage::Stage;
 use crate::sync::{ApproximateSync, SyncEvent};
@@ -67,9 +68,9 @@ pub struct FrameOutput {
 
 /// A sink's failure to send a frame's messages: counted under `kind`, never fatal.
 #[derive(Debug, thiserror::Error)]
-#[error("{kind}: {source}")]
+#[error("{reason}: {source}")]
 pub struct SendError {
-    pub kind: &'static str,
+    pub reason: Reason,
     #[source]
     pub source: Box<dyn std::error::Error + Send + Sync>,
 }
@@ -163,15 +164,15 @@ impl Inn3dNode {
     }
 
     /// A message that did not decode (truncated or corrupt CDR, a failed shared-memory read):
-    /// counted as `kind` and skipped.
-    pub fn on_bad_message(&mut self, kind: &str, detail: &dyn std::fmt::Display) {
-        self.stats.error(kind, detail);
+    /// counted by its reason and skipped.
+    pub fn on_bad_message(&mut self, reason: Reason, detail: &dyn std::fmt::Display) {
+        self.stats.error(reason, detail);
     }
 
     pub fn on_camera_info(&mut self, info: &CameraInfo) {
         self.intrinsics = Intrinsics::from_k(&info.k);
         if self.intrinsics.is_none() {
-            self.stats.error("camera_info_invalid", &"CameraInfo.K is unset or not finite");
+            self.stats.skip(Reason::CameraInfoInvalid);
         }
         self.stats.camera_info = self.intrinsics.is_some();
     }
@@ -195,9 +196,9 @@ impl Inn3dNode {
         }
         self.stats.depth_in += 1;
         match self.depths.push(depth) {
-            Ok(true) => self.stats.count("depth_without_image", 1),
+            Ok(true) => self.stats.count(Reason::DepthWithoutImage, 1),
             Ok(false) => {}
-            Err(e) => self.stats.error(e.kind(), &e),
+            Err(e) => self.stats.error(Reason::from(&e), &e),
         }
     }
 
@@ -227,14 +228,14 @@ impl Inn3dNode {
                 SyncEvent::Pair((image, received), detections) => {
                     self.keep_newest(Frame { image, detections: Some(detections), received })
                 }
-                SyncEvent::UnmatchedImage(_) => {
-                    self.stats.error("image_without_detections", &"no detections within sync_slop")
+                // An unused image is logged; unused detections are only counted (a detector
+                // that runs ahead of the camera at start-up is no fault).
+                SyncEvent::UnmatchedImage(_) | SyncEvent::SkewedImage(_) => {
+                    Reason::of_sync(&event).into_iter().for_each(|reason| self.stats.skip(reason))
                 }
-                SyncEvent::UnmatchedDetections(_) => self.stats.count("detections_without_image", 1),
-                SyncEvent::SkewedImage(_) => {
-                    self.stats.error("image_stamp_skewed", &"image stamp too far from the detections' (max_stamp_skew)")
+                SyncEvent::UnmatchedDetections(_) | SyncEvent::SkewedDetections(_) => {
+                    Reason::of_sync(&event).into_iter().for_each(|reason| self.stats.count(reason, 1))
                 }
-                SyncEvent::SkewedDetections(_) => self.stats.count("detections_stamp_skewed", 1),
             }
         }
     }
@@ -265,13 +266,13 @@ impl Inn3dNode {
         let wait_ms = frame.received.elapsed().as_secs_f64() * 1e3;
         let view = match frame.image.view() {
             Ok(view) => view,
-            Err(e) => return self.stats.error(e.kind(), &e),
+            Err(e) => return self.stats.error(Reason::from(&e), &e),
         };
         let header = frame.image.header();
         let frame_id_len = header.frame_id.len();
         if frame_id_len > MAX_FRAME_ID_BYTES {
             let detail = format!("a frame_id of {frame_id_len} bytes (at most {MAX_FRAME_ID_BYTES})");
-            return self.stats.error("frame_id_too_long", &detail);
+            return self.stats.error(Reason::FrameIdTooLong, &detail);
         }
         let stamp_ns = header.stamp.as_nanos();
         let depth_message = self.paired_depth(stamp_ns, [view.width, view.height]);
@@ -293,7 +294,7 @@ impl Inn3dNode {
         }
         for (reason, n) in &result.skipped {
             let detail = format!("{n} detection(s) in the frame stamped {:?}", header.stamp);
-            self.stats.errors_of(reason.as_str(), *n, &detail);
+            self.stats.errors_of(Reason::Skipped(*reason), *n, &detail);
         }
         let messages_start = Instant::now();
         let config = self.pipeline.config();
@@ -319,7 +320,7 @@ impl Inn3dNode {
         };
         let publish_start = Instant::now();
         if let Err(e) = sink.send(&frame, output) {
-            self.stats.error(e.kind, &e);
+            self.stats.error(e.reason.clone(), &e);
         }
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
         self.stats.stage(Stage::Wait, wait_ms);
@@ -345,16 +346,16 @@ impl Inn3dNode {
         let mut passed = 0;
         let depth = self.depths.take_for(stamp_ns, &mut passed);
         if passed > 0 {
-            self.stats.count("depth_without_image", passed);
+            self.stats.count(Reason::DepthWithoutImage, passed);
         }
         let Some(depth) = depth else {
-            self.stats.error("depth_unpaired", &"no depth image within sync_slop of the frame: size prior");
+            self.stats.skip(Reason::DepthUnpaired);
             return None;
         };
         if [depth.width as usize, depth.height as usize] != size {
             let detail =
                 format!("depth {}x{} for a {}x{} frame: size prior", depth.width, depth.height, size[0], size[1]);
-            self.stats.error("depth_size_mismatch", &detail);
+            self.stats.error(Reason::DepthSizeMismatch, &detail);
             return None;
         }
         Some(depth)
@@ -366,7 +367,7 @@ impl Inn3dNode {
         for o in objects {
             match &o.depth_fit {
                 Some(Ok(_)) => self.stats.objects_depth_fitted += 1,
-                Some(Err(reason)) => self.stats.error(reason.kind(), reason),
+                Some(Err(why)) => self.stats.error(Reason::NoDepthFit(*why), why),
                 None => {}
             }
         }

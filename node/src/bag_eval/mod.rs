@@ -25,6 +25,7 @@ use crate::bag::{Bag, BagMessage, ReadSummary, Storage};
 use crate::image::encode_rgb8;
 use crate::outputs;
 use crate::pipeline::Pipeline;
+use crate::reason::{Input, Reason};
 use crate::sync::{ApproximateSync, SyncEvent};
 use inn3d_model::metric_pose::Intrinsics;
 
@@ -154,7 +155,7 @@ pub fn evaluate(
     })?;
     let pending = state.sync.len();
     if pending > 0 {
-        state.skip("unpaired_at_end", pending as u64);
+        state.skip(Reason::UnpairedAtEnd, pending as u64);
     }
     let frame_reports: Vec<FrameReport> = state.answers.iter().map(|(k, s)| state.score(k, s)).collect();
     let scored: Vec<&ObjectReport> =
@@ -188,32 +189,32 @@ struct State {
 }
 
 impl State {
-    fn skip(&mut self, reason: &str, n: u64) {
-        *self.skipped.entry(reason.to_string()).or_default() += n;
+    fn skip(&mut self, reason: Reason, n: u64) {
+        *self.skipped.entry(reason.key()).or_default() += n;
     }
 
     /// Decodes `m` as `M` when it is of that type; a wrong type or bad CDR is counted.
-    fn decode<M: RosMessage>(&mut self, m: &BagMessage<'_>, what: &str) -> Option<M> {
+    fn decode<M: RosMessage>(&mut self, m: &BagMessage<'_>, what: Input) -> Option<M> {
         if m.type_name != M::TYPE_NAME {
-            self.skip(&format!("unsupported_type:{}:{}", m.topic, m.type_name), 1);
+            self.skip(Reason::UnsupportedType { topic: m.topic.to_string(), type_name: m.type_name.to_string() }, 1);
             return None;
         }
-        M::from_cdr(m.data).map_err(|_| self.skip(&format!("corrupt_cdr:{what}"), 1)).ok()
+        M::from_cdr(m.data).map_err(|_| self.skip(Reason::CorruptCdr(what), 1)).ok()
     }
 
     fn message(&mut self, m: BagMessage<'_>, pipeline: &mut Pipeline, topics: &EvalTopics, use_detections: bool) {
         let mut events = Vec::new();
         if m.topic == topics.image {
             let image = if m.type_name == CompressedImage::TYPE_NAME {
-                self.decode::<CompressedImage>(&m, "image").and_then(|c| self.decompress(c))
+                self.decode::<CompressedImage>(&m, Input::Image).and_then(|c| self.decompress(c))
             } else {
-                self.decode::<Image>(&m, "image")
+                self.decode::<Image>(&m, Input::Image)
             };
             let Some(image) = image else { return };
             self.images += 1;
             let stamp = image.header.stamp.as_nanos();
             if self.last_image_stamp.is_some_and(|last| stamp < last) {
-                self.skip("out_of_order_image", 1);
+                self.skip(Reason::OutOfOrderImage, 1);
             }
             self.last_image_stamp = Some(stamp);
             if use_detections {
@@ -222,36 +223,33 @@ impl State {
                 self.frame(pipeline, &image, None);
             }
         } else if m.topic == topics.detections {
-            if let Some(d) = self.decode::<Detection2DArray>(&m, "detections")
+            if let Some(d) = self.decode::<Detection2DArray>(&m, Input::Detections)
                 && use_detections
             {
                 self.sync.push_detections(d.header.stamp.as_nanos(), d, &mut events);
             }
         } else if m.topic == topics.camera_info {
-            if let Some(info) = self.decode::<CameraInfo>(&m, "camera_info") {
+            if let Some(info) = self.decode::<CameraInfo>(&m, Input::CameraInfo) {
                 self.intrinsics = Intrinsics::from_k(&info.k);
                 if self.intrinsics.is_none() {
-                    self.skip("camera_info_invalid", 1);
+                    self.skip(Reason::CameraInfoInvalid, 1);
                 }
             }
         } else if m.topic == topics.truth_keypoints {
-            if let Some(t) = self.decode::<ObjectKeypointsArray>(&m, "ground_truth") {
+            if let Some(t) = self.decode::<ObjectKeypointsArray>(&m, Input::GroundTruth) {
                 self.truth_2d.insert(t.header.stamp.as_nanos(), t);
             }
         } else if m.topic == topics.truth_skeletons {
-            if let Some(t) = self.decode::<Skeleton3DArray>(&m, "ground_truth") {
+            if let Some(t) = self.decode::<Skeleton3DArray>(&m, Input::GroundTruth) {
                 self.truth_3d.insert(t.header.stamp.as_nanos(), t);
             }
         } else {
-            self.skip(&format!("unused_topic:{}", m.topic), 1);
+            self.skip(Reason::UnusedTopic(m.topic.to_string()), 1);
         }
         for event in events {
             match event {
                 SyncEvent::Pair(image, detections) => self.frame(pipeline, &image, Some(&detections)),
-                SyncEvent::UnmatchedImage(_) => self.skip("image_without_detections", 1),
-                SyncEvent::UnmatchedDetections(_) => self.skip("detections_without_image", 1),
-                SyncEvent::SkewedImage(_) => self.skip("image_stamp_skewed", 1),
-                SyncEvent::SkewedDetections(_) => self.skip("detections_stamp_skewed", 1),
+                unpaired => Reason::of_sync(&unpaired).into_iter().for_each(|reason| self.skip(reason, 1)),
             }
         }
     }
@@ -264,7 +262,7 @@ impl State {
                 Some(encode_rgb8(c.header, w as usize, h as usize, rgb.into_raw()))
             }
             Err(_) => {
-                self.skip(&format!("compressed_image_undecodable:{}", c.format), 1);
+                self.skip(Reason::CompressedImageUndecodable(c.format.clone()), 1);
                 None
             }
         }
@@ -274,10 +272,10 @@ impl State {
         let start = Instant::now();
         let result = match pipeline.process_message(image, detections, self.intrinsics) {
             Ok(result) => result,
-            Err(e) => return self.skip(e.kind(), 1),
+            Err(e) => return self.skip(Reason::from(&e), 1),
         };
         for (reason, n) in &result.skipped {
-            self.skip(reason.as_str(), *n);
+            self.skip(Reason::Skipped(*reason), *n);
         }
         let config = pipeline.config();
         let header = &image.header;

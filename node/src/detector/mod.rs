@@ -21,6 +21,7 @@ pub use config::DetectorConfig;
 use crate::diagnostics::Stats;
 use crate::frame_input::InputFrame;
 use crate::node::Params;
+use crate::reason::Reason;
 
 pub struct DetectorNode {
     name: String,
@@ -71,8 +72,8 @@ impl DetectorNode {
         }
     }
 
-    pub fn on_bad_message(&mut self, kind: &str, detail: &dyn std::fmt::Display) {
-        self.stats.error(kind, detail);
+    pub fn on_bad_message(&mut self, reason: Reason, detail: &dyn std::fmt::Display) {
+        self.stats.error(reason, detail);
     }
 
     /// Load shedding as the lifting node's: of the frames since the last `take_frame` only the
@@ -97,7 +98,7 @@ impl DetectorNode {
         let view = match image.view() {
             Ok(view) => view,
             Err(e) => {
-                self.stats.error(e.kind(), &e);
+                self.stats.error(Reason::from(&e), &e);
                 return None;
             }
         };
@@ -112,7 +113,7 @@ impl DetectorNode {
         let found = match self.detector.detect(&view, &options) {
             Ok(found) => found,
             Err(e) => {
-                self.stats.error("detection_failed", &e);
+                self.stats.error(Reason::DetectionFailed, &e);
                 return None;
             }
         };

@@ -19,14 +19,15 @@ use crate::detector::config::{self, DetectorConfig, resolve_detector_dir};
 use crate::frame_input::InputFrame;
 use crate::lifecycle::Step;
 use crate::qos::{Endpoint, QosOverrides};
+use crate::reason::{Input, Reason};
 use crate::ros;
 use crate::shm::frames::FrameSubscriber;
 
 pub const DETECTOR_NODE_NAME: &str = "inn3d_detector";
 
 impl CountsBadMessages for DetectorNode {
-    fn bad_message(&mut self, kind: &str, detail: &dyn std::fmt::Display) {
-        self.on_bad_message(kind, detail);
+    fn bad_message(&mut self, reason: Reason, detail: &dyn std::fmt::Display) {
+        self.on_bad_message(reason, detail);
     }
 }
 
@@ -80,7 +81,7 @@ impl Steps for ManagedDetector {
         let (Some(core), Some(io)) = (&mut self.core, &self.io) else { return false };
         let mut busy = false;
         if let Some(images) = &io.images {
-            busy |= take_all(images, core, "image_decode", |core, image| {
+            busy |= take_all(images, core, Input::Image, |core, image| {
                 let sequence = core.images_received();
                 core.on_image(InputFrame::Dds(image, sequence))
             });

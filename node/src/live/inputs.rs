@@ -18,6 +18,7 @@ use crate::config::{ImageTransport, InputReliability, NodeConfig};
 use crate::frame_input::InputFrame;
 use crate::node::Inn3dNode;
 use crate::qos::Endpoint;
+use crate::reason::{Input, Reason};
 use crate::ros;
 use crate::shm::{self, frames::FrameSubscriber};
 
@@ -97,13 +98,13 @@ impl Inputs {
     /// frame and its detections and depth that arrive together pair in one pass). True when
     /// anything arrived.
     pub fn poll(&mut self, node: &mut Inn3dNode) -> bool {
-        let mut busy = take_all(&self.camera_info, node, "camera_info_decode", |n, info| n.on_camera_info(&info));
-        busy |= take_all(&self.detections, node, "detections_decode", Inn3dNode::on_detections);
+        let mut busy = take_all(&self.camera_info, node, Input::CameraInfo, |n, info| n.on_camera_info(&info));
+        busy |= take_all(&self.detections, node, Input::Detections, Inn3dNode::on_detections);
         if let Some(depth) = &self.depth {
-            busy |= take_all(depth, node, "depth_decode", Inn3dNode::on_depth);
+            busy |= take_all(depth, node, Input::Depth, Inn3dNode::on_depth);
         }
         if let Some(images) = &self.images {
-            busy |= take_all(images, node, "image_decode", |n, image| {
+            busy |= take_all(images, node, Input::Image, |n, image| {
                 let sequence = n.images_received();
                 n.on_image(InputFrame::Dds(image, sequence))
             });
@@ -113,7 +114,7 @@ impl Inputs {
         }
         if let Some(clock) = &self.clock {
             let mut latest = None;
-            busy |= take_all(clock, node, "clock_decode", |_, c| latest = Some(c.clock));
+            busy |= take_all(clock, node, Input::Clock, |_, c| latest = Some(c.clock));
             self.sim_now = latest.or(self.sim_now);
         }
         busy
@@ -122,21 +123,21 @@ impl Inputs {
 
 /// A node that counts the messages it could not decode.
 pub(crate) trait CountsBadMessages {
-    fn bad_message(&mut self, kind: &str, detail: &dyn std::fmt::Display);
+    fn bad_message(&mut self, reason: Reason, detail: &dyn std::fmt::Display);
 }
 
 impl CountsBadMessages for Inn3dNode {
-    fn bad_message(&mut self, kind: &str, detail: &dyn std::fmt::Display) {
-        self.on_bad_message(kind, detail);
+    fn bad_message(&mut self, reason: Reason, detail: &dyn std::fmt::Display) {
+        self.on_bad_message(reason, detail);
     }
 }
 
 /// Hands every waiting message of `sub` to `f`; a message that does not decode (truncated or
-/// corrupt CDR) is counted as `kind` and skipped. True when anything arrived.
+/// corrupt CDR) is counted as undecodable `input` and skipped. True when anything arrived.
 pub(crate) fn take_all<M: RosMessage + 'static, N: CountsBadMessages>(
     sub: &Subscription<M>,
     node: &mut N,
-    kind: &str,
+    input: Input,
     mut f: impl FnMut(&mut N, M),
 ) -> bool {
     let mut any = false;
@@ -149,7 +150,7 @@ pub(crate) fn take_all<M: RosMessage + 'static, N: CountsBadMessages>(
             Ok(None) => return any,
             Err(e) => {
                 any = true;
-                node.bad_message(kind, &format!("{e:?}"));
+                node.bad_message(Reason::Undecodable(input), &format!("{e:?}"));
             }
         }
     }
@@ -164,7 +165,7 @@ pub(crate) fn receive_frames<N: CountsBadMessages>(
     mut f: impl FnMut(&mut N, InputFrame),
 ) -> bool {
     if let Err(e) = frames.clear_wakeups() {
-        node.bad_message("iceoryx2_receive", &e);
+        node.bad_message(Reason::ShmReceive, &e);
     }
     let mut any = false;
     for _ in 0..shm::SUBSCRIBER_BUFFER {
@@ -175,7 +176,7 @@ pub(crate) fn receive_frames<N: CountsBadMessages>(
             }
             Ok(None) => break,
             Err(e) => {
-                node.bad_message("iceoryx2_receive", &e);
+                node.bad_message(Reason::ShmReceive, &e);
                 break;
             }
         }

@@ -15,6 +15,7 @@ use super::StartError;
 use crate::config::NodeConfig;
 use crate::node::{Frame, FrameOutput, FrameSink, SendError};
 use crate::qos::Endpoint;
+use crate::reason::Reason;
 use crate::ros;
 use crate::shm::results::ResultsPublisher;
 
@@ -117,11 +118,11 @@ impl FrameSink for DdsSink<'_> {
             let sent = frame.image.shm_parts().and_then(|(frame_header, rows)| {
                 results.publish(frame_header, rows, &output.category, &output.records, output.inference_ms)
             });
-            sent.map_err(|e| SendError { kind: "iceoryx2_publish", source: Box::new(e) })?;
+            sent.map_err(|e| SendError { reason: Reason::ShmPublish, source: Box::new(e) })?;
         }
         match failed.is_empty() {
             true => Ok(()),
-            false => Err(SendError { kind: "publish_failed", source: failed.join("; ").into() }),
+            false => Err(SendError { reason: Reason::PublishFailed, source: failed.join("; ").into() }),
         }
     }
 }
