@@ -22,7 +22,8 @@ fn without_vnni_auto_refuses_saturating_weights_and_keeps_the_safe_ones() {
         return;
     }
     assert_eq!(cpu.dot, Int8Dot::Saturating, "{FORCE_NO_VNNI_ENV} hides VNNI");
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/chair_photo");
+    // The table: a bundled model that ships an int8 estimator (the chair ships none).
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/table");
     let dir = tempfile::tempdir().unwrap();
     for entry in std::fs::read_dir(&shipped).unwrap() {
         let path = entry.unwrap().path();
@@ -31,7 +32,7 @@ fn without_vnni_auto_refuses_saturating_weights_and_keeps_the_safe_ones() {
     let json_path = dir.path().join(MODEL_JSON);
     let json = ModelJson::read(&json_path).unwrap();
     let scheme = json.graphs.keypoints.as_ref().unwrap().int8.as_ref().unwrap().scheme;
-    assert!(scheme.survives_saturation(), "the shipped chair's int8 weights survive saturation ({scheme:?})");
+    assert!(scheme.survives_saturation(), "the shipped table's int8 weights survive saturation ({scheme:?})");
     let safe = Predictor::load_with(dir.path(), Backend::Ort, 1, Int8Mode::Auto).unwrap();
     let reason = safe.estimator_choice().reason;
     println!("tested: {scheme:?} weights on {}: auto chose {} ({reason})", cpu.summary(), safe.estimator_graph());
