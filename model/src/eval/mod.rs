@@ -82,60 +82,66 @@ pub fn summarise(noise: f64, count: usize, ok: &[SampleError]) -> BaselineRow {
     }
 }
 
-/// Runs the baseline on the same `count` samples (seed `seed`) at every salt-and-pepper level.
-/// `progress` is called once per finished sample.
-pub fn baseline_table(
-    skeleton: &Skeleton,
-    synth: &SynthConfig,
-    baseline: &BaselineConfig,
-    seed: u64,
-    count: usize,
-    noise_levels: &[f64],
-    progress: &(dyn Fn() + Sync),
-) -> Result<Vec<BaselineRow>> {
-    noise_levels
-        .iter()
-        .map(|&noise| {
-            let cfg = SynthConfig { salt_pepper: noise, ..synth.clone() };
-            let generator = Generator::new(skeleton.clone(), cfg, seed)?;
-            // A sample that cannot be generated counts as a failure of this row.
-            let samples: Vec<Sample> = (0..count as u64)
-                .into_par_iter()
-                .filter_map(|i| {
-                    let s = generator.sample(i).ok();
-                    if s.is_none() {
-                        progress();
-                    }
-                    s
-                })
-                .collect();
-            Ok(baseline_row(skeleton, &generator.geometry(), baseline, &samples, noise, count, progress))
-        })
-        .collect()
+/// The Zhou-perp baseline with its settings, for one skeleton.
+pub struct Baseline<'a> {
+    pub skeleton: &'a Skeleton,
+    pub config: &'a BaselineConfig,
 }
 
-/// The baseline on given `samples` of one noise level, out of `count` attempted; `progress` is
-/// called once per sample.
-pub fn baseline_row(
-    skeleton: &Skeleton,
-    geometry: &HeatmapGeometry,
-    baseline: &BaselineConfig,
-    samples: &[Sample],
-    noise: f64,
-    count: usize,
-    progress: &(dyn Fn() + Sync),
-) -> BaselineRow {
-    let ok: Vec<SampleError> = samples
-        .par_iter()
-        .filter_map(|s| {
-            let t = Instant::now();
-            let fit = baseline::fit_heatmaps(skeleton, &s.heatmaps, geometry, baseline).ok();
-            let ms = t.elapsed().as_secs_f64() * 1e3;
-            progress();
-            fit.map(|fit| SampleError::of(&fit.keypoints_3d, fit.params.angles.azimuth, s, ms))
-        })
-        .collect();
-    summarise(noise, count, &ok)
+impl Baseline<'_> {
+    /// Runs the baseline on the same `count` samples (seed `seed`) at every salt-and-pepper level.
+    /// `progress` is called once per finished sample.
+    pub fn table(
+        &self,
+        synth: &SynthConfig,
+        seed: u64,
+        count: usize,
+        noise_levels: &[f64],
+        progress: &(dyn Fn() + Sync),
+    ) -> Result<Vec<BaselineRow>> {
+        noise_levels
+            .iter()
+            .map(|&noise| {
+                let cfg = SynthConfig { salt_pepper: noise, ..synth.clone() };
+                let generator = Generator::new(self.skeleton.clone(), cfg, seed)?;
+                // A sample that cannot be generated counts as a failure of this row.
+                let samples: Vec<Sample> = (0..count as u64)
+                    .into_par_iter()
+                    .filter_map(|i| {
+                        let s = generator.sample(i).ok();
+                        if s.is_none() {
+                            progress();
+                        }
+                        s
+                    })
+                    .collect();
+                Ok(self.row(&generator.geometry(), &samples, noise, count, progress))
+            })
+            .collect()
+    }
+
+    /// The baseline on given `samples` of one noise level, out of `count` attempted; `progress`
+    /// is called once per sample.
+    pub fn row(
+        &self,
+        geometry: &HeatmapGeometry,
+        samples: &[Sample],
+        noise: f64,
+        count: usize,
+        progress: &(dyn Fn() + Sync),
+    ) -> BaselineRow {
+        let ok: Vec<SampleError> = samples
+            .par_iter()
+            .filter_map(|s| {
+                let t = Instant::now();
+                let fit = baseline::fit_heatmaps(self.skeleton, &s.heatmaps, geometry, self.config).ok();
+                let ms = t.elapsed().as_secs_f64() * 1e3;
+                progress();
+                fit.map(|fit| SampleError::of(&fit.keypoints_3d, fit.params.angles.azimuth, s, ms))
+            })
+            .collect();
+        summarise(noise, count, &ok)
+    }
 }
 
 /// The table as fixed-width text (what the CLI prints and the README shows).

@@ -92,19 +92,25 @@ struct Lifted {
     projected: Matrix2xX<f64>,
 }
 
-/// Renders `count` test objects and runs the estimator of `model_dir` on them; its heatmaps are
+/// The held-out renders a model is measured on: `count` of stream `seed`, drawn as `render` says.
+pub struct TestRenders<'a> {
+    pub count: usize,
+    pub seed: u64,
+    pub render: &'a RenderConfig,
+}
+
+/// Renders the test objects and runs the estimator of `model_dir` on them; its heatmaps are
 /// lifted by the model's interpreter and by Zhou-perp. Each `(name, dir)` of `others` answers
 /// with its own estimator and interpreter when it has an estimator, else with its interpreter
 /// on the main model's heatmaps. `progress` is told how many renders were done.
 pub fn evaluate(
     model_dir: &Path,
     others: &[(String, PathBuf)],
-    count: usize,
-    seed: u64,
-    render: &RenderConfig,
+    renders: &TestRenders,
     inference: Inference,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<RenderedEval> {
+    let &TestRenders { count, seed, render } = renders;
     let backend = inference.backend;
     // The refinement is a row of its own, on the same answers (`inference.refinement`'s
     // settings, else the defaults); every other row lifts without it.

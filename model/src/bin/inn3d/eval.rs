@@ -79,7 +79,8 @@ impl BaselineCommand {
             cfg.lm_iterations = 0;
         }
         let bar = progress((count * noise.len()) as u64, "baseline");
-        let rows = eval::baseline_table(&s, &synth.config(0.0), &cfg, seed, count, &noise, &|| bar.inc(1))?;
+        let baseline = eval::Baseline { skeleton: &s, config: &cfg };
+        let rows = baseline.table(&synth.config(0.0), seed, count, &noise, &|| bar.inc(1))?;
         bar.finish_and_clear();
         print!("{}", eval::format_baseline_table(&category, &rows));
         if let Some(j) = json {
@@ -154,7 +155,8 @@ impl RenderedCommand {
             refinement: Some(refinement.refinement()),
             view_hypotheses: None,
         };
-        let evaluation = eval::rendered::evaluate(&model, &others, count, seed, &render, inference, &|n| bar.inc(n))?;
+        let renders = eval::rendered::TestRenders { count, seed, render: &render };
+        let evaluation = eval::rendered::evaluate(&model, &others, &renders, inference, &|n| bar.inc(n))?;
         bar.finish_and_clear();
         print!("{}", eval::rendered::format_table(&evaluation));
         let report = serde_json::json!({ "command": command_line(), "evaluation": evaluation });
@@ -275,7 +277,8 @@ impl SyntheticCommand {
             let samples = synthetic::test_samples(&s, &synth_config, seed, test, level)?;
             comparison.interpreter.push(synthetic::interpreter_row(&s, graph.as_mut(), &samples, level, batch)?);
             bar.inc(test as u64);
-            let row = eval::baseline_row(&s, &geometry, &baseline_cfg, &samples, level, test, &|| bar.inc(1));
+            let baseline = eval::Baseline { skeleton: &s, config: &baseline_cfg };
+            let row = baseline.row(&geometry, &samples, level, test, &|| bar.inc(1));
             comparison.baseline.push(row);
         }
         bar.finish_and_clear();
