@@ -52,8 +52,7 @@ fn within_4px(a: &[[f64; 2]], b: &[[f64; 2]]) -> usize {
 #[test]
 fn the_int8_graph_finds_the_float_graphs_keypoints_where_this_cpu_keeps_it_exact() {
     let json = ModelJson::read(&int8_model().join(MODEL_JSON)).unwrap();
-    let quantized =
-        json.graphs.keypoints.as_ref().unwrap().int8.clone().expect("models/table ships an int8 estimator");
+    let quantized = json.graphs.keypoints.as_ref().unwrap().int8.clone().expect("models/table ships an int8 estimator");
     let cpu = CpuInt8::detect();
     let exact_here = cpu.dot != Int8Dot::Saturating || quantized.scheme.survives_saturation();
     let mut int8 = Predictor::load_with(&int8_model(), Backend::Ort, 1, Int8Mode::On).unwrap();

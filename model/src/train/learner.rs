@@ -171,7 +171,8 @@ pub(crate) struct Fitted<M> {
     pub best_step: u64,
 }
 
-/// The model kept so far by a `Keep::BestPck` run.
+/// The model with the best validation PCK so far (what a `Keep::BestPck` run hands back; the
+/// others ignore it).
 struct Best<M> {
     model: M,
     pck: f64,
@@ -195,32 +196,16 @@ pub(crate) fn fit<S: Stage>(
     show_progress: bool,
     device: &Device,
 ) -> Result<Fitted<S::Model>> {
-    fs::create_dir_all(out_dir).map_err(io_error(out_dir))?;
-    let schedule = stage.spec().schedule();
-    let initial_validation = if S::VALIDATES_INITIAL { stage.validate(&initial, device)? } else { Validation::NONE };
-    let checkpoints = CheckpointDir::new(out_dir);
-    let Resume { mut model, mut optimizer, start, elapsed_before, resumed_from } =
-        resume(&checkpoints, initial.clone(), stage.spec())?;
-    let mut best = Best { model: initial, pck: initial_validation.pck, step: 0 };
-    if S::KEEP == Keep::BestPck && start > 0 {
-        best.offer(&model, stage.validate(&model, device)?.pck, start);
-    }
-    let csv_path = out_dir.join("metrics.csv");
-    let mut lines = csv_lines_up_to(&csv_path, start)?;
-    let mut csv = resumed_csv(&csv_path, &csv_header(S::PARTS, S::VALIDATES), start)?;
+    let (schedule, checkpoints) = (stage.spec().schedule(), CheckpointDir::new(out_dir));
+    let (Resume { mut model, mut optimizer, start, elapsed_before, resumed_from }, initial_validation, mut best) =
+        begin(stage, initial, &checkpoints, device)?;
+    let mut csv = MetricsCsv::resume(out_dir, &csv_header(S::PARTS, S::VALIDATES), start)?;
     let progress = super::progress_bar(show_progress, schedule.steps, start, stage.label());
-    let session = Instant::now();
-    let (mut last_loss, mut validation) = (f64::NAN, initial_validation);
+    let (session, mut last_loss, mut validation) = (Instant::now(), f64::NAN, initial_validation);
     for step in start..schedule.steps {
-        let started = Instant::now();
-        let lr = learning_rate(schedule.learning_rate, step, schedule.steps);
-        let StepLoss { loss, parts, samples } = stage.step_loss(&model, step, device)?;
-        let total = tensor_values(loss.clone())[0] as f64;
-        if !total.is_finite() {
-            return Err(ModelError::NonFinite { name: format!("{} loss at step {step}", S::LOSS_NAME), value: total });
-        }
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optimizer.step(lr, model, grads);
+        let (started, lr) = (Instant::now(), learning_rate(schedule.learning_rate, step, schedule.steps));
+        let Stepped { total, parts, samples };
+        (model, Stepped { total, parts, samples }) = descend(stage, model, &mut optimizer, (step, lr), device)?;
         last_loss = total;
         let done = step + 1;
         let at_checkpoint = done % schedule.checkpoint_every == 0 || done == schedule.steps;
@@ -230,14 +215,12 @@ pub(crate) fn fit<S: Stage>(
                 best.offer(&model, validation.pck, done);
             }
         }
-        let elapsed = elapsed_before + session.elapsed().as_secs_f64();
-        let rate = samples as f64 / started.elapsed().as_secs_f64();
+        let [elapsed, rate] =
+            [elapsed_before + session.elapsed().as_secs_f64(), samples as f64 / started.elapsed().as_secs_f64()];
         let line =
             csv_line(done, total, &parts, [lr, rate, elapsed], (S::VALIDATES, at_checkpoint.then_some(&validation)));
-        writeln!(csv, "{line}").map_err(io_error(&csv_path))?;
-        lines.push(line);
+        csv.push(line, at_checkpoint)?;
         if at_checkpoint {
-            csv.flush().map_err(io_error(&csv_path))?;
             let state = CheckpointState { step: done, elapsed_s: elapsed, spec: stage.spec().clone() };
             checkpoints.save(&model, &optimizer, &state)?;
         }
@@ -245,7 +228,7 @@ pub(crate) fn fit<S: Stage>(
         progress.inc(1);
     }
     progress.finish();
-    csv.flush().map_err(io_error(&csv_path))?;
+    let lines = csv.finish()?;
     if start >= schedule.steps {
         // Nothing left to train (resumed at the last step): measure the checkpoint.
         validation = stage.validate(&model, device)?;
@@ -254,21 +237,95 @@ pub(crate) fn fit<S: Stage>(
     if let Some(plot) = stage.loss_plot() {
         write_loss_plot(&out_dir.join("loss.png"), &plot, &lines, validation_loss_column(S::PARTS, S::VALIDATES))?;
     }
-    let wall_time_s = elapsed_before + session.elapsed().as_secs_f64();
-    let (kept, best_pck, best_step) = match S::KEEP {
-        Keep::Last => (model, validation.pck, schedule.steps),
-        Keep::BestPck => (best.model, best.pck, best.step),
-    };
+    let kept = if S::KEEP == Keep::BestPck { best } else { Best { model, pck: validation.pck, step: schedule.steps } };
     Ok(Fitted {
-        model: kept.valid(),
+        best_pck: kept.pck,
+        best_step: kept.step,
+        model: kept.model.valid(),
         resumed_from,
-        wall_time_s,
+        wall_time_s: elapsed_before + session.elapsed().as_secs_f64(),
         final_train_loss: last_loss,
         last: validation,
         initial: initial_validation,
-        best_pck,
-        best_step,
     })
+}
+
+/// Where a run begins: the checkpoint resumed (or `initial` with a fresh optimizer), the starting
+/// model's validation (`Stage::VALIDATES_INITIAL`), and the best model so far for `Keep::BestPck`
+/// (the starting one, or a resumed checkpoint that validates better).
+type Begun<M> = (Resume<M>, Validation, Best<M>);
+
+fn begin<S: Stage>(
+    stage: &S,
+    initial: S::Model,
+    checkpoints: &CheckpointDir,
+    device: &Device,
+) -> Result<Begun<S::Model>> {
+    let initial_validation = if S::VALIDATES_INITIAL { stage.validate(&initial, device)? } else { Validation::NONE };
+    let resumed = resume(checkpoints, initial.clone(), stage.spec())?;
+    let mut best = Best { model: initial, pck: initial_validation.pck, step: 0 };
+    if S::KEEP == Keep::BestPck && resumed.start > 0 {
+        best.offer(&resumed.model, stage.validate(&resumed.model, device)?.pck, resumed.start);
+    }
+    Ok((resumed, initial_validation, best))
+}
+
+/// One optimisation step (`(step, learning rate)`): the stage's loss, refused when not finite,
+/// descended: the model after it, and what the step's loss was.
+fn descend<S: Stage>(
+    stage: &S,
+    model: S::Model,
+    optimizer: &mut burn::optim::ModuleOptimizer,
+    (step, lr): (u64, f64),
+    device: &Device,
+) -> Result<(S::Model, Stepped)> {
+    let StepLoss { loss, parts, samples } = stage.step_loss(&model, step, device)?;
+    let total = tensor_values(loss.clone())[0] as f64;
+    if !total.is_finite() {
+        return Err(ModelError::NonFinite { name: format!("{} loss at step {step}", S::LOSS_NAME), value: total });
+    }
+    let grads = GradientsParams::from_grads(loss.backward(), &model);
+    Ok((optimizer.step(lr, model, grads), Stepped { total, parts, samples }))
+}
+
+/// A step's loss as logged: its value, its parts, the samples in its batch.
+struct Stepped {
+    total: f64,
+    parts: Vec<f64>,
+    samples: usize,
+}
+
+/// `metrics.csv` as a run writes it: the rows a resumed run keeps, then one row per step,
+/// flushed at every checkpoint; its lines are kept for the loss plot.
+struct MetricsCsv {
+    path: std::path::PathBuf,
+    file: std::io::BufWriter<fs::File>,
+    lines: Vec<String>,
+}
+
+impl MetricsCsv {
+    fn resume(out_dir: &Path, header: &str, start: u64) -> Result<MetricsCsv> {
+        fs::create_dir_all(out_dir).map_err(io_error(out_dir))?;
+        let path = out_dir.join("metrics.csv");
+        // The kept lines are read before `resumed_csv` rewrites the file.
+        let lines = csv_lines_up_to(&path, start)?;
+        let file = resumed_csv(&path, header, start)?;
+        Ok(MetricsCsv { path, file, lines })
+    }
+
+    fn push(&mut self, line: String, flush: bool) -> Result<()> {
+        writeln!(self.file, "{line}").map_err(io_error(&self.path))?;
+        self.lines.push(line);
+        if flush {
+            self.file.flush().map_err(io_error(&self.path))?;
+        }
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<Vec<String>> {
+        self.file.flush().map_err(io_error(&self.path))?;
+        Ok(self.lines)
+    }
 }
 
 /// Writes a run's report as `out_dir/training.json`.
