@@ -5,7 +5,7 @@
 use inn3d_model::contract::ModelJson;
 use inn3d_model::render::background::paint_background;
 use inn3d_model::render::raster::Canvas;
-use inn3d_model::render::{RenderConfig, Renderer, Trajectory};
+use inn3d_model::render::{RenderConfig, RenderedSample, Renderer, Trajectory};
 use inn3d_model::synth::SynthConfig;
 use inn3d_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, Quaternion};
 use inn3d_msgs::inn3d_msgs::{ObjectKeypoints, ObjectKeypointsArray, Skeleton3D, Skeleton3DArray};
@@ -141,55 +141,10 @@ impl SceneMaker {
                 canvas.rgb[dst..dst + pw * 3].copy_from_slice(&r.rgb[row * pw * 3..(row + 1) * pw * 3]);
             }
             let id = format!("{}-{o}", self.frames);
-            let bbox = BoundingBox2D {
-                center: Pose2D { position: Point2D { x: (ox + pw / 2) as f64, y: (oy + ph / 2) as f64 }, theta: 0.0 },
-                size_x: pw as f64,
-                size_y: ph as f64,
-            };
-            let category = self.model.category.clone();
-            detections.push(Detection2D {
-                header: header.clone(),
-                results: vec![ObjectHypothesisWithPose {
-                    hypothesis: ObjectHypothesis { class_id: category.clone(), score: 1.0 },
-                    pose: PoseWithCovariance::default(),
-                }],
-                bbox,
-                id: id.clone(),
-            });
-            let s = &r.sample;
-            keypoints.push(ObjectKeypoints {
-                header: header.clone(),
-                detection_id: id.clone(),
-                category: category.clone(),
-                names: self.model.keypoint_names.clone(),
-                points: s
-                    .keypoints_2d
-                    .column_iter()
-                    .map(|c| Point2D { x: c[0] + ox as f64, y: c[1] + oy as f64 })
-                    .collect(),
-                scores: vec![1.0; s.keypoints_2d.ncols()],
-                visible: r.visible.clone(),
-                bbox,
-                confidence: 1.0,
-            });
-            let [x, y, z, w] = quaternion_xyzw(&s.params.rotation());
-            let t = s.params.translation;
-            skeletons.push(Skeleton3D {
-                header: header.clone(),
-                detection_id: id,
-                category,
-                names: self.model.keypoint_names.clone(),
-                points: s.keypoints_3d.column_iter().map(|c| Point { x: c[0], y: c[1], z: c[2] }).collect(),
-                edges: self.model.edges.iter().flat_map(|&[a, b]| [a as u32, b as u32]).collect(),
-                alpha: s.params.alpha.iter().copied().collect(),
-                pose: PoseWithCovariance {
-                    pose: Pose { position: Point { x: t.x, y: t.y, z: t.z }, orientation: Quaternion { x, y, z, w } },
-                    covariance: [0.0; 36],
-                },
-                inv_focal: s.params.inv_focal,
-                confidence: 1.0,
-                metric: false,
-            });
+            let placed = Placed { header, id: &id, origin: [ox, oy] };
+            detections.push(placed.detection(&self.model.category, [pw, ph]));
+            keypoints.push(placed.keypoints(&self.model, &r));
+            skeletons.push(placed.skeleton(&self.model, &r));
             if self.depth.is_some() {
                 pasted.push((r, depth, [ox, oy], index));
             }
@@ -214,6 +169,82 @@ impl SceneMaker {
             keypoints: ObjectKeypointsArray { header: header.clone(), objects: keypoints },
             skeletons: Skeleton3DArray { header: header.clone(), skeletons },
         })
+    }
+}
+
+/// One rendered object pasted into a frame: the frame's header, its detection id and where its
+/// crop's top-left corner lies; its three truth messages.
+struct Placed<'a> {
+    header: &'a Header,
+    id: &'a str,
+    origin: [usize; 2],
+}
+
+impl Placed<'_> {
+    /// The object's box: the whole pasted crop of `size` (width, height).
+    fn bbox(&self, [pw, ph]: [usize; 2]) -> BoundingBox2D {
+        let [ox, oy] = self.origin;
+        BoundingBox2D {
+            center: Pose2D { position: Point2D { x: (ox + pw / 2) as f64, y: (oy + ph / 2) as f64 }, theta: 0.0 },
+            size_x: pw as f64,
+            size_y: ph as f64,
+        }
+    }
+
+    fn detection(&self, category: &str, size: [usize; 2]) -> Detection2D {
+        Detection2D {
+            header: self.header.clone(),
+            results: vec![ObjectHypothesisWithPose {
+                hypothesis: ObjectHypothesis { class_id: category.to_string(), score: 1.0 },
+                pose: PoseWithCovariance::default(),
+            }],
+            bbox: self.bbox(size),
+            id: self.id.to_string(),
+        }
+    }
+
+    /// The true keypoints, in frame pixels.
+    fn keypoints(&self, model: &ModelJson, r: &RenderedSample) -> ObjectKeypoints {
+        let [ox, oy] = self.origin;
+        let s = &r.sample;
+        ObjectKeypoints {
+            header: self.header.clone(),
+            detection_id: self.id.to_string(),
+            category: model.category.clone(),
+            names: model.keypoint_names.clone(),
+            points: s
+                .keypoints_2d
+                .column_iter()
+                .map(|c| Point2D { x: c[0] + ox as f64, y: c[1] + oy as f64 })
+                .collect(),
+            scores: vec![1.0; s.keypoints_2d.ncols()],
+            visible: r.visible.clone(),
+            bbox: self.bbox(model.plane_size()),
+            confidence: 1.0,
+        }
+    }
+
+    /// The true skeleton and camera pose (crop units: `metric` false).
+    fn skeleton(&self, model: &ModelJson, r: &RenderedSample) -> Skeleton3D {
+        let s = &r.sample;
+        let [x, y, z, w] = quaternion_xyzw(&s.params.rotation());
+        let t = s.params.translation;
+        Skeleton3D {
+            header: self.header.clone(),
+            detection_id: self.id.to_string(),
+            category: model.category.clone(),
+            names: model.keypoint_names.clone(),
+            points: s.keypoints_3d.column_iter().map(|c| Point { x: c[0], y: c[1], z: c[2] }).collect(),
+            edges: model.edges.iter().flat_map(|&[a, b]| [a as u32, b as u32]).collect(),
+            alpha: s.params.alpha.iter().copied().collect(),
+            pose: PoseWithCovariance {
+                pose: Pose { position: Point { x: t.x, y: t.y, z: t.z }, orientation: Quaternion { x, y, z, w } },
+                covariance: [0.0; 36],
+            },
+            inv_focal: s.params.inv_focal,
+            confidence: 1.0,
+            metric: false,
+        }
     }
 }
 

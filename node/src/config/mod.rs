@@ -247,14 +247,7 @@ impl NodeConfig {
             track_min_iou: r.double("track_min_iou")?,
             track_timeout: r.double("track_timeout")?,
             smoothing: r.bool("smoothing")?,
-            filter: FilterSettings {
-                time_constant: r.double("smoothing_time_constant")?,
-                shape_time_constant: r.double("smoothing_shape_time_constant")?,
-                flip_gate: r.double("flip_gate_deg")?.to_radians(),
-                outlier_gate: r.double("outlier_gate_sigma")?,
-                hold_frames: u32::try_from(r.positive("flip_hold_frames")?).unwrap_or(u32::MAX),
-                max_gap: r.double("track_timeout")?,
-            },
+            filter: filter_settings(&r)?,
             publish_tf: r.bool("publish_tf")?,
             tf_child_prefix: r.string("tf_child_prefix")?,
             diagnostics_period: r.double("diagnostics_period")?,
@@ -265,26 +258,33 @@ impl NodeConfig {
             iceoryx2_results_service: r.string("iceoryx2_results_service")?,
             qos: QosOverrides::from_params(p)?,
         };
-        if config.model_dir.is_some() && !config.models.is_empty() {
+        config.check()?;
+        Ok(config)
+    }
+
+    /// What no single parameter can say: `model_dir` or `models`, a size per model, and the
+    /// values that must be positive.
+    fn check(&self) -> Result<(), ConfigError> {
+        if self.model_dir.is_some() && !self.models.is_empty() {
             let reason = "set model_dir (one model) or models (several), not both".into();
             return Err(ConfigError::Value { name: "models".into(), reason });
         }
-        if !config.object_sizes.is_empty() && config.object_sizes.len() != config.models.len() {
-            let reason = format!("{} sizes for {} models", config.object_sizes.len(), config.models.len());
+        if !self.object_sizes.is_empty() && self.object_sizes.len() != self.models.len() {
+            let reason = format!("{} sizes for {} models", self.object_sizes.len(), self.models.len());
             return Err(ConfigError::Value { name: "object_sizes".into(), reason });
         }
-        let sizes = config.object_sizes.iter().map(|&v| ("object_sizes", v));
+        let sizes = self.object_sizes.iter().map(|&v| ("object_sizes", v));
         for (name, v) in [
-            ("crop_margin", config.crop_margin),
-            ("object_size", config.object_size),
-            ("diagnostics_period", config.diagnostics_period),
-            ("track_min_iou", config.track_min_iou),
-            ("track_timeout", config.track_timeout),
-            ("max_stamp_skew", config.max_stamp_skew),
-            ("smoothing_time_constant", config.filter.time_constant),
-            ("smoothing_shape_time_constant", config.filter.shape_time_constant),
-            ("flip_gate_deg", config.filter.flip_gate),
-            ("outlier_gate_sigma", config.filter.outlier_gate),
+            ("crop_margin", self.crop_margin),
+            ("object_size", self.object_size),
+            ("diagnostics_period", self.diagnostics_period),
+            ("track_min_iou", self.track_min_iou),
+            ("track_timeout", self.track_timeout),
+            ("max_stamp_skew", self.max_stamp_skew),
+            ("smoothing_time_constant", self.filter.time_constant),
+            ("smoothing_shape_time_constant", self.filter.shape_time_constant),
+            ("flip_gate_deg", self.filter.flip_gate),
+            ("outlier_gate_sigma", self.filter.outlier_gate),
         ]
         .into_iter()
         .chain(sizes)
@@ -293,8 +293,21 @@ impl NodeConfig {
                 return Err(ConfigError::Value { name: name.into(), reason: format!("{v} must be positive") });
             }
         }
-        Ok(config)
+        Ok(())
     }
+}
+
+/// The track filters' settings (`smoothing_*`, `flip_*`, `outlier_gate_sigma`; a gap longer than
+/// `track_timeout` restarts a track's filter).
+fn filter_settings(r: &Reader<'_>) -> Result<FilterSettings, ConfigError> {
+    Ok(FilterSettings {
+        time_constant: r.double("smoothing_time_constant")?,
+        shape_time_constant: r.double("smoothing_shape_time_constant")?,
+        flip_gate: r.double("flip_gate_deg")?.to_radians(),
+        outlier_gate: r.double("outlier_gate_sigma")?,
+        hold_frames: u32::try_from(r.positive("flip_hold_frames")?).unwrap_or(u32::MAX),
+        max_gap: r.double("track_timeout")?,
+    })
 }
 
 #[cfg(test)]
