@@ -19,10 +19,12 @@ use crate::contract::{MODEL_JSON, ModelJson};
 use crate::error::Result;
 use crate::eval::azimuth_confusion::AzimuthConfusion;
 use crate::heatmap;
+use crate::hypotheses::Hypotheses;
 use crate::metrics;
 use crate::metrics::pck_of_box;
 use crate::plot::{LinePlot, Series};
 use crate::predict::{Inference, Interpreter, Predictor};
+use crate::refine::Refinement;
 use crate::render::{RenderConfig, RenderedSample, Renderer, render_batch};
 use crate::synth::SynthConfig;
 
@@ -121,43 +123,8 @@ pub fn evaluate(
     let estimator_int8 = predictor.estimator_int8();
     let skeleton = predictor.skeleton().clone();
     let renderer = Renderer::new(skeleton.clone(), SynthConfig::default(), render.clone(), seed)?;
-    let [iw, _] = predictor.input_size();
-    let geometry = predictor.interpreter.geometry();
-    let sigma = predictor.model().heatmap.sigma;
-    let cells = skeleton.num_keypoints() * geometry.cells();
-    let (mut samples, mut heatmaps) = (Vec::with_capacity(count), Vec::new());
-    let (mut inn, mut estimated) = (Vec::with_capacity(count), Vec::<Matrix2xX<f64>>::with_capacity(count));
-    let (mut refined, mut hypothesized) = (Vec::with_capacity(count), Vec::with_capacity(count));
-    for chunk in (0..count as u64).collect::<Vec<_>>().chunks(16) {
-        let batch = render_batch(&renderer, chunk)?;
-        let crops: Vec<f32> = batch.iter().flat_map(|s| s.network_input(iw)).collect();
-        let answer = predictor.estimate(&crops, batch.len())?;
-        let (maps, keypoint_maps) = (answer.heatmaps.to_vec(), answer.keypoint_heatmaps.to_vec());
-        let answers = predictor.interpreter.lift_decoding(&maps, &keypoint_maps, batch.len())?;
-        for (answer, object_maps) in answers.into_iter().zip(keypoint_maps.chunks(cells)) {
-            let interpreter = &predictor.interpreter;
-            hypothesized.push(
-                answer
-                    .as_ref()
-                    .ok()
-                    .and_then(|p| interpreter.with_view_hypotheses(p, &hypotheses, object_maps).ok().map(lifted)),
-            );
-            refined.push(
-                answer
-                    .as_ref()
-                    .ok()
-                    .and_then(|p| interpreter.refined(p, &refinement, &p.keypoints_2d, &p.scores).ok().map(lifted)),
-            );
-            inn.push(answer.ok().map(lifted));
-        }
-        estimated.extend(
-            keypoint_maps.chunks(cells).map(|h| heatmap::decode(h, skeleton.num_keypoints(), &geometry, sigma).0),
-        );
-        heatmaps.extend(maps);
-        samples.extend(batch);
-        progress(chunk.len() as u64);
-    }
-    let per_sample: Vec<&[f32]> = heatmaps.chunks(cells).collect();
+    let Answers { samples, heatmaps, estimated, inn, refined, hypothesized } =
+        answer_renders(&mut predictor, &renderer, count, (&refinement, &hypotheses), progress)?;
     let (estimator_pck, estimator_pcp, estimator_average_error) = two_d(&samples, &estimated);
 
     let truth: Vec<f64> = samples.iter().map(|s| s.sample.params.angles.azimuth).collect();
@@ -173,20 +140,11 @@ pub fn evaluate(
         row("3D-INN + refinement", &samples, &refined),
         row("3D-INN + view hypotheses", &samples, &hypothesized),
     ];
+    let cells = skeleton.num_keypoints() * predictor.interpreter.geometry().cells();
     for (name, dir) in others {
         rows.push(row(name, &samples, &lift_with(dir, inference, &samples, &heatmaps, cells)?));
     }
-    let baseline_cfg = BaselineConfig::for_heatmaps();
-    let principal_point = predictor.model().crop.principal_point;
-    let zhou: Vec<Option<Lifted>> = per_sample
-        .par_iter()
-        .map(|h| {
-            let fit = baseline::fit_heatmaps(&skeleton, h, &geometry, &baseline_cfg).ok()?;
-            let projected = crate::camera::project_shape(&fit.keypoints_3d, &fit.params, principal_point).ok()?;
-            Some(Lifted { shape: fit.keypoints_3d, azimuth: fit.params.angles.azimuth, projected })
-        })
-        .collect();
-    rows.push(row("Zhou-perp", &samples, &zhou));
+    rows.push(row("Zhou-perp", &samples, &zhou_perp(&predictor, &heatmaps)));
     let mut for_labels = Interpreter::load_for_labels(model_dir, backend, 0)?;
     let oracle = lift_true_keypoints(&mut for_labels, &samples)?;
     rows.push(row("interpreter for labels on true keypoints", &samples, &oracle));
@@ -204,6 +162,89 @@ pub fn evaluate(
         rows,
         azimuth_confusion,
     })
+}
+
+/// What the main model made of the test renders: the renders, the estimator's heatmaps (the
+/// interpreter's input), its decoded keypoints, and the lift of each answer three ways.
+struct Answers {
+    samples: Vec<RenderedSample>,
+    heatmaps: Vec<f32>,
+    estimated: Vec<Matrix2xX<f64>>,
+    inn: Vec<Option<Lifted>>,
+    refined: Vec<Option<Lifted>>,
+    hypothesized: Vec<Option<Lifted>>,
+}
+
+/// Renders `count` test objects in batches of 16 and answers each: the interpreter, the
+/// refinement and the view hypotheses (`settings`) on the same answer.
+fn answer_renders(
+    predictor: &mut Predictor,
+    renderer: &Renderer,
+    count: usize,
+    (refinement, hypotheses): (&Refinement, &Hypotheses),
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Answers> {
+    let skeleton = predictor.skeleton().clone();
+    let [iw, _] = predictor.input_size();
+    let geometry = predictor.interpreter.geometry();
+    let sigma = predictor.model().heatmap.sigma;
+    let cells = skeleton.num_keypoints() * geometry.cells();
+    let mut all = Answers {
+        samples: Vec::with_capacity(count),
+        heatmaps: Vec::new(),
+        estimated: Vec::with_capacity(count),
+        inn: Vec::with_capacity(count),
+        refined: Vec::with_capacity(count),
+        hypothesized: Vec::with_capacity(count),
+    };
+    for chunk in (0..count as u64).collect::<Vec<_>>().chunks(16) {
+        let batch = render_batch(renderer, chunk)?;
+        let crops: Vec<f32> = batch.iter().flat_map(|s| s.network_input(iw)).collect();
+        let answer = predictor.estimate(&crops, batch.len())?;
+        let (maps, keypoint_maps) = (answer.heatmaps.to_vec(), answer.keypoint_heatmaps.to_vec());
+        let answers = predictor.interpreter.lift_decoding(&maps, &keypoint_maps, batch.len())?;
+        for (answer, object_maps) in answers.into_iter().zip(keypoint_maps.chunks(cells)) {
+            let interpreter = &predictor.interpreter;
+            all.hypothesized.push(
+                answer
+                    .as_ref()
+                    .ok()
+                    .and_then(|p| interpreter.with_view_hypotheses(p, hypotheses, object_maps).ok().map(lifted)),
+            );
+            all.refined.push(
+                answer
+                    .as_ref()
+                    .ok()
+                    .and_then(|p| interpreter.refined(p, refinement, &p.keypoints_2d, &p.scores).ok().map(lifted)),
+            );
+            all.inn.push(answer.ok().map(lifted));
+        }
+        all.estimated.extend(
+            keypoint_maps.chunks(cells).map(|h| heatmap::decode(h, skeleton.num_keypoints(), &geometry, sigma).0),
+        );
+        all.heatmaps.extend(maps);
+        all.samples.extend(batch);
+        progress(chunk.len() as u64);
+    }
+    Ok(all)
+}
+
+/// Zhou-perp (the optimisation baseline) on each render's heatmaps, projected about the model's
+/// principal point.
+fn zhou_perp(predictor: &Predictor, heatmaps: &[f32]) -> Vec<Option<Lifted>> {
+    let skeleton = predictor.skeleton();
+    let geometry = predictor.interpreter.geometry();
+    let cells = skeleton.num_keypoints() * geometry.cells();
+    let baseline_cfg = BaselineConfig::for_heatmaps();
+    let principal_point = predictor.model().crop.principal_point;
+    heatmaps
+        .par_chunks(cells)
+        .map(|h| {
+            let fit = baseline::fit_heatmaps(skeleton, h, &geometry, &baseline_cfg).ok()?;
+            let projected = crate::camera::project_shape(&fit.keypoints_3d, &fit.params, principal_point).ok()?;
+            Some(Lifted { shape: fit.keypoints_3d, azimuth: fit.params.angles.azimuth, projected })
+        })
+        .collect()
 }
 
 fn lifted(p: crate::predict::Prediction) -> Lifted {
