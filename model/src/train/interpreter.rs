@@ -8,11 +8,13 @@ use burn::module::Module;
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::Reprojection;
 use super::learner::{self, LossPlot, Metric, RunSpec, Schedule, Stage, StepLoss, Validation};
 use super::synth_batch::{BatchPlan, SynthBatch, synth_batch};
 use crate::error::{ModelError, Result};
+use crate::heatmap::HeatmapGeometry;
 use crate::nn::projection::{keypoint_3d_loss, parameter_loss};
-use crate::nn::{Interpreter, NetworkConfig, ParamCodec, ParamDecoder, ProjectionLayer, tensor_from, tensor_values};
+use crate::nn::{Interpreter, NetworkConfig, ParamCodec, tensor_from, tensor_values};
 use crate::skeleton::Skeleton;
 use crate::synth::{Generator, SynthConfig};
 
@@ -108,8 +110,7 @@ impl InterpreterTrainer {
     /// trained model (on the inference device) and the report.
     pub fn run(&self, device: &Device) -> Result<(Interpreter, InterpreterReport)> {
         let initial = self.new_model(device);
-        let stage =
-            Stage2 { trainer: self, validation: self.validation_batch()?, losses: LossHeads::new(self, device) };
+        let stage = Stage2 { trainer: self, validation: self.validation_batch()?, loss: self.loss(device) };
         let fitted = learner::fit(&stage, initial, &self.out_dir, self.show_progress, device)?;
         let model = fitted.model;
         let weights = self.out_dir.join("interpreter.bpk");
@@ -131,28 +132,6 @@ impl InterpreterTrainer {
         Ok((model, report))
     }
 
-    /// Total, parameter and 3D keypoint losses of one batch.
-    fn losses(
-        &self,
-        model: &Interpreter,
-        batch: &SynthBatch,
-        heads: &LossHeads,
-        device: &Device,
-    ) -> (Tensor<1>, Tensor<1>, Tensor<1>) {
-        let g = self.generator.geometry();
-        let (b, n, p) = (batch.size, self.skeleton.num_keypoints(), self.codec.len());
-        let input = tensor_from(batch.heatmaps.clone(), [b, n, g.height, g.width], device);
-        let target = tensor_from(batch.targets.clone(), [b, p], device);
-        let predicted = model.forward(input);
-        let param = parameter_loss(predicted.clone(), target, heads.weights.clone());
-        let alpha = heads.decoder.forward(predicted).narrow(1, 0, self.skeleton.num_bases());
-        let shapes = tensor_from(batch.shapes.clone(), [b, 3, n], device);
-        let diag = tensor_from(batch.diagonal_sq.clone(), [b, 1], device);
-        let kp3d = keypoint_3d_loss(heads.projection.shape(alpha), shapes, diag);
-        let total = param.clone() + kp3d.clone() * self.spec.network.training.keypoint_3d_weight;
-        (total, param, kp3d)
-    }
-
     fn validation_batch(&self) -> Result<SynthBatch> {
         let generator = Generator::new(self.skeleton.clone(), self.generator.config.clone(), self.spec.seed + 1)?;
         let plan = BatchPlan {
@@ -168,26 +147,66 @@ impl InterpreterTrainer {
     /// Parameter + 3D loss on the held-out batch, without autodiff.
     fn validation_loss(&self, model: &Interpreter, batch: &SynthBatch, device: &Device) -> f64 {
         let inference = device.clone().inner();
-        let (total, _, _) = self.losses(&model.valid(), batch, &LossHeads::new(self, &inference), &inference);
+        let (total, _, _) = self.loss(&inference).of(&model.valid(), batch, &inference);
         scalar(total)
+    }
+
+    /// Stage 2's loss on `device`.
+    fn loss(&self, device: &Device) -> Stage2Loss {
+        Stage2Loss::new(
+            &self.codec,
+            &self.skeleton,
+            self.generator.geometry(),
+            self.spec.network.training.keypoint_3d_weight,
+            device,
+        )
     }
 }
 
-/// The parameter decoder, projection layer and loss weights of stage 2's loss, on one device.
-struct LossHeads {
-    decoder: ParamDecoder,
-    projection: ProjectionLayer,
+/// Stage 2's loss (paper, "Training Strategy"): the weighted loss on the normalised parameters
+/// plus `keypoint_3d_weight` times the 3D keypoint loss of the skeleton they decode to, on one
+/// device. Stage 3 on labels takes the same loss on its synthetic batches.
+pub(crate) struct Stage2Loss {
+    pub reprojection: Reprojection,
     weights: Tensor<2>,
+    geometry: HeatmapGeometry,
+    num_keypoints: usize,
+    num_bases: usize,
+    keypoint_3d_weight: f64,
 }
 
-impl LossHeads {
-    fn new(trainer: &InterpreterTrainer, device: &Device) -> LossHeads {
-        let codec = &trainer.codec;
-        LossHeads {
-            decoder: ParamDecoder::new(codec, device),
-            projection: ProjectionLayer::new(&trainer.skeleton, device),
+impl Stage2Loss {
+    pub fn new(
+        codec: &ParamCodec,
+        skeleton: &Skeleton,
+        geometry: HeatmapGeometry,
+        keypoint_3d_weight: f64,
+        device: &Device,
+    ) -> Stage2Loss {
+        Stage2Loss {
+            reprojection: Reprojection::new(codec, skeleton, device),
             weights: tensor_from(codec.loss_weight.clone(), [1, codec.len()], device),
+            geometry,
+            num_keypoints: skeleton.num_keypoints(),
+            num_bases: skeleton.num_bases(),
+            keypoint_3d_weight,
         }
+    }
+
+    /// Total, parameter and 3D keypoint losses of one batch.
+    pub fn of(&self, model: &Interpreter, batch: &SynthBatch, device: &Device) -> (Tensor<1>, Tensor<1>, Tensor<1>) {
+        let (b, n, p) = (batch.size, self.num_keypoints, self.weights.dims()[1]);
+        let g = &self.geometry;
+        let input = tensor_from(batch.heatmaps.clone(), [b, n, g.height, g.width], device);
+        let target = tensor_from(batch.targets.clone(), [b, p], device);
+        let predicted = model.forward(input);
+        let param = parameter_loss(predicted.clone(), target, self.weights.clone());
+        let alpha = self.reprojection.decoder.forward(predicted).narrow(1, 0, self.num_bases);
+        let shapes = tensor_from(batch.shapes.clone(), [b, 3, n], device);
+        let diag = tensor_from(batch.diagonal_sq.clone(), [b, 1], device);
+        let kp3d = keypoint_3d_loss(self.reprojection.projection.shape(alpha), shapes, diag);
+        let total = param.clone() + kp3d.clone() * self.keypoint_3d_weight;
+        (total, param, kp3d)
     }
 }
 
@@ -200,7 +219,7 @@ fn scalar(t: Tensor<1>) -> f64 {
 struct Stage2<'a> {
     trainer: &'a InterpreterTrainer,
     validation: SynthBatch,
-    losses: LossHeads,
+    loss: Stage2Loss,
 }
 
 impl Stage for Stage2<'_> {
@@ -217,7 +236,7 @@ impl Stage for Stage2<'_> {
     fn step_loss(&self, model: &Interpreter, step: u64, device: &Device) -> Result<StepLoss> {
         let t = self.trainer;
         let batch = synth_batch(&t.generator, &t.codec, &t.plan(step, t.spec.seed))?;
-        let (loss, param, kp3d) = t.losses(model, &batch, &self.losses, device);
+        let (loss, param, kp3d) = self.loss.of(model, &batch, device);
         Ok(StepLoss { loss, parts: vec![scalar(param), scalar(kp3d)], samples: batch.size })
     }
 

@@ -22,6 +22,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use super::Reprojection;
+use super::interpreter::Stage2Loss;
 use super::learner::{self, Keep, Metric, Stage, StepLoss, Validation};
 use super::synth_batch::{BatchPlan, synth_batch};
 use crate::coco::CocoFile;
@@ -31,7 +32,7 @@ use crate::error::{ModelError, Result, io_error};
 use crate::export::import::interpreter_from_onnx;
 use crate::heatmap::{self, HeatmapGeometry};
 use crate::lift::{self, BoxRule, LiftOptions, Prepared};
-use crate::nn::projection::{keypoint_3d_loss, parameter_loss, reprojection_loss};
+use crate::nn::projection::reprojection_loss;
 use crate::nn::{Interpreter, NetworkConfig, tensor_from, tensor_values};
 use crate::skeleton::Skeleton;
 use crate::synth::{Generator, SynthConfig};
@@ -227,16 +228,15 @@ impl LabelsTrainer {
         )
     }
 
-    /// Stage 2's loss on one synthetic batch: normalised parameters plus 3D keypoints.
+    /// Stage 2's loss on the synthetic batch of `step`.
     fn synthetic_loss(
         &self,
         model: &Interpreter,
         generator: &Generator,
         step: u64,
-        reprojection: &Reprojection,
+        loss: &Stage2Loss,
         device: &Device,
     ) -> Result<Tensor<1>> {
-        let codec = &self.model_json.parameters.normalization;
         let plan = BatchPlan {
             step,
             batch_size: self.spec.synthetic_batch_size,
@@ -244,17 +244,15 @@ impl LabelsTrainer {
             salt_pepper_max: self.network.training.salt_pepper_max,
             noise_seed: self.spec.seed,
         };
-        let batch = synth_batch(generator, codec, &plan)?;
-        let (b, n, p) = (batch.size, self.skeleton.num_keypoints(), codec.len());
-        let input = tensor_from(batch.heatmaps, [b, n, self.geometry.height, self.geometry.width], device);
-        let predicted = model.forward(input);
-        let weights = tensor_from(codec.loss_weight.clone(), [1, p], device);
-        let param = parameter_loss(predicted.clone(), tensor_from(batch.targets, [b, p], device), weights);
-        let alpha = reprojection.decoder.forward(predicted).narrow(1, 0, self.skeleton.num_bases());
-        let shapes = tensor_from(batch.shapes, [b, 3, n], device);
-        let diag = tensor_from(batch.diagonal_sq, [b, 1], device);
-        let kp3d = keypoint_3d_loss(reprojection.projection.shape(alpha), shapes, diag);
-        Ok(param + kp3d * self.network.training.keypoint_3d_weight)
+        let batch = synth_batch(generator, &self.model_json.parameters.normalization, &plan)?;
+        Ok(loss.of(model, &batch, device).0)
+    }
+
+    /// The stage-2 loss of the synthetic batches (its reprojection serves the labels' loss too).
+    fn stage2_loss(&self, device: &Device) -> Stage2Loss {
+        let codec = &self.model_json.parameters.normalization;
+        let weight = self.network.training.keypoint_3d_weight;
+        Stage2Loss::new(codec, &self.skeleton, self.geometry, weight, device)
     }
 
     /// Reprojected PCK@0.1 (image pixels, 0.1 × the box's larger side) on `set`, no autodiff.
@@ -292,8 +290,8 @@ impl LabelsTrainer {
         )?;
         let initial = self.initial_model(device)?;
         let order = shuffled(train.len(), self.spec.seed);
-        let reprojection = self.reprojection(device);
-        let stage = LabelsStage { trainer: self, train, validation, generator, order, reprojection };
+        let loss = self.stage2_loss(device);
+        let stage = LabelsStage { trainer: self, train, validation, generator, order, loss };
         let fitted = learner::fit(&stage, initial, &self.out_dir, self.show_progress, device)?;
         let report = LabelsReport {
             spec: self.spec.clone(),
@@ -323,7 +321,7 @@ struct LabelsStage<'a> {
     validation: LabelSet,
     generator: Generator,
     order: Vec<usize>,
-    reprojection: Reprojection,
+    loss: Stage2Loss,
 }
 
 impl Stage for LabelsStage<'_> {
@@ -342,12 +340,12 @@ impl Stage for LabelsStage<'_> {
     fn step_loss(&self, model: &Interpreter, step: u64, device: &Device) -> Result<StepLoss> {
         let (t, b) = (self.trainer, self.trainer.spec.batch_size);
         let indices: Vec<usize> = (0..b).map(|i| self.order[(step as usize * b + i) % self.train.len()]).collect();
-        let labels = t.labels_loss(model, &self.train, &indices, step, &self.reprojection, device);
+        let labels = t.labels_loss(model, &self.train, &indices, step, &self.loss.reprojection, device);
         let labels_value = tensor_values(labels.clone())[0] as f64;
         if t.spec.synthetic_batch_size == 0 || t.spec.synthetic_weight <= 0.0 {
             return Ok(StepLoss { loss: labels, parts: vec![labels_value, 0.0], samples: b });
         }
-        let synthetic = t.synthetic_loss(model, &self.generator, step, &self.reprojection, device)?;
+        let synthetic = t.synthetic_loss(model, &self.generator, step, &self.loss, device)?;
         let synthetic_value = tensor_values(synthetic.clone())[0] as f64;
         let loss = labels + synthetic * t.spec.synthetic_weight;
         Ok(StepLoss { loss, parts: vec![labels_value, synthetic_value], samples: b })

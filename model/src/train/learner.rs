@@ -1,8 +1,8 @@
 //! One training loop for every stage, in the shape of burn's `Learner`: a [`Stage`] says what
 //! differs (the loss of a step's batch, its validation, its names), and [`fit`] owns the rest:
 //! resuming from the checkpoint, the cosine learning rate, the guard against a non-finite loss,
-//! `metrics.csv`, a checkpoint and a validation every N steps, the progress bar, the loss plot,
-//! and the best validation step for a stage that keeps it.
+//! `metrics.csv` and the loss plot (`run_log`), a checkpoint and a validation every N steps, the
+//! progress bar, and the best validation step for a stage that keeps it.
 //!
 //! Written here rather than taken from `burn-train`: its `Learner` pulls batches from a
 //! `DataLoader` and saves through its own checkpointer, while these stages draw each step's batch
@@ -11,7 +11,6 @@
 //! the best validation step instead of the last.
 
 use std::fs;
-use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
@@ -22,9 +21,10 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use super::checkpoint::{CheckpointDir, CheckpointState};
+pub(crate) use super::run_log::LossPlot;
+use super::run_log::{MetricsCsv, csv_header, csv_line, validation_loss_column, write_loss_plot};
 use crate::error::{ModelError, Result, io_error};
 use crate::nn::tensor_values;
-use crate::plot::{LinePlot, Series};
 
 /// Cosine decay from the peak learning rate to 1 % of it over the run.
 pub fn learning_rate(peak: f64, step: u64, steps: u64) -> f64 {
@@ -86,7 +86,7 @@ pub(crate) enum Metric {
 }
 
 impl Metric {
-    fn column(self) -> &'static str {
+    pub(crate) fn column(self) -> &'static str {
         match self {
             Metric::Loss => "validation_loss",
             Metric::Pck => "validation_pck",
@@ -104,7 +104,7 @@ pub(crate) struct Validation {
 impl Validation {
     pub const NONE: Validation = Validation { loss: f64::NAN, pck: f64::NAN };
 
-    fn cell(&self, metric: Metric) -> String {
+    pub(crate) fn cell(&self, metric: Metric) -> String {
         match metric {
             Metric::Loss => format!("{:.6}", self.loss),
             Metric::Pck => format!("{:.4}", self.pck),
@@ -119,14 +119,6 @@ pub(crate) enum Keep {
     Last,
     /// The model of the validation with the best PCK, the starting one included.
     BestPck,
-}
-
-/// The labels of a run's loss plot (`loss.png`: the smoothed training loss and the validation
-/// loss against the step).
-pub(crate) struct LossPlot {
-    pub title: String,
-    pub y_label: &'static str,
-    pub log_y: bool,
 }
 
 /// What one training stage does differently from the others.
@@ -171,8 +163,7 @@ pub(crate) struct Fitted<M> {
     pub best_step: u64,
 }
 
-/// The model with the best validation PCK so far (what a `Keep::BestPck` run hands back; the
-/// others ignore it).
+/// The model with the best validation PCK so far (what a `Keep::BestPck` run hands back).
 struct Best<M> {
     model: M,
     pck: f64,
@@ -211,7 +202,7 @@ pub(crate) fn fit<S: Stage>(
         let at_checkpoint = done % schedule.checkpoint_every == 0 || done == schedule.steps;
         if at_checkpoint {
             validation = stage.validate(&model, device)?;
-            if S::KEEP == Keep::BestPck {
+            if let Some(best) = &mut best {
                 best.offer(&model, validation.pck, done);
             }
         }
@@ -224,7 +215,7 @@ pub(crate) fn fit<S: Stage>(
             let state = CheckpointState { step: done, elapsed_s: elapsed, spec: stage.spec().clone() };
             checkpoints.save(&model, &optimizer, &state)?;
         }
-        progress.set_message(progress_message::<S, _>(total, &validation, lr, &best));
+        progress.set_message(progress_message::<S, _>(total, &validation, lr, best.as_ref()));
         progress.inc(1);
     }
     progress.finish();
@@ -237,7 +228,7 @@ pub(crate) fn fit<S: Stage>(
     if let Some(plot) = stage.loss_plot() {
         write_loss_plot(&out_dir.join("loss.png"), &plot, &lines, validation_loss_column(S::PARTS, S::VALIDATES))?;
     }
-    let kept = if S::KEEP == Keep::BestPck { best } else { Best { model, pck: validation.pck, step: schedule.steps } };
+    let kept = best.unwrap_or(Best { model, pck: validation.pck, step: schedule.steps });
     Ok(Fitted {
         best_pck: kept.pck,
         best_step: kept.step,
@@ -251,9 +242,9 @@ pub(crate) fn fit<S: Stage>(
 }
 
 /// Where a run begins: the checkpoint resumed (or `initial` with a fresh optimizer), the starting
-/// model's validation (`Stage::VALIDATES_INITIAL`), and the best model so far for `Keep::BestPck`
+/// model's validation (`Stage::VALIDATES_INITIAL`), and for `Keep::BestPck` the best model so far
 /// (the starting one, or a resumed checkpoint that validates better).
-type Begun<M> = (Resume<M>, Validation, Best<M>);
+type Begun<M> = (Resume<M>, Validation, Option<Best<M>>);
 
 fn begin<S: Stage>(
     stage: &S,
@@ -262,12 +253,15 @@ fn begin<S: Stage>(
     device: &Device,
 ) -> Result<Begun<S::Model>> {
     let initial_validation = if S::VALIDATES_INITIAL { stage.validate(&initial, device)? } else { Validation::NONE };
+    if S::KEEP == Keep::Last {
+        return Ok((resume(checkpoints, initial, stage.spec())?, initial_validation, None));
+    }
     let resumed = resume(checkpoints, initial.clone(), stage.spec())?;
     let mut best = Best { model: initial, pck: initial_validation.pck, step: 0 };
-    if S::KEEP == Keep::BestPck && resumed.start > 0 {
+    if resumed.start > 0 {
         best.offer(&resumed.model, stage.validate(&resumed.model, device)?.pck, resumed.start);
     }
-    Ok((resumed, initial_validation, best))
+    Ok((resumed, initial_validation, Some(best)))
 }
 
 /// One optimisation step (`(step, learning rate)`): the stage's loss, refused when not finite,
@@ -295,76 +289,13 @@ struct Stepped {
     samples: usize,
 }
 
-/// `metrics.csv` as a run writes it: the rows a resumed run keeps, then one row per step,
-/// flushed at every checkpoint; its lines are kept for the loss plot.
-struct MetricsCsv {
-    path: std::path::PathBuf,
-    file: std::io::BufWriter<fs::File>,
-    lines: Vec<String>,
-}
-
-impl MetricsCsv {
-    fn resume(out_dir: &Path, header: &str, start: u64) -> Result<MetricsCsv> {
-        fs::create_dir_all(out_dir).map_err(io_error(out_dir))?;
-        let path = out_dir.join("metrics.csv");
-        // The kept lines are read before `resumed_csv` rewrites the file.
-        let lines = csv_lines_up_to(&path, start)?;
-        let file = resumed_csv(&path, header, start)?;
-        Ok(MetricsCsv { path, file, lines })
-    }
-
-    fn push(&mut self, line: String, flush: bool) -> Result<()> {
-        writeln!(self.file, "{line}").map_err(io_error(&self.path))?;
-        self.lines.push(line);
-        if flush {
-            self.file.flush().map_err(io_error(&self.path))?;
-        }
-        Ok(())
-    }
-
-    fn finish(mut self) -> Result<Vec<String>> {
-        self.file.flush().map_err(io_error(&self.path))?;
-        Ok(self.lines)
-    }
-}
-
 /// Writes a run's report as `out_dir/training.json`.
 pub(crate) fn write_training_json(out_dir: &Path, report: &impl Serialize) -> Result<()> {
     let path = out_dir.join("training.json");
     fs::write(&path, serde_json::to_string_pretty(report).expect("report serialises")).map_err(io_error(&path))
 }
 
-fn csv_header(parts: &[&str], validates: &[Metric]) -> String {
-    let mut columns = vec!["step", "loss"];
-    columns.extend(parts);
-    columns.extend(["lr", "samples_per_s", "elapsed_s"]);
-    columns.extend(validates.iter().map(|m| m.column()));
-    columns.join(",")
-}
-
-/// One `metrics.csv` row: step, loss, its parts, `[lr, samples/s, elapsed s]`, and the
-/// validation's cells (empty between checkpoints).
-fn csv_line(
-    step: u64,
-    loss: f64,
-    parts: &[f64],
-    [lr, rate, elapsed]: [f64; 3],
-    (validates, v): (&[Metric], Option<&Validation>),
-) -> String {
-    let mut cells = vec![step.to_string(), format!("{loss:.6}")];
-    cells.extend(parts.iter().map(|p| format!("{p:.6}")));
-    cells.extend([format!("{lr:.3e}"), format!("{rate:.1}"), format!("{elapsed:.2}")]);
-    cells.extend(validates.iter().map(|&m| v.map_or(String::new(), |v| v.cell(m))));
-    cells.join(",")
-}
-
-/// The column of the validation loss in `metrics.csv`, when the stage measures it.
-fn validation_loss_column(parts: &[&str], validates: &[Metric]) -> Option<usize> {
-    let before = 2 + parts.len() + 3;
-    validates.iter().position(|&m| m == Metric::Loss).map(|i| before + i)
-}
-
-fn progress_message<S: Stage, M>(loss: f64, v: &Validation, lr: f64, best: &Best<M>) -> String {
+fn progress_message<S: Stage, M>(loss: f64, v: &Validation, lr: f64, best: Option<&Best<M>>) -> String {
     let mut message = format!("loss {loss:.5}");
     for metric in S::VALIDATES {
         message += &match metric {
@@ -373,33 +304,10 @@ fn progress_message<S: Stage, M>(loss: f64, v: &Validation, lr: f64, best: &Best
         };
     }
     message += &format!(" lr {lr:.1e}");
-    if S::KEEP == Keep::BestPck {
+    if let Some(best) = best {
         message += &format!(" (best {:.1}% at {})", 100.0 * best.pck, best.step);
     }
     message
-}
-
-/// Training loss (smoothed over 1 % of the run) and validation loss against the step, from the
-/// CSV lines.
-fn write_loss_plot(path: &Path, plot: &LossPlot, lines: &[String], validation_column: Option<usize>) -> Result<()> {
-    let rows: Vec<Vec<&str>> = lines.iter().map(|l| l.split(',').collect()).collect();
-    let num = |r: &Vec<&str>, i: usize| r.get(i).and_then(|v| v.parse::<f64>().ok());
-    let window = (rows.len() / 100).max(1);
-    let train: Vec<(f64, f64)> = rows
-        .chunks(window)
-        .filter_map(|c| {
-            let step = num(&c[c.len() - 1], 0)?;
-            let mean = c.iter().filter_map(|r| num(r, 1)).sum::<f64>() / c.len() as f64;
-            Some((step, mean))
-        })
-        .collect();
-    let val: Vec<(f64, f64)> = validation_column
-        .map(|col| rows.iter().filter_map(|r| Some((num(r, 0)?, num(r, col)?))).collect())
-        .unwrap_or_default();
-    let series =
-        [Series { name: "train (smoothed)".into(), points: train }, Series { name: "validation".into(), points: val }];
-    LinePlot { title: &plot.title, x_label: "step", y_label: plot.y_label, log_y: plot.log_y, series: &series }
-        .write_png(path)
 }
 
 /// Where a run starts: step, training seconds so far, and the step it resumed from.
@@ -428,53 +336,9 @@ fn resume<M: Module, S: RunSpec>(checkpoints: &CheckpointDir, model: M, spec: &S
     Ok(Resume { model, optimizer, start: state.step, elapsed_before: state.elapsed_s, resumed_from: Some(state.step) })
 }
 
-/// The data lines of an existing `metrics.csv` whose step (first column) is at most `up_to`
-/// (a resumed run drops what it wrote after its checkpoint).
-fn csv_lines_up_to(path: &std::path::Path, up_to: u64) -> Result<Vec<String>> {
-    if up_to == 0 || !path.exists() {
-        return Ok(Vec::new());
-    }
-    let text = std::fs::read_to_string(path).map_err(io_error(path))?;
-    Ok(text
-        .lines()
-        .skip(1)
-        .filter(|l| l.split(',').next().and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= up_to))
-        .map(str::to_string)
-        .collect())
-}
-
-/// `metrics.csv` of a run (re)started at `start`: `header`, then the lines a resumed run keeps
-/// (up to its checkpoint), open for the next rows.
-fn resumed_csv(path: &std::path::Path, header: &str, start: u64) -> Result<std::io::BufWriter<std::fs::File>> {
-    use std::io::Write;
-    let kept = csv_lines_up_to(path, start)?;
-    let io = io_error;
-    let mut csv = std::io::BufWriter::new(std::fs::File::create(path).map_err(io(path))?);
-    for line in std::iter::once(header.to_string()).chain(kept) {
-        writeln!(csv, "{line}").map_err(io(path))?;
-    }
-    Ok(csv)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn rows_match_their_header_and_the_plot_reads_the_validation_loss() {
-        let parts = ["param_loss", "kp3d_loss"];
-        let header = csv_header(&parts, &[Metric::Loss, Metric::Pck]);
-        assert_eq!(header, "step,loss,param_loss,kp3d_loss,lr,samples_per_s,elapsed_s,validation_loss,validation_pck");
-        let v = Validation { loss: 0.25, pck: 0.5 };
-        let row = csv_line(7, 1.5, &[1.0, 0.05], [1e-3, 64.0, 2.5], (&[Metric::Loss, Metric::Pck], Some(&v)));
-        assert_eq!(row, "7,1.500000,1.000000,0.050000,1.000e-3,64.0,2.50,0.250000,0.5000");
-        let column = validation_loss_column(&parts, &[Metric::Loss, Metric::Pck]).unwrap();
-        assert_eq!(header.split(',').nth(column), Some("validation_loss"));
-        assert_eq!(row.split(',').nth(column), Some("0.250000"));
-        let between = csv_line(6, 1.5, &[1.0, 0.05], [1e-3, 64.0, 2.5], (&[Metric::Loss, Metric::Pck], None));
-        assert_eq!(between.split(',').count(), header.split(',').count(), "empty validation cells keep the columns");
-        assert_eq!(validation_loss_column(&[], &[Metric::Pck]), None, "a stage without a validation loss plots none");
-    }
 
     #[test]
     fn the_learning_rate_decays_from_its_peak_to_one_percent() {

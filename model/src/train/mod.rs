@@ -12,6 +12,7 @@ pub mod keypoints;
 pub mod labels;
 mod learner;
 pub mod presets;
+mod run_log;
 pub mod synth_batch;
 
 pub use crate::metrics::pck_of_box;
